@@ -1,0 +1,344 @@
+"""Physics core of the 60 GHz 4T4R FMCW radar (Calterah class): range profiles and their heatmap.
+
+Facts from ``shared/specs/sensors.md`` ("mmWave radar (Calterah 4T4R, 60 GHz FMCW)"). A scene is a set of
+point scatterers sampled on surfaces (``Scatterers``). For every TX-RX pair (16 virtual channels, TDM-MIMO)
+each scatterer's echo has the EXACT two-way path R = |TX - p| + |p - RX| (table range is the near field),
+carrier phase and beat frequency from that path, 1/(|TX - p| |p - RX|) amplitude spreading, and wall losses.
+The beat signal of every channel goes through a Hann-windowed range DFT; the range bins inside the table's
+working range are beamformed by the paper's delay-and-sum over the virtual array and combined into one
+azimuth-elevation map.
+
+Beat signal (complex, RX x conj(TX) down-conversion, which gives the exp(-j 2 pi R / lambda) phase
+convention of ``beamforming``)::
+
+    s_k(t) = sum_s A_sk exp(-j 2 pi [(f0 + S t) tau_sk - S tau_sk^2 / 2]),  tau_sk = R_sk / c,  S = B / T,
+
+and range bin m of channel k is X_k[m] = sum_n w_n s_k(t_n) exp(+j 2 pi m n / N) / sum_n w_n (the
+down-converted beat tone has negative frequency -S tau; the DFT sign puts it at bin +B tau).
+
+Fast exact evaluation. Splitting tau_sk = taubar_s + D_sk (taubar_s: the scatterer's mean delay over the 16
+channels) and t = T/2 + u, X = sum_p K_p(B taubar_s - m) C_p[s, k] with
+
+    K_p(d) = sum_n w_n (u_n / T)^p exp(-j 2 pi d n / N)     (tabulated once, by a zero-padded FFT)
+    C_p    = A exp(j [-2 pi f_c tau + pi S tau^2 + pi B taubar]) (-j 2 pi B D)^p / p!
+
+i.e. the exact carrier phase per channel and a Taylor series in the tiny per-channel change of beat
+frequency (|B D| <= 0.25 of a range bin at table range, so |2 pi B D u / T| <= 0.8 rad; three terms leave
+< 1e-2 relative error, checked against brute-force synthesis of the samples in tests/sensors/test_radar.py).
+The cost is three (bins x S) @ (S x 16) matrix products instead of S x 16 x N samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import factorial
+
+import numpy as np
+
+from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers, power_to_db
+from muse_envs.sensors.geometry import segments_cross_boxes
+
+C_M_S = 299_792_458.0  # speed of light, m/s
+
+# Echo amplitude reference: a 355 ml can (radius 33 mm, height 122 mm) seen broadside has a projected area
+# of 0.066 x 0.122 m. With echo power ~ reflectivity x area x cos(incidence) (RadarConfig.obliquity_power
+# = 1) the lit half of a metal cylinder sums to exactly its projected area, so a metal surface of this
+# projected area has total echo power 1: the spec's "metal can = 0 dB" reference.
+REF_AREA_M2 = 0.066 * 0.122
+TAYLOR_ORDER = 2  # beat-frequency Taylor terms 0..2 (see the module docstring)
+KERNEL_OVERSAMPLE = 256  # range-kernel table samples per bin: nearest-sample phase error <= pi/512 rad
+
+
+@dataclass
+class RadarConfig:
+    """Waveform, antenna layout and processing of the radar (defaults from shared/specs/sensors.md)."""
+
+    # Spec DEFAULT band 57-64 GHz with a 4 GHz sweep: we sweep 58-62 GHz (centred in the band, carrier
+    # 60 GHz, lambda = 5.0 mm; range resolution c / 2B = 3.75 cm).
+    start_hz: float = 58e9
+    bandwidth_hz: float = 4e9
+    # Chirp: 256 complex ADC samples at 4 MHz = 64 us of sweep (slope 62.5 MHz/us). The maximum unambiguous
+    # one-way range is fs c / 2S = 9.6 m, so nothing on or around the table aliases in range.
+    n_samples: int = 256
+    sample_rate_hz: float = 4e6
+    range_gate_m: tuple[float, float] = (0.3, 0.9)  # spec: table working range ~0.3-0.9 m
+    # Thermal-noise SNR (dB) of a unit-amplitude point echo (the reference metal can, 0 dB) at
+    # ref_range_m on boresight, on ONE virtual channel in its peak range bin. Spec: the numpy model used
+    # 30 dB. After beamforming the 16-channel array gain adds 12 dB.
+    snr_db: float = 30.0
+    ref_range_m: float = 0.5
+    # Echo power of a lit surface patch ~ cos(incidence)^obliquity_power: 1 = the patch's projected area
+    # (the power it intercepts); it is what makes REF_AREA_M2 the can's 0 dB. 0 = isotropic points.
+    obliquity_power: float = 1.0
+    # Range bins are combined by the max over kept bins of each pixel's beam power: the box contents sit
+    # in other range bins than most of the table clutter along the same look direction, so max keeps the
+    # strongest scatterer's own bin instead of adding the whole gate's clutter (see the contrast figures in
+    # benchmarks/sensor_physics.py; "sum" is also available).
+    combine: str = "max"
+    # Heatmap grid: spec DEFAULT field of view +-60 deg horizontally; +-45 deg vertically covers the RGB
+    # camera's 42.5 deg view with margin (the 2-row array has ~60 deg elevation lobes anyway). 64 x 48
+    # pinhole pixels = 3.1 x 2.4 deg at the centre, ~4.5 px across the 14 deg azimuth resolution; a finer
+    # grid adds no information and costs read time (3 ms budget at 3000 scatterers).
+    grid: SensorGrid = field(default_factory=lambda: SensorGrid(64, 48, 120.0, 90.0))
+    # Background capture: frames averaged by MmWaveRadar.capture_background (noise power / n).
+    background_frames: int = 16
+
+    def __post_init__(self) -> None:
+        for name in ("start_hz", "bandwidth_hz", "sample_rate_hz", "ref_range_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RadarConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.n_samples < 16 or self.n_samples & (self.n_samples - 1):
+            raise ValueError(f"RadarConfig.n_samples must be a power of two >= 16, got {self.n_samples!r}")
+        lo, hi = self.range_gate_m
+        if not 0 <= lo < hi:
+            raise ValueError(f"RadarConfig.range_gate_m must be (lo, hi) with 0 <= lo < hi, got {self.range_gate_m!r}")
+        if hi >= self.max_range_m:
+            raise ValueError(f"RadarConfig.range_gate_m upper edge {hi} m is beyond the unambiguous range "
+                             f"{self.max_range_m:.2f} m; raise sample_rate_hz or lower the gate")
+        if self.combine not in ("max", "sum"):
+            raise ValueError(f"RadarConfig.combine must be 'max' or 'sum', got {self.combine!r}")
+        if self.obliquity_power < 0:
+            raise ValueError(f"RadarConfig.obliquity_power must be >= 0, got {self.obliquity_power!r}")
+        if self.background_frames < 1:
+            raise ValueError(f"RadarConfig.background_frames must be >= 1, got {self.background_frames!r}")
+        if not isinstance(self.grid, SensorGrid):
+            raise TypeError(f"RadarConfig.grid must be a SensorGrid, got {type(self.grid).__name__}")
+
+    @property
+    def chirp_s(self) -> float:
+        return self.n_samples / self.sample_rate_hz
+
+    @property
+    def slope_hz_s(self) -> float:
+        return self.bandwidth_hz / self.chirp_s
+
+    @property
+    def centre_hz(self) -> float:
+        return self.start_hz + self.bandwidth_hz / 2
+
+    @property
+    def wavelength_m(self) -> float:
+        return C_M_S / self.centre_hz
+
+    @property
+    def range_resolution_m(self) -> float:
+        """One-way range per DFT bin, c / 2B."""
+        return C_M_S / (2 * self.bandwidth_hz)
+
+    @property
+    def max_range_m(self) -> float:
+        return self.n_samples * self.range_resolution_m
+
+    @property
+    def range_bins(self) -> np.ndarray:
+        """(B,) indices of the DFT bins whose one-way range lies in the gate."""
+        lo, hi = self.range_gate_m
+        res = self.range_resolution_m
+        return np.arange(int(np.ceil(lo / res - 1e-9)), int(np.floor(hi / res + 1e-9)) + 1)
+
+
+@dataclass
+class Scatterers:
+    """Point scatterers of a scene, in world coordinates.
+
+    ``positions`` (N, 3) m; ``normals`` (N, 3) outward unit normals, or zero rows for omnidirectional
+    points (no culling, no obliquity); ``amplitude`` (N,) linear field amplitude (complex: its phase is the
+    point's fixed scattering phase, e.g. random for a diffuse surface; see ``surface_scatterers``);
+    ``two_way_loss_db`` (N,) extra round-trip loss of walls between the radar and the point.
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    amplitude: np.ndarray
+    two_way_loss_db: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        n = len(self.positions)
+        self.normals = np.asarray(self.normals, dtype=np.float64).reshape(-1, 3)
+        self.amplitude = np.asarray(self.amplitude, dtype=np.complex128).reshape(-1)
+        self.two_way_loss_db = np.broadcast_to(np.asarray(self.two_way_loss_db, dtype=np.float64), (n,)).copy()
+        for name in ("normals", "amplitude"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"Scatterers.{name} has {len(getattr(self, name))} rows, positions has {n}")
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    @classmethod
+    def concat(cls, *parts: Scatterers) -> Scatterers:
+        """One scatterer set from several (e.g. table + boxes + items)."""
+        if not parts:
+            return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+        return cls(*(np.concatenate([getattr(p, f) for p in parts])
+                     for f in ("positions", "normals", "amplitude", "two_way_loss_db")))
+
+
+def surface_scatterers(points: np.ndarray, normals: np.ndarray, areas: np.ndarray, rel_db: float,
+                       phase_seed: int, two_way_loss_db: float | np.ndarray = 0.0) -> Scatterers:
+    """Diffuse-surface scatterers: amplitude 10^(rel_db/20) sqrt(area / REF_AREA_M2) e^{j psi}.
+
+    ``rel_db`` is the material's ``radar_rel_db`` (echo per unit projected area relative to metal, the
+    spec's relative levels). Each point gets a fixed random phase psi drawn from ``phase_seed`` (spec:
+    random-phase clutter), so the echo POWER of a surface adds up by area; modelling the coherent
+    specular glint would need lambda/4 = 1.25 mm sampling. Use one seed per object so its set is fixed.
+    """
+    areas = np.asarray(areas, dtype=np.float64)
+    psi = 2 * np.pi * np.random.default_rng(phase_seed).random(len(areas))
+    amp = 10 ** (rel_db / 20) * np.sqrt(areas / REF_AREA_M2) * np.exp(1j * psi)
+    return Scatterers(points, normals, amp, two_way_loss_db)
+
+
+def two_way_wall_loss_db(origin: np.ndarray, points: np.ndarray, box_centers: np.ndarray,
+                         box_rotations: np.ndarray, box_half_sizes: np.ndarray,
+                         one_way_db: np.ndarray) -> np.ndarray:
+    """(N,) round-trip loss (dB) of the wall boxes each radar -> point segment crosses (2 x one-way sum).
+
+    ``one_way_db`` (M,) per box; np.inf marks an opaque box (metal, water) that hides what lies behind it.
+    """
+    crosses = segments_cross_boxes(origin, points, box_centers, box_rotations, box_half_sizes)  # (N, M)
+    one_way = np.asarray(one_way_db, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        loss = np.where(crosses, one_way[None, :], 0.0).sum(axis=1)
+    return 2 * loss
+
+
+class MmWaveRadar:
+    """4T4R TDM-MIMO FMCW radar: ``range_profiles`` per virtual channel, ``heatmap_db`` their map.
+
+    Physical antennas in the sensor's (right, up) plane, in units of h = lambda/2 (lambda at 60 GHz):
+    RX at x = -1.5, -0.5, 0.5, 1.5, y = 0; TX at (x, y) = (-2, -0.5), (2, -0.5), (-2, 0.5), (2, 0.5).
+    Virtual element = TX + RX: x = -3.5 ... 3.5 step 1, y = -0.5, 0.5, i.e. the spec's DEFAULT 2 x 8
+    grid at lambda/2 (8 along azimuth: ~14 deg resolution; 2 in elevation: ~60 deg lobes), centred on the
+    pose origin. Channel k = 4 * tx + rx.
+    """
+
+    def __init__(self, config: RadarConfig | None = None) -> None:
+        self.config = config or RadarConfig()
+        c = self.config
+        h = c.wavelength_m / 2
+        rx = np.array([[-1.5, 0.0], [-0.5, 0.0], [0.5, 0.0], [1.5, 0.0]]) * h
+        tx = np.array([[-2.0, -0.5], [2.0, -0.5], [-2.0, 0.5], [2.0, 0.5]]) * h
+        self.tx_positions = np.column_stack([tx, np.zeros(4)])  # (4, 3) sensor frame, m
+        self.rx_positions = np.column_stack([rx, np.zeros(4)])  # (4, 3) sensor frame, m
+        self.virtual_xy = (tx[:, None, :] + rx[None, :, :]).reshape(16, 2)  # (16, 2) m
+        self.range_bins = c.range_bins  # (B,)
+        self.bin_ranges_m = self.range_bins * c.range_resolution_m  # (B,) one-way range of each bin
+        self._window = np.hanning(c.n_samples + 1)[:-1]  # periodic Hann, (N,)
+        self._norm = self._window.sum()  # coherent gain: a unit echo peaks at |X| = 1
+        self._n_table = c.n_samples * KERNEL_OVERSAMPLE
+        # Doubled table, so index (beat bin - range bin) mod N is base + offset with no wrap-around.
+        self._kernels = np.tile(self._kernel_tables(), (1, 2))  # (P+1, 2 N Q) complex64
+        self._bin_offsets = (self._n_table - self.range_bins * KERNEL_OVERSAMPLE).astype(np.int32)  # (B,)
+        self._noise_chol = self._noise_factor()  # (B, B) complex64
+
+    def _noise_factor(self) -> np.ndarray:
+        """L with L L^H = covariance of the gated bins' thermal noise, for unit-variance complex draws.
+
+        White complex time noise of power sigma^2 per sample, with sigma set so a unit echo at ref_range_m
+        is config.snr_db above the noise of its peak bin, through the same windowed DFT; neighbouring
+        Hann bins are correlated, so the gated bins are drawn jointly (B x 16 draws instead of N x 16).
+        """
+        c = self.config
+        sigma2 = self._norm ** 2 / (self._window ** 2).sum() / 10 ** (c.snr_db / 10)
+        n = np.arange(c.n_samples)
+        dft = self._window * np.exp(2j * np.pi * np.outer(self.range_bins, n) / c.n_samples) / self._norm
+        cov = sigma2 * (dft @ dft.conj().T)  # (B, B)
+        return (np.linalg.cholesky(cov) / np.sqrt(2)).astype(np.complex64)
+
+    def _kernel_tables(self) -> np.ndarray:
+        """K_p(d) = sum_n w_n (u_n / T)^p exp(-j 2 pi d n / N) at d = i / Q, i < N Q, p = 0..TAYLOR_ORDER."""
+        n_s = self.config.n_samples
+        u = (np.arange(n_s) - n_s / 2) / n_s  # (t_n - T/2) / T
+        seqs = np.stack([self._window * u ** p for p in range(TAYLOR_ORDER + 1)])  # (P+1, N)
+        return np.fft.fft(seqs, n=n_s * KERNEL_OVERSAMPLE, axis=1).astype(np.complex64)
+
+    def _lit(self, scatterers: Scatterers, pose: SensorPose) -> tuple[np.ndarray, np.ndarray]:
+        """Sensor-frame coordinates (3, S) float32 and complex amplitude gains (S,) of the lit scatterers."""
+        p = (pose.rotation.T @ (scatterers.positions - pose.origin).T).astype(np.float32)  # (3, N) m
+        nrm = (pose.rotation.T @ scatterers.normals.T).astype(np.float32)  # (3, N) normals, sensor frame
+        dist = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+        cos_inc = -(nrm[0] * p[0] + nrm[1] * p[1] + nrm[2] * p[2]) / np.maximum(dist, 1e-9)  # > 0: faces us
+        omni = (nrm[0] == 0) & (nrm[1] == 0) & (nrm[2] == 0)
+        keep = (omni | (cos_inc > 0)) & np.isfinite(scatterers.two_way_loss_db) & (p[2] > 0)
+        cos_k = np.where(omni[keep], np.float32(1.0), cos_inc[keep])
+        power = self.config.obliquity_power
+        obliq = np.sqrt(cos_k) if power == 1.0 else cos_k ** np.float32(power / 2)
+        loss = 10 ** (-scatterers.two_way_loss_db[keep] / 20)
+        return p[:, keep], (scatterers.amplitude[keep] * (obliq * loss)).astype(np.complex64)
+
+    @staticmethod
+    def _distances(p: np.ndarray, antennas: np.ndarray) -> np.ndarray:
+        """(A, S) float32 distances from sensor-frame points (3, S) to antennas (A, 3) in the z = 0 plane."""
+        ant = antennas.astype(np.float32)
+        dx, dy = p[0][None, :] - ant[:, 0:1], p[1][None, :] - ant[:, 1:2]
+        return np.sqrt(dx * dx + dy * dy + (p[2] * p[2])[None, :])
+
+    @staticmethod
+    def _phasor(phase: np.ndarray) -> np.ndarray:
+        """exp(j phase) as complex64 from float32 cos/sin (float32 keeps ~1e-4 rad at 1000 rad phases)."""
+        ph = np.asarray(phase, dtype=np.float32)
+        out = np.empty(ph.shape, dtype=np.complex64)
+        out.real, out.imag = np.cos(ph), np.sin(ph)
+        return out
+
+    def range_profiles(self, scatterers: Scatterers, pose: SensorPose, rng: np.random.Generator | None,
+                       noise: bool = True) -> np.ndarray:
+        """(B, 16) complex64 range-DFT values of the gated bins per virtual channel.
+
+        Normalised so a unit-amplitude point at ``ref_range_m`` gives |X| = 1 in its peak bin, and carries
+        thermal noise at ``config.snr_db`` below that (noise=True needs an rng).
+        """
+        c = self.config
+        p, gain = self._lit(scatterers, pose)  # (3, S), (S,)
+        d_tx, d_rx = self._distances(p, self.tx_positions), self._distances(p, self.rx_positions)  # (4, S)
+        path = (d_tx[:, None, :] + d_rx[None, :, :]).reshape(16, -1)  # (16, S) m, exact two-way paths
+        path_bar = path.mean(axis=0)  # (S,) m
+        tau_bar = path_bar.astype(np.float64) / C_M_S
+        k_c = np.float32(2 * np.pi * c.centre_hz / C_M_S)
+        # C_0 = A exp(-j k_c R) R_ref^2 / (d_tx d_rx), factored per antenna: 8 phasors per scatterer, not
+        # 16. The residual-video term pi S tau^2 (~3e-3 rad) is taken at the mean delay (its spread over
+        # the channels is ~1e-4 rad); pi B taubar centres the chirp time (module docstring).
+        common = gain * self._phasor(np.pi * c.slope_hz_s * tau_bar ** 2 + np.pi * c.bandwidth_hz * tau_bar)
+        a_tx = common * self._phasor(-k_c * d_tx) * (np.float32(c.ref_range_m) / d_tx)  # (4, S)
+        a_rx = self._phasor(-k_c * d_rx) * (np.float32(c.ref_range_m) / d_rx)  # (4, S)
+        coef = (a_tx[:, None, :] * a_rx[None, :, :]).reshape(16, -1)  # (16, S) C_0
+        step = (path - path_bar) * np.complex64(-2j * np.pi * c.bandwidth_hz / C_M_S)  # (16, S) -j 2 pi B D
+        base = np.rint(c.bandwidth_hz * tau_bar * KERNEL_OVERSAMPLE).astype(np.int32) % self._n_table
+        idx = base[None, :] + self._bin_offsets[:, None]  # (B, S) into the doubled table
+        out = self._kernels[0][idx] @ coef.T  # (B, 16)
+        for order in range(1, TAYLOR_ORDER + 1):
+            coef = coef * step * np.float32(1.0 / order)
+            out += self._kernels[order][idx] @ coef.T
+        out *= np.float32(1.0 / self._norm)
+        if noise:
+            if rng is None:
+                raise ValueError("range_profiles(noise=True) needs an rng; pass noise=False for a clean profile")
+            w = rng.standard_normal((2, len(self.range_bins), 16)).astype(np.float32)
+            out += self._noise_chol @ (w[0] + 1j * w[1])
+        return out
+
+    def capture_background(self, scatterers: Scatterers, pose: SensorPose, rng: np.random.Generator) -> np.ndarray:
+        """(B, 16) complex64 mean of ``config.background_frames`` captures of an empty scene (the table)."""
+        frames = [self.range_profiles(scatterers, pose, rng) for _ in range(self.config.background_frames)]
+        return np.mean(frames, axis=0).astype(np.complex64)
+
+    def heatmap_db(self, profiles: np.ndarray, grid: SensorGrid | None = None) -> np.ndarray:
+        """(H, W) float32 dB re the reference can at ref_range_m: delay-and-sum per bin, combined."""
+        g = grid or self.config.grid
+        lam = np.full(len(profiles), self.config.wavelength_m)
+        powers = beam_powers(profiles, self.virtual_xy, lam, g)  # (B, HW)
+        combined = powers.max(axis=0) if self.config.combine == "max" else powers.sum(axis=0)
+        return power_to_db(combined.reshape(g.height, g.width))
+
+    def read(self, scatterers: Scatterers, pose: SensorPose, rng: np.random.Generator,
+             background: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) float32 dB heatmap; ``background`` (B, 16) complex is subtracted coherently first."""
+        profiles = self.range_profiles(scatterers, pose, rng)
+        if background is not None:
+            background = np.asarray(background)
+            if background.shape != profiles.shape:
+                raise ValueError(f"background must be a (B, 16) = {profiles.shape} range-profile capture "
+                                 f"(MmWaveRadar.capture_background), got {background.shape}")
+            profiles = profiles - background
+        return self.heatmap_db(profiles)
