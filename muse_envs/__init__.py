@@ -1,0 +1,31 @@
+"""MuseEnvs: MuJoCo table-top tasks for a 12-DoF dexterous hand that need more than RGB.
+
+Importing this package registers every environment ID with Gymnasium and defaults ``MUJOCO_GL`` to
+``egl`` (offscreen rendering without a display) unless the user already chose a backend.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from gymnasium.envs.registration import register, registry  # noqa: E402
+
+__version__ = "0.1.0"
+
+# One table for every ID (Gymnasium style): lazy string entry points keep `import muse_envs` cheap;
+# kwargs are JSON-serialisable.
+ENV_IDS: dict[str, dict] = {
+    "MuseEnvs/ThermalPickPlace-v0": {"task": "ThermalPickPlace", "max_episode_steps": 260},
+    "MuseEnvs/AcousticSearch-v0": {"task": "AcousticSearch", "max_episode_steps": 260},
+    "MuseEnvs/RadarBoxOpen-v0": {"task": "RadarBoxOpen", "max_episode_steps": 200},
+    "MuseEnvs/RadarThenPick-v0": {"task": "RadarThenPick", "max_episode_steps": 420},
+    "MuseEnvs/RadarThenThermal-v0": {"task": "RadarThenThermal", "max_episode_steps": 420},
+    "MuseEnvs/PickPlace-v0": {"task": "PickPlace", "max_episode_steps": 260},
+}
+
+for _id, _spec in ENV_IDS.items():
+    if _id not in registry:
+        register(id=_id, entry_point="muse_envs.env:MuseEnv", kwargs={"task": _spec["task"]},
+                 max_episode_steps=_spec["max_episode_steps"])

@@ -1,0 +1,331 @@
+"""MuseEnv: the Gymnasium environment shared by every MuseEnvs task.
+
+## Description
+A 12-DoF dexterous hand (Robotera XHand model) on a 6-DoF position-controlled wrist works on a table
+top. Each task family samples a scene whose decisive property is physical and invisible in RGB
+(temperature, sound, what a closed box holds); a co-mounted rig carries an RGB camera, a thermal camera,
+a 6+1 microphone array and a 60 GHz radar.
+
+## Action Space
+``Box(-1, 1, (18,), float32)``: wrist delta position (3, x 2 cm/step), wrist delta rotation (3: yaw,
+pitch, roll; x 0.12 rad/step), 12 finger targets scaled to the joint ranges (see ``robot/hand.py``).
+Out-of-range values are clipped; a wrong shape, NaN or inf raises ``ValueError`` and leaves the state as
+it was.
+
+## Observation Space
+| key          | space                                 | meaning                                             |
+|--------------|---------------------------------------|-----------------------------------------------------|
+| rgb          | Box(0, 255, (H, W, 3), uint8)         | head RGB camera (RealSense colour, 42.5 deg fovy)   |
+| proprio      | Box(-inf, inf, (36,), float32)        | wrist + finger joint positions, then velocities     |
+| instruction  | Text(max_length=200)                  | the natural-language instruction                    |
+| thermal      | Box(-50, 200, (H, W), float32)        | deg C on the RGB grid (only with sensors)           |
+| acoustic     | Box(-100, 200, (H, W), float32)       | dB SPL on the RGB grid (only with sensors)          |
+| mmwave       | Box(-300, 100, (H, W), float32)       | dB on the RGB grid (only with sensors)              |
+
+## Success
+``info`` carries the paper's terms, computed by ``tasks.base.Scorer`` from the physical state:
+``sensing_success``, ``manipulation_success``, ``task_success``, ``score``, ``stage``, ``stage_results``,
+plus ``target_names`` and ``candidate_names`` (MuJoCo body names). Reward is sparse: 1 on the step the
+task succeeds. The episode terminates when the last stage's manipulation is completed (right object or
+not); it is truncated by the registered step limit.
+
+## Randomizations
+Per seed: sub-task, number of candidates (2-3), which candidate is the target, positions and yaw,
+distractors (0-2), colours (independent of the hidden state), room temperature, drink temperatures,
+ring period and level, basket position.
+
+## Arguments
+``task`` (a Task or its registered name), ``sensors`` ("none", "all" or a subset of
+("thermal", "acoustic", "mmwave")), ``image_size`` (int or (H, W)), ``render_mode`` ("rgb_array"),
+``render_camera`` (default "overview"), ``shadows`` (False), plus task kwargs (``subtask``,
+``n_candidates``, ``n_distractors``).
+
+## Version History
+- v0: initial release.
+"""
+
+from __future__ import annotations
+
+import string
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from muse_envs.objects import COLOURS
+from muse_envs.robot.hand import ACTION_DIM, HOME_WRIST, PROPRIO_DIM, Hand
+from muse_envs.scene.builder import BASKET_HEIGHT, BASKET_INNER_HALF, SceneConfig, build_scene
+from muse_envs.tasks.base import LIFT_COMMIT_DZ, Episode, Scorer, Task
+
+SENSOR_NAMES = ("thermal", "acoustic", "mmwave")
+INSTRUCTION_CHARSET = string.ascii_letters + string.digits + " .,-'!?"
+SETTLE_STEPS = 200  # 0.4 s of physics at reset: drapes the coverings' flaps and rests everything
+
+
+def parse_sensors(sensors: str | tuple | list | None) -> tuple[str, ...]:
+    """Normalise the ``sensors`` argument to a tuple of sensor names, with a clear error."""
+    if sensors is None or sensors == "none":
+        return ()
+    if sensors == "all":
+        return SENSOR_NAMES
+    if isinstance(sensors, str):
+        sensors = (sensors,)
+    out = []
+    for s in sensors:
+        if s not in SENSOR_NAMES:
+            raise ValueError(f"unknown sensor {s!r}; choose from {SENSOR_NAMES}, 'all' or 'none'")
+        if s not in out:
+            out.append(s)
+    return tuple(out)
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+class MuseEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, task: Task | str, sensors: str | tuple | list | None = "none",
+                 image_size: int | tuple[int, int] = 128, render_mode: str | None = None,
+                 render_camera: str = "overview", shadows: bool = False, **task_kwargs: Any):
+        if isinstance(task, str):
+            from muse_envs.tasks.families import TASKS
+            if task not in TASKS:
+                raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}")
+            task = TASKS[task](**task_kwargs)
+        elif task_kwargs:
+            raise ValueError(f"task kwargs {sorted(task_kwargs)} given with a Task instance")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if isinstance(image_size, (int, np.integer)):
+            image_size = (int(image_size), int(image_size))
+        self.task = task
+        self.sensors = parse_sensors(sensors)
+        self.cfg = SceneConfig(image_size=tuple(image_size), shadows=shadows)
+        self.scene = build_scene(task.slots(), self.cfg)
+        self.model = self.scene.model
+        self.data = mujoco.MjData(self.model)
+        self.hand = Hand(self.model)
+        self.n_substeps = int(round(self.cfg.control_dt / self.cfg.timestep))
+        self.render_mode = render_mode
+        self.render_camera = render_camera
+        self._renderer: mujoco.Renderer | None = None
+        self._view_renderer: mujoco.Renderer | None = None
+        self._hand_geoms = np.zeros(self.model.ngeom, dtype=bool)
+        self._hand_geoms[self.hand.geom_ids] = True
+        self._geom_inst_index = np.full(self.model.ngeom, -1, dtype=int)
+        self._inst_names = list(self.scene.slots)
+        for k, name in enumerate(self._inst_names):
+            self._geom_inst_index[self.scene.instance_geoms[name]] = k
+        self._free_qpos = {n: int(self.model.jnt_qposadr[self.model.joint(f"{n}_free").id])
+                           for n in self._inst_names}
+        self._free_dof = {n: int(self.model.jnt_dofadr[self.model.joint(f"{n}_free").id])
+                          for n in self._inst_names}
+        self._lid_qpos = {n: int(self.model.jnt_qposadr[self.model.joint(f"{n}_lid_hinge").id])
+                          for n, s in self.scene.slots.items() if s.category == "box"}
+        self._colour_geoms = self._find_colour_geoms()
+        # Collision flags of every object geom as built; parked objects get theirs zeroed at reset.
+        self._contype0 = self.model.geom_contype.copy()
+        self._conaff0 = self.model.geom_conaffinity.copy()
+        self.basket_body = self.model.body("basket").id
+        H, W = self.cfg.image_size
+        obs_spaces: dict[str, spaces.Space] = {
+            "rgb": spaces.Box(0, 255, (H, W, 3), np.uint8),
+            "proprio": spaces.Box(-np.inf, np.inf, (PROPRIO_DIM,), np.float32),
+            "instruction": spaces.Text(max_length=200, charset=INSTRUCTION_CHARSET),
+        }
+        bounds = {"thermal": (-50.0, 200.0), "acoustic": (-100.0, 200.0), "mmwave": (-300.0, 100.0)}
+        for s in self.sensors:
+            obs_spaces[s] = spaces.Box(bounds[s][0], bounds[s][1], (H, W), np.float32)
+        self.observation_space = spaces.Dict(obs_spaces)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+        self.episode: Episode | None = None
+        self.scorer: Scorer | None = None
+        self.colours: dict[str, str] = {}
+        self.rest_z: dict[str, float] = {}
+        self.wrist_target = HOME_WRIST.copy()
+        self.finger_target = self.hand.finger_targets(-np.ones(12))
+        self.elapsed_steps = 0
+        self.tools = None  # set by the sensor layer (muse_envs.sensors.tools) when available
+        self._init_sensor_layer()
+
+    # ------------------------------------------------------------------------------------------------
+    def _init_sensor_layer(self) -> None:
+        try:
+            from muse_envs.sensors.tools import SensorTools
+        except ImportError:  # sensors not installed in this build
+            if self.sensors:
+                raise
+            return
+        self.tools = SensorTools(self)
+
+    def _find_colour_geoms(self) -> dict[str, np.ndarray]:
+        out = {}
+        for name, spec in self.scene.slots.items():
+            base = np.array(COLOURS[spec.colours[0]])
+            gs = [g for g in self.scene.instance_geoms[name] if np.allclose(self.model.geom_rgba[g], base)]
+            out[name] = np.asarray(gs, dtype=int)
+        return out
+
+    # ------------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rng = self.np_random
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        ep = self.task.sample(rng)
+        self.episode = ep
+        m.body_pos[self.basket_body] = [ep.basket_xy[0], ep.basket_xy[1], 0.0]
+        self.colours = {}
+        for name in self._inst_names:
+            a = self._free_qpos[name]
+            if name in ep.placements:
+                pl = ep.placements[name]
+                d.qpos[a:a + 3] = pl.pos
+                d.qpos[a + 2] += 0.001
+                d.qpos[a + 3:a + 7] = _yaw_quat(pl.yaw)
+                spec = self.scene.slots[name]
+                word = str(rng.choice(spec.colours))
+                self.colours[name] = word
+                m.geom_rgba[self._colour_geoms[name]] = COLOURS[word]
+            self._set_parked(name, name not in ep.placements)
+            if name not in ep.placements:
+                d.qpos[a:a + 3] = self.scene.park_positions[name]
+                d.qpos[a + 3:a + 7] = [1, 0, 0, 0]
+        self.hand.reset(d)
+        self.wrist_target = HOME_WRIST.copy()
+        self.finger_target = self.hand.finger_targets(-np.ones(12))
+        self.hand.set_ctrl(d, self.wrist_target, self.finger_target)
+        mujoco.mj_forward(m, d)
+        mujoco.mj_step(m, d, nstep=SETTLE_STEPS)
+        self.rest_z = {n: float(d.xpos[self.scene.instance_body[n]][2]) for n in ep.placements}
+        self.scorer = Scorer(ep)
+        self.elapsed_steps = 0
+        if self.tools is not None:
+            self.tools.reset()
+        return self._obs(), self._info()
+
+    def _set_parked(self, name: str, parked: bool) -> None:
+        """Parked objects float without contacts (gravity compensated), so they cost no contact solving."""
+        m = self.model
+        gs = self.scene.instance_geoms[name]
+        m.geom_contype[gs] = 0 if parked else self._contype0[gs]
+        m.geom_conaffinity[gs] = 0 if parked else self._conaff0[gs]
+        bodies = [b for b in range(m.nbody) if self._body_root(b) == self.scene.instance_body[name]]
+        m.body_gravcomp[bodies] = 1.0 if parked else 0.0
+        # Parked objects are invisible too: every renderer would otherwise pay for their vertices.
+        m.geom_rgba[gs, 3] = 0.0 if parked else 1.0
+
+    def _body_root(self, b: int) -> int:
+        while self.model.body_parentid[b] != 0:
+            b = int(self.model.body_parentid[b])
+        return b
+
+    def _check_action(self, action) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (ACTION_DIM,):
+            raise ValueError(f"Action shape mismatch: expected ({ACTION_DIM},), found {a.shape}")
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.isfinite(a)).tolist()
+            raise ValueError(f"Action contains NaN or inf at indices {bad}: {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, action):
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        a = self._check_action(action)  # raises before anything changes
+        m, d = self.model, self.data
+        self.wrist_target = self.hand.integrate_wrist(self.wrist_target, a[:6])
+        self.finger_target = self.hand.finger_targets(a[6:])
+        self.hand.set_ctrl(d, self.wrist_target, self.finger_target)
+        mujoco.mj_step(m, d, nstep=self.n_substeps)
+        self.elapsed_steps += 1
+        if self.tools is not None:
+            self.tools.advance(self.cfg.control_dt)
+        was = self.scorer.info()["task_success"]
+        self._score()
+        info = self._info()
+        reward = float(info["task_success"] and not was)
+        terminated = bool(self.scorer.finished)
+        return self._obs(), reward, terminated, False, info
+
+    # --- scoring from physical state -----------------------------------------------------------------
+    def hand_contacts(self) -> set[str]:
+        """Instances the hand touches now."""
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return set()
+        g1 = d.contact.geom1[:n]
+        g2 = d.contact.geom2[:n]
+        h1, h2 = self._hand_geoms[g1], self._hand_geoms[g2]
+        other = np.where(h1, g2, g1)[h1 ^ h2]
+        idx = self._geom_inst_index[other]
+        return {self._inst_names[k] for k in np.unique(idx[idx >= 0])}
+
+    def _score(self) -> None:
+        d = self.data
+        touching = self.hand_contacts()
+        lifted, in_basket = set(), set()
+        bx, by = self.episode.basket_xy
+        margin = 0.005
+        for n in self.episode.placements:
+            b = self.scene.instance_body[n]
+            p = d.xpos[b]
+            if n in touching and p[2] > self.rest_z[n] + LIFT_COMMIT_DZ:
+                lifted.add(n)
+            if (abs(p[0] - bx) < BASKET_INNER_HALF - margin and abs(p[1] - by) < BASKET_INNER_HALF - margin
+                    and p[2] < BASKET_HEIGHT + 0.02 and n not in touching):
+                v = d.qvel[self._free_dof[n]:self._free_dof[n] + 3]
+                if np.linalg.norm(v) < 0.05:
+                    in_basket.add(n)
+        lids = {b: float(d.qpos[a]) for b, a in self._lid_qpos.items() if b in self.episode.placements}
+        self.scorer.update(lifted, lids, in_basket)
+
+    def _info(self) -> dict:
+        info = self.scorer.info()
+        stage = self.episode.stages[info["stage"]]
+        info["target_names"] = list(stage.targets)
+        info["candidate_names"] = list(stage.candidates)
+        info["instruction"] = self.episode.instruction
+        info["subtask"] = self.episode.subtask
+        return info
+
+    # --- observations --------------------------------------------------------------------------------
+    def render_rgb(self, camera: str = "head_rgb") -> np.ndarray:
+        """The head camera frame at the observation size, (H, W, 3) uint8."""
+        if self._renderer is None:
+            H, W = self.cfg.image_size
+            self._renderer = mujoco.Renderer(self.model, H, W)
+        self._renderer.update_scene(self.data, camera)
+        return self._renderer.render()
+
+    def _obs(self) -> dict:
+        obs = {
+            "rgb": self.render_rgb(),
+            "proprio": self.hand.proprio(self.data),
+            "instruction": self.episode.instruction,
+        }
+        if self.sensors:
+            for s in self.sensors:
+                obs[s] = self.tools.read(s, count=False)
+        return obs
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._view_renderer is None:
+            self._view_renderer = mujoco.Renderer(self.model, 480, 640)
+        self._view_renderer.update_scene(self.data, self.render_camera)
+        return self._view_renderer.render()
+
+    def close(self):
+        for r in (self._renderer, self._view_renderer):
+            if r is not None:
+                r.close()
+        self._renderer = self._view_renderer = None
+        if self.tools is not None:
+            self.tools.close()

@@ -1,0 +1,220 @@
+"""Privileged scripted experts: the project's teleoperation.
+
+The expert reads the hidden state (which drink is hot, which phone rings, which box is occupied) and the
+true object poses, then drives the hand through the same 18-D action interface a policy uses, as a queue
+of waypoints: each waypoint is a wrist target (x, y, z, yaw, pitch, roll), finger joint targets, and a
+number of control steps. Wrist actions move the target toward the waypoint at the interface's speed
+limit; finger actions are absolute.
+
+Two primitives cover every task:
+  * ``pick_place``: a top-down pinch (palm down, thumb opposing the fingers), lift, carry over the basket,
+    release. The squeeze axis is turned onto the object's narrow side.
+  * ``open_box``: fingers pointing down with the palm toward the box, curled under the lid's front tab,
+    then the hook point follows the lid's circular arc about its hinge.
+
+``noise`` adds Gaussian action noise (and small waypoint jitter) for demo diversity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from muse_envs.objects import BOX_OUTER
+from muse_envs.robot.hand import MAX_DPOS, MAX_DROT
+from muse_envs.scene.builder import BASKET_HEIGHT, WRIST_BASE
+
+# Finger shapes (12 joint targets, rad) in FINGER_JOINTS order.
+OPEN = np.array([1.83, -0.6, 0.0, 0.0, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2])
+CLOSED = np.array([1.83, 1.2, 1.2, 0.0, 1.7, 1.6, 1.7, 1.6, 1.7, 1.6, 1.7, 1.6])
+HOOK = np.array([0.3, 0.0, 0.0, 0.0, 0.9, 1.4, 0.9, 1.4, 0.9, 1.4, 0.9, 1.4])
+RELAXED = np.array([0.6, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
+SAFE_Z = 0.26  # wrist height (world) for transfers: clears boxes (14 cm) with a held object below
+
+
+@dataclass
+class Waypoint:
+    wrist: np.ndarray  # (6,) wrist joint target: x, y, z (relative to the wrist base), yaw, pitch, roll
+    fingers: np.ndarray  # (12,) rad
+    steps: int  # control steps to spend on this waypoint (at least)
+    tol: float = 0.004  # position tolerance (m) before moving on once steps have passed
+
+
+def _wrap(a: float) -> float:
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+class ScriptedExpert:
+    """A privileged expert for any MuseEnvs task (reads ``env.unwrapped``)."""
+
+    def __init__(self, env, noise: float = 0.0, seed: int | None = None):
+        self.env = env.unwrapped
+        self.noise = float(noise)
+        self.rng = np.random.default_rng(seed)
+        self._fk = mujoco.MjData(self.env.model)
+        self.queue: list[Waypoint] = []
+        self._step_in_wp = 0
+        self._stage_planned = -1
+
+    # --- forward kinematics helpers (privileged, on a private MjData) --------------------------------
+    def _offset(self, rot: np.ndarray, fingers: np.ndarray, sites: list[str]) -> np.ndarray:
+        """World vector from the wrist joint origin to the mean of ``sites`` for a wrist rotation/shape."""
+        env, d = self.env, self._fk
+        d.qpos[:] = 0
+        d.qpos[env.hand.qpos_adr[3:6]] = rot
+        d.qpos[env.hand.qpos_adr[6:]] = fingers
+        mujoco.mj_kinematics(env.model, d)
+        w = d.xpos[env.model.body("xhand/wrist").id]
+        pts = [d.site_xpos[env.model.site("xhand/" + s).id] for s in sites]
+        return np.mean(pts, axis=0) - w
+
+    def _wrist_for(self, point: np.ndarray, rot: np.ndarray, fingers: np.ndarray, sites: list[str]) -> np.ndarray:
+        """Wrist joint target that puts the hand point (mean of sites) at world ``point``."""
+        off = self._offset(rot, fingers, sites)
+        return np.concatenate([point - off - np.asarray(WRIST_BASE), rot])
+
+    # --- planning ------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.queue = []
+        self._step_in_wp = 0
+        self._stage_planned = -1
+
+    def _plan_stage(self) -> None:
+        env = self.env
+        ep = env.episode
+        k = env.scorer.stage
+        if k >= len(ep.stages):
+            self.queue = [Waypoint(env.wrist_target.copy(), RELAXED, 10)]
+            return
+        stage = ep.stages[k]
+        target = stage.targets[0]
+        if stage.name == "open_box":
+            self.queue = self._plan_open_box(target)
+        else:
+            self.queue = self._plan_pick_place(target)
+        self._stage_planned = k
+        self._step_in_wp = 0
+
+    def _body_pose(self, inst: str) -> tuple[np.ndarray, float]:
+        env = self.env
+        b = env.scene.instance_body[inst]
+        p = env.data.xpos[b].copy()
+        R = env.data.xmat[b].reshape(3, 3)
+        return p, float(np.arctan2(R[1, 0], R[0, 0]))
+
+    def _plan_pick_place(self, inst: str) -> list[Waypoint]:
+        env = self.env
+        spec = env.scene.slots[inst]
+        hint = spec.grasp
+        p, yaw_obj = self._body_pose(inst)
+        local = np.zeros(3)
+        if spec.name == "shovel":
+            local = np.array([-0.05, 0.0, 0.0])  # the handle's centre
+        c, s = np.cos(yaw_obj), np.sin(yaw_obj)
+        centre = p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
+        # Squeeze axis (world y at hand yaw 0) onto the object's narrow local axis; round objects: yaw 0.
+        if spec.name in ("can", "bottle", "tape", "apple"):
+            hand_yaw = 0.0
+        else:
+            axis_yaw = yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2
+            hand_yaw = _wrap(axis_yaw)
+            if hand_yaw > np.pi / 2:
+                hand_yaw -= np.pi
+            if hand_yaw < -np.pi / 2:
+                hand_yaw += np.pi
+        # Objects inside a box are picked with the squeeze across the box's short side (more room).
+        jit = self.rng.normal(0, 0.004 * (self.noise > 0), 3)
+        rot = np.array([hand_yaw, 0.0, 0.0])
+        grasp_pt = centre + np.array([0.0, 0.0, hint.height]) + jit
+        sites = ["thumb_tip", "middle_tip", "index_tip"]
+        shape = 0.55 * OPEN + 0.45 * CLOSED
+        w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
+        w_above = w_grasp.copy()
+        w_above[2] = max(w_grasp[2] + 0.12, SAFE_Z - WRIST_BASE[2])
+        close = OPEN + hint.close * (CLOSED - OPEN)
+        w_lift = w_grasp.copy()
+        w_lift[2] = SAFE_Z - WRIST_BASE[2] + 0.02
+        bx, by = env.episode.basket_xy
+        drop_pt = np.array([bx, by, BASKET_HEIGHT + 0.02 + hint.height + 0.03])
+        w_drop = self._wrist_for(drop_pt, rot, shape, sites)
+        w_over = w_drop.copy()
+        w_over[2] = w_lift[2]
+        w_drop[2] = max(w_drop[2], w_grasp[2] + 0.02)
+        return [
+            Waypoint(w_above, OPEN, 14),
+            Waypoint(w_grasp, OPEN, 10),
+            Waypoint(w_grasp, close, 10),
+            Waypoint(w_lift, close, 12),
+            Waypoint(w_over, close, 16),
+            Waypoint(w_drop, close, 6),
+            Waypoint(w_drop, OPEN, 8),
+            Waypoint(w_over, RELAXED, 8),
+        ]
+
+    def _plan_open_box(self, box: str) -> list[Waypoint]:
+        p, yaw = self._body_pose(box)
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2]
+        hinge = p + R @ np.array([0.0, hy, hz])
+        radius = 2 * hy + 0.012  # hinge to the tab's middle
+        # Fingers point down, palm toward the box (+y of the box): yaw the hand by pi, pitch 90 deg.
+        rot = np.array([_wrap(yaw + np.pi), 1.5, 0.0])
+        sites = ["index_tip", "middle_tip", "ring_tip"]
+        wps: list[Waypoint] = []
+        # Hook point: under the tab, 1 cm below it.
+        under = hinge + R @ np.array([0.0, -radius, -0.022])
+        front = under + R @ np.array([0.0, -0.06, 0.0])
+        w_front_hi = self._wrist_for(front + np.array([0, 0, 0.12]), rot, RELAXED, sites)
+        w_front = self._wrist_for(front, rot, RELAXED, sites)
+        w_under = self._wrist_for(under + R @ np.array([0.0, 0.0, 0.0]), rot, HOOK, sites)
+        wps += [Waypoint(w_front_hi, RELAXED, 14), Waypoint(w_front, RELAXED, 10),
+                Waypoint(w_front, HOOK, 6), Waypoint(w_under, HOOK, 8)]
+        # Follow the lid's arc about the hinge, hooking slightly inside the circle.
+        for ang in np.linspace(0.15, 1.75, 9):
+            pt = hinge + R @ np.array([0.0, -(radius - 0.005) * np.cos(ang), (radius - 0.005) * np.sin(ang) - 0.02])
+            wps.append(Waypoint(self._wrist_for(pt, rot, HOOK, sites), HOOK, 4, tol=0.01))
+        last = wps[-1].wrist.copy()
+        up = last.copy()
+        up[1] -= 0.08
+        up[2] = max(up[2], SAFE_Z - WRIST_BASE[2] + 0.05)
+        wps += [Waypoint(last, RELAXED, 4), Waypoint(up, RELAXED, 10)]
+        return wps
+
+    # --- acting --------------------------------------------------------------------------------------
+    def act(self, obs: dict | None = None) -> np.ndarray:
+        env = self.env
+        if self._stage_planned != env.scorer.stage or (not self.queue and not env.scorer.finished):
+            self._plan_stage()
+        wp = self.queue[0]
+        scale = np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3)
+        delta = (wp.wrist - env.wrist_target) / scale
+        a = np.concatenate([np.clip(delta, -1, 1), env.hand.finger_actions(wp.fingers)])
+        self._step_in_wp += 1
+        reached = np.linalg.norm(env.wrist_target[:3] - wp.wrist[:3]) < 1e-6 and \
+            np.linalg.norm(env.hand.wrist_qpos(env.data)[:3] - wp.wrist[:3]) < wp.tol
+        if self._step_in_wp >= wp.steps and (reached or self._step_in_wp >= wp.steps + 20):
+            if len(self.queue) > 1:
+                self.queue.pop(0)
+            self._step_in_wp = 0
+        if self.noise > 0:
+            a = a + self.rng.normal(0.0, self.noise, a.shape)
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def rollout(env, expert: ScriptedExpert, seed: int, max_steps: int | None = None, frames: list | None = None,
+            camera: str | None = None) -> dict:
+    """Run one expert episode; returns the final info. Optionally collects render frames."""
+    obs, info = env.reset(seed=seed)
+    expert.reset()
+    spec = getattr(env, "spec", None)
+    steps = max_steps or (spec.max_episode_steps if spec is not None and spec.max_episode_steps else 400)
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step(expert.act(obs))
+        if frames is not None:
+            frames.append(env.unwrapped.render_rgb(camera) if camera else env.render())
+        if term or trunc:
+            break
+    return info

@@ -1,0 +1,282 @@
+"""Object catalog: what the tasks draw from, and how each object is built in MJCF.
+
+Each :class:`ObjectSpec` carries the semantic facts a language grounder needs (name, category,
+synonyms, colours) and the physical facts the simulator and sensors need (size, mass, material of each
+geom). ``build(parent, name, rgba)`` adds the object as a body with its geoms under ``parent`` (a
+dm_control ``mjcf`` element); free joints are added by the scene.
+
+Sizes are real-world sizes (metres), masses in kg. Geom names are ``<instance>_<part>``; the scene keeps a
+geom -> material table so the thermal camera (emissivity), radar (reflectivity, wall loss) and microphone
+array (insertion loss of coverings) read the right physics for every surface.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+# Colour palettes: (colour word, rgba). Candidates within a scene draw their colours independently of the
+# hidden state, so colour never tells which one is hot, ringing or occupied.
+COLOURS: dict[str, tuple[float, float, float, float]] = {
+    "red": (0.78, 0.12, 0.12, 1.0),
+    "blue": (0.15, 0.3, 0.75, 1.0),
+    "green": (0.15, 0.6, 0.25, 1.0),
+    "yellow": (0.9, 0.8, 0.15, 1.0),
+    "orange": (0.92, 0.5, 0.1, 1.0),
+    "purple": (0.5, 0.2, 0.6, 1.0),
+    "white": (0.92, 0.92, 0.9, 1.0),
+    "grey": (0.55, 0.55, 0.57, 1.0),
+    "brown": (0.6, 0.42, 0.25, 1.0),
+    "black": (0.12, 0.12, 0.13, 1.0),
+    "pink": (0.9, 0.55, 0.65, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class GraspHint:
+    """How the privileged expert grasps this object top-down (palm down, fingers curling over it).
+
+    ``height``: height of the grasp point above the object's base (m); ``width_axis``: local axis ("x" or
+    "y") along which thumb and fingers squeeze (the narrow one); ``close``: finger flexion fraction at
+    closure (0 open, 1 fully flexed) - larger for thin objects.
+    """
+
+    height: float
+    width_axis: str = "y"
+    close: float = 0.75
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    name: str  # catalog key, e.g. "can"
+    category: str  # "drink", "covering", "phone", "box", "item", "distractor"
+    synonyms: tuple[str, ...]
+    colours: tuple[str, ...]  # allowed colour words (keys of COLOURS)
+    size: tuple[float, float, float]  # bounding box (x, y, z) in metres, resting on its base
+    mass: float  # kg
+    material: str  # dominant material (key of sensors.materials.MATERIALS)
+    builder: Callable[["ObjectSpec", object, str, tuple], dict[str, str]] = field(repr=False, compare=False)
+    graspable: bool = True
+    grasp: GraspHint | None = None
+    # Mean surface temperature offset from the liquid for drinks (mug/bottle walls read cooler, spec).
+    wall_offset_c: float = 0.0
+    # Newton-cooling time constant toward room temperature (s); spec: 90-104 min for a 355 ml can.
+    tau_s: float | None = None
+
+    @property
+    def words(self) -> tuple[str, ...]:
+        """All nouns that refer to this object (name + synonyms), for grounding descriptions."""
+        return (self.name.replace("_", " "), *self.synonyms)
+
+    def build(self, parent, instance: str, rgba: tuple) -> dict[str, str]:
+        """Add geoms for ``instance`` under ``parent``; returns {geom name: material}."""
+        return self.builder(self, parent, instance, rgba)
+
+
+# --------------------------------------------------------------------------------------------------
+# Builders. Each adds geoms (and child bodies for articulated objects) and returns geom -> material.
+# Collision geoms on graspable objects use condim 4 and friction ~1.0-1.2 (DESIGN.md grasp measurement).
+_GRIP = dict(condim=4, friction=[1.1, 0.02, 0.001], solref=[0.005, 1], solimp=[0.95, 0.99, 0.001])
+
+
+def _geom(body, name: str, mats: dict, material: str, **kw) -> None:
+    body.add("geom", name=name, **kw)
+    mats[name] = material
+
+
+def _build_can(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    r, h = 0.033, 0.122
+    mats: dict[str, str] = {}
+    # Printed body (mass carries the drink) and a bare-aluminium lid disc (reads near room temperature).
+    _geom(body, f"{inst}_body", mats, "printed_can", type="cylinder", size=[r, h / 2], pos=[0, 0, h / 2],
+          mass=spec.mass, rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_lid", mats, "bare_metal", type="cylinder", size=[r * 0.85, 0.0015],
+          pos=[0, 0, h + 0.0005], mass=0.002, rgba=[0.75, 0.75, 0.78, 1], contype=0, conaffinity=0)
+    return mats
+
+
+def _build_bottle(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    r, h = 0.032, 0.125
+    mats: dict[str, str] = {}
+    _geom(body, f"{inst}_body", mats, "glass_water", type="cylinder", size=[r, h / 2], pos=[0, 0, h / 2],
+          mass=spec.mass * 0.9, rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_neck", mats, "glass_water", type="cylinder", size=[0.019, 0.018],
+          pos=[0, 0, h + 0.018], mass=spec.mass * 0.08, rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_cap", mats, "plastic", type="cylinder", size=[0.02, 0.007], pos=[0, 0, h + 0.043],
+          mass=spec.mass * 0.02, rgba=[0.95, 0.95, 0.95, 1], **_GRIP)
+    return mats
+
+
+def _build_phone(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    _geom(body, f"{inst}_body", mats, "phone", type="box", size=[0.07, 0.034, 0.004], pos=[0, 0, 0.004],
+          mass=spec.mass, rgba=rgba, **_GRIP)
+    return mats
+
+
+def _build_tape(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    _geom(body, f"{inst}_roll", mats, "tape", type="cylinder", size=[0.045, 0.024], pos=[0, 0, 0.024],
+          mass=spec.mass, rgba=rgba, **_GRIP)
+    # The cardboard core seen from above (visual only).
+    _geom(body, f"{inst}_core", mats, "cardboard", type="cylinder", size=[0.026, 0.0005],
+          pos=[0, 0, 0.0485], rgba=[0.55, 0.4, 0.25, 1], contype=0, conaffinity=0, mass=0.001)
+    return mats
+
+
+def _build_shovel(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A garden hand trowel lying flat: wooden handle along -x, metal blade along +x."""
+    mats: dict[str, str] = {}
+    _geom(body, f"{inst}_handle", mats, "wood", type="capsule", size=[0.015, 0.045],
+          pos=[-0.05, 0, 0.015], euler=[0, 1.5708, 0], mass=spec.mass * 0.45, rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_neck", mats, "bare_metal", type="cylinder", size=[0.006, 0.012],
+          pos=[0.005, 0, 0.012], euler=[0, 1.5708, 0], mass=spec.mass * 0.05, rgba=[0.6, 0.6, 0.62, 1])
+    _geom(body, f"{inst}_blade", mats, "bare_metal", type="box", size=[0.04, 0.03, 0.003],
+          pos=[0.055, 0, 0.006], mass=spec.mass * 0.5, rgba=[0.62, 0.63, 0.66, 1], **_GRIP)
+    return mats
+
+
+def _build_block(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    s = spec.size[0] / 2
+    _geom(body, f"{inst}_body", mats, spec.material, type="box", size=[s, spec.size[1] / 2, spec.size[2] / 2],
+          pos=[0, 0, spec.size[2] / 2], mass=spec.mass, rgba=rgba, **_GRIP)
+    return mats
+
+
+def _build_apple(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    _geom(body, f"{inst}_body", mats, "glass_water", type="sphere", size=[0.037], pos=[0, 0, 0.037],
+          mass=spec.mass, rgba=rgba, **_GRIP)
+    return mats
+
+
+# Articulated coverings. A crumpled towel is modelled as a thick folded centre (what a hand pinches)
+# with hinged flaps that drape to the table; clothes add two long sleeves. Flaps are light plates on
+# damped, slightly stiff hinges so they hang and swing like cloth when lifted.
+_FLAP_JOINT = dict(type="hinge", damping=0.004, stiffness=0.01, armature=0.0002, frictionloss=0.0005)
+
+
+def _add_flap(body, inst: str, mats: dict, side: str, edge: tuple, axis: tuple, half: tuple, rgba,
+              rng_deg: float = 95.0) -> None:
+    """A flap hinged on the edge of ``body``; it extends away from the centre along ``edge``'s sign."""
+    ex, ey = edge
+    flap = body.add("body", name=f"{inst}_{side}", pos=[ex, ey, 0.0])
+    lim = np.deg2rad(rng_deg)
+    # The flap droops downward: positive rotation about the axis must move the flap's free end down.
+    flap.add("joint", name=f"{inst}_{side}_hinge", axis=list(axis), range=[-0.35, lim], **_FLAP_JOINT)
+    off = [np.sign(ex) * half[0] if ex else 0.0, np.sign(ey) * half[1] if ey else 0.0, 0.0]
+    _geom(flap, f"{inst}_{side}_geom", mats, "cotton", type="box", size=list(half), pos=off, mass=0.012,
+          rgba=rgba, **_GRIP)
+
+
+def _build_towel(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    cx, cy, cz = 0.05, 0.04, 0.0125  # folded centre half sizes: 10 x 8 x 2.5 cm
+    _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
+          mass=spec.mass - 0.024, rgba=rgba, **_GRIP)
+    hinge_z = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.003])
+    _add_flap(hinge_z, inst, mats, "flap_l", (-cx, 0.0), (0, -1, 0), (0.04, cy + 0.012, 0.003), rgba)
+    _add_flap(hinge_z, inst, mats, "flap_r", (cx, 0.0), (0, 1, 0), (0.04, cy + 0.012, 0.003), rgba)
+    return mats
+
+
+def _build_clothes(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    cx, cy, cz = 0.05, 0.045, 0.014
+    _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
+          mass=spec.mass - 0.048, rgba=rgba, **_GRIP)
+    mount = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.003])
+    _add_flap(mount, inst, mats, "sleeve_l", (-cx, 0.02), (0, -1, 0), (0.05, 0.018, 0.003), rgba)
+    _add_flap(mount, inst, mats, "sleeve_r", (cx, 0.02), (0, 1, 0), (0.05, 0.018, 0.003), rgba)
+    _add_flap(mount, inst, mats, "hem_l", (-cx, -0.025), (0, -1, 0), (0.035, 0.02, 0.003), rgba)
+    _add_flap(mount, inst, mats, "hem_r", (cx, -0.025), (0, 1, 0), (0.035, 0.02, 0.003), rgba)
+    return mats
+
+
+# Cardboard box with a hinged lid. Outer 16 x 22 x 14 cm, 5 mm walls: a standing 355 ml can fits inside
+# with the lid closed. The lid hinges on the back (+y) top edge and has a front tab that overhangs the
+# front wall by 2 cm, which is what a hand hooks to lift it.
+BOX_OUTER = (0.16, 0.22, 0.14)
+BOX_WALL = 0.005
+LID_HINGE = "lid_hinge"
+
+
+def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    mats: dict[str, str] = {}
+    hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2] / 2
+    w = BOX_WALL / 2
+    wall = dict(type="box", rgba=rgba, condim=3, friction=[0.8, 0.01, 0.001])
+    m = (spec.mass - 0.05) / 5
+    _geom(body, f"{inst}_bottom", mats, "cardboard", size=[hx, hy, w], pos=[0, 0, w], mass=m, **wall)
+    _geom(body, f"{inst}_front", mats, "cardboard", size=[hx, w, hz], pos=[0, -hy + w, hz], mass=m, **wall)
+    _geom(body, f"{inst}_back", mats, "cardboard", size=[hx, w, hz], pos=[0, hy - w, hz], mass=m, **wall)
+    _geom(body, f"{inst}_left", mats, "cardboard", size=[w, hy - 2 * w, hz], pos=[-hx + w, 0, hz], mass=m,
+          **wall)
+    _geom(body, f"{inst}_right", mats, "cardboard", size=[w, hy - 2 * w, hz], pos=[hx - w, 0, hz], mass=m,
+          **wall)
+    lid = body.add("body", name=f"{inst}_lid", pos=[0, hy, 2 * hz])
+    # Rotation about -x lifts the front edge (at -y) upward. frictionloss keeps the lid where it is left,
+    # as a creased cardboard hinge does; the limit stops it lying flat behind the box.
+    lid.add("joint", name=f"{inst}_{LID_HINGE}", type="hinge", axis=[-1, 0, 0], range=[0, 2.1],
+            damping=0.02, frictionloss=0.015, armature=0.0005)
+    _geom(lid, f"{inst}_lid_top", mats, "cardboard", size=[hx + 0.002, hy, w], pos=[0, -hy, w], mass=0.035,
+          **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
+    _geom(lid, f"{inst}_lid_tab", mats, "cardboard", size=[0.035, 0.012, w], pos=[0, -2 * hy - 0.01, w],
+          mass=0.005, **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
+    _geom(lid, f"{inst}_lid_lip", mats, "cardboard", size=[hx + 0.002, w, 0.012], pos=[0, -2 * hy + w, -0.01],
+          mass=0.01, **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
+    return mats
+
+
+CATALOG: dict[str, ObjectSpec] = {}
+
+
+def _register(spec: ObjectSpec) -> ObjectSpec:
+    CATALOG[spec.name] = spec
+    return spec
+
+
+_register(ObjectSpec("can", "drink", ("soda can", "drink", "beverage", "soda", "drinks"),
+                     ("red", "blue", "green", "grey", "orange"), (0.066, 0.066, 0.122),
+                     0.35, "printed_can", _build_can, grasp=GraspHint(height=0.095, close=0.72),
+                     tau_s=97 * 60.0))
+_register(ObjectSpec("bottle", "drink", ("juice bottle", "drink", "beverage", "drinks"),
+                     ("green", "orange", "brown", "blue"), (0.064, 0.064, 0.175), 0.35, "glass_water",
+                     _build_bottle, grasp=GraspHint(height=0.11, close=0.72), wall_offset_c=-1.0,
+                     tau_s=85 * 60.0))
+_register(ObjectSpec("phone", "phone", ("mobile phone", "smartphone", "cellphone"), ("black", "white", "grey"),
+                     (0.14, 0.068, 0.008), 0.18, "phone", _build_phone, graspable=False))
+_register(ObjectSpec("towel", "covering", ("cloth", "towels", "hand towel", "covering", "coverings"),
+                     ("red", "blue", "green", "yellow", "white", "pink", "purple"), (0.26, 0.104, 0.025),
+                     0.09, "cotton_folded", _build_towel, grasp=GraspHint(height=0.012, close=0.9)))
+_register(ObjectSpec("clothes", "covering", ("shirt", "t-shirt", "garment", "clothing", "covering", "coverings"),
+                     ("red", "blue", "green", "yellow", "white", "grey", "purple"), (0.3, 0.13, 0.028),
+                     0.12, "cotton_folded", _build_clothes, grasp=GraspHint(height=0.014, close=0.9)))
+_register(ObjectSpec("box", "box", ("cardboard box", "boxes", "carton"), ("brown",), BOX_OUTER, 0.3,
+                     "cardboard", _build_box, graspable=False))
+_register(ObjectSpec("tape", "item", ("tape roll", "roll of tape", "duct tape"), ("grey", "black", "blue"),
+                     (0.09, 0.09, 0.048), 0.12, "tape", _build_tape, grasp=GraspHint(height=0.03, close=0.8)))
+_register(ObjectSpec("shovel", "item", ("trowel", "garden shovel", "hand shovel"), ("red", "green", "brown"),
+                     (0.2, 0.06, 0.03), 0.15, "wood", _build_shovel,
+                     grasp=GraspHint(height=0.015, width_axis="y", close=0.95)))
+_register(ObjectSpec("block", "distractor", ("toy block", "cube", "wooden block"), ("red", "blue", "yellow",
+                     "green"), (0.05, 0.05, 0.05), 0.06, "wood", _build_block,
+                     grasp=GraspHint(height=0.03, close=0.85)))
+_register(ObjectSpec("sponge", "distractor", ("kitchen sponge",), ("yellow", "green", "pink"),
+                     (0.09, 0.06, 0.03), 0.02, "foam", _build_block, grasp=GraspHint(height=0.02, close=0.9)))
+_register(ObjectSpec("apple", "distractor", ("fruit",), ("red", "green"), (0.074, 0.074, 0.074), 0.18,
+                     "glass_water", _build_apple, grasp=GraspHint(height=0.05, close=0.8)))
+
+
+def spec(name: str) -> ObjectSpec:
+    try:
+        return CATALOG[name]
+    except KeyError:
+        raise KeyError(f"unknown catalog object {name!r}; known: {sorted(CATALOG)}") from None
+
+
+def by_category(category: str) -> list[ObjectSpec]:
+    return [s for s in CATALOG.values() if s.category == category]

@@ -1,0 +1,193 @@
+"""Task hooks, episode description, hidden physical state, and the paper's scoring.
+
+A task is a short list of hooks (ManiSkill/dm_control style):
+  ``slots()``            the objects its scenes may contain (instance -> catalog name), fixed per env;
+  ``sample(rng)``        an :class:`Episode`: placements, instruction, stages, candidates, targets and the
+                         hidden physical state the sensors read (temperatures, sound sources, box contents);
+scoring is separate from reward and shared by all tasks (:class:`Scorer`), following DESIGN.md:
+  - sensing success: the first object the hand commits to (lifts, or whose lid it opens) is a target;
+  - manipulation success: the manipulation is completed on the object it committed to;
+  - task success: every stage sensed right and manipulated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Scoring thresholds (metres / radians), documented once here.
+LIFT_COMMIT_DZ = 0.03  # an object raised 3 cm above its resting height while the hand touches it is "lifted"
+LID_COMMIT_ANGLE = 0.25  # a lid raised ~15 deg counts as the hand committing to that box
+LID_OPEN_ANGLE = 1.2  # ~70 deg: the lid is open (the contents are reachable from above)
+
+
+@dataclass
+class SoundSource:
+    """A sound source in the scene: a ringing phone (or a distractor source) bound to a body."""
+
+    instance: str
+    kind: str = "ringtone"  # the acoustic renderer turns this into a spectrum
+    level_db: float = 80.0  # dB SPL at 1 m while ringing
+    period_s: float = 4.0  # pulsed every 3-5 s (spec)
+    on_s: float = 2.0
+    start_s: float = 0.0  # the call arrives when the episode starts
+
+
+@dataclass
+class HiddenState:
+    """What the non-visual sensors measure and RGB cannot show."""
+
+    room_temp_c: float = 22.0
+    temperature_c: dict[str, float] = field(default_factory=dict)  # instance -> surface temperature
+    liquid_temp_c: dict[str, float] = field(default_factory=dict)  # drinks: liquid temperature
+    sound_sources: list[SoundSource] = field(default_factory=list)
+    covering_over: dict[str, str] = field(default_factory=dict)  # covering instance -> covered instance
+    box_contents: dict[str, list[str]] = field(default_factory=dict)  # box instance -> items inside
+    temperature_class: dict[str, str] = field(default_factory=dict)  # drinks: "hot" / "cold" / "room"
+
+
+@dataclass
+class Placement:
+    pos: tuple[float, float, float]
+    yaw: float = 0.0
+
+
+@dataclass
+class Stage:
+    """One sensing + manipulation step of an instruction."""
+
+    name: str  # "pick_place" or "open_box"
+    modality: str  # "thermal", "acoustic", "mmwave" or "rgb"
+    candidates: list[str]  # instances the target is chosen among
+    targets: list[str]  # instances that satisfy this stage
+
+
+@dataclass
+class Episode:
+    task: str
+    subtask: str
+    instruction: str
+    placements: dict[str, Placement]
+    stages: list[Stage]
+    hidden: HiddenState
+    distractors: list[str] = field(default_factory=list)
+    basket_xy: tuple[float, float] = (0.0, -0.15)
+
+    @property
+    def active(self) -> list[str]:
+        return list(self.placements)
+
+
+@dataclass
+class StageResult:
+    name: str
+    modality: str
+    committed: str | None = None
+    sensing: bool = False
+    manipulation: bool = False
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "modality": self.modality, "committed": self.committed,
+                "sensing_success": self.sensing, "manipulation_success": self.manipulation}
+
+
+class Scorer:
+    """Tracks commitments and completions stage by stage from the physical state after each step."""
+
+    def __init__(self, episode: Episode):
+        self.episode = episode
+        self.results = [StageResult(s.name, s.modality) for s in episode.stages]
+        self.stage = 0
+        self.done_objects: set[str] = set()  # objects already handled in earlier stages
+
+    @property
+    def finished(self) -> bool:
+        return self.stage >= len(self.results)
+
+    def update(self, lifted: set[str], lid_angle: dict[str, float], in_basket: set[str]) -> None:
+        """Advance the scoring with this step's observations of the world.
+
+        lifted: instances currently raised by the hand; lid_angle: box -> lid angle (rad);
+        in_basket: instances resting in the basket, released.
+        """
+        while not self.finished:
+            stage = self.episode.stages[self.stage]
+            res = self.results[self.stage]
+            if res.committed is None:
+                events = [b for b, a in lid_angle.items() if a > LID_COMMIT_ANGLE and b not in self.done_objects]
+                events += [o for o in sorted(lifted) if o not in self.done_objects]
+                if not events:
+                    return
+                # Prefer an event of this stage's own kind when two happen in the same step.
+                own = [e for e in events if (e in lid_angle) == (stage.name == "open_box")]
+                res.committed = (own or events)[0]
+                res.sensing = res.committed in stage.targets
+            obj = res.committed
+            if obj in lid_angle:
+                complete = lid_angle[obj] >= LID_OPEN_ANGLE
+            else:
+                complete = obj in in_basket
+            # A lid opened in a pick stage (or an object lifted in an open stage) completes nothing.
+            if complete and ((obj in lid_angle) == (stage.name == "open_box")):
+                res.manipulation = True
+                self.done_objects.add(obj)
+                self.stage += 1
+                continue
+            if complete:
+                # The committed action finished but it was the wrong kind for this stage: the stage failed.
+                self.done_objects.add(obj)
+                self.stage += 1
+                continue
+            return
+
+    def info(self) -> dict:
+        sensing = all(r.sensing for r in self.results)
+        manip = all(r.manipulation for r in self.results)
+        task = all(r.sensing and r.manipulation for r in self.results)
+        return {
+            "sensing_success": bool(sensing),
+            "manipulation_success": bool(manip),
+            "task_success": bool(task),
+            "score": 0.5 * float(sensing) + 0.5 * float(manip),
+            "stage": min(self.stage, len(self.results) - 1),
+            "stage_name": self.episode.stages[min(self.stage, len(self.results) - 1)].name,
+            "stage_results": [r.as_dict() for r in self.results],
+        }
+
+
+class Task:
+    """Base class. Subclasses set the class attributes and implement ``slots`` and ``sample``."""
+
+    name: str = ""
+    modality: str = "rgb"
+    max_episode_steps: int = 300
+    subtasks: tuple[str, ...] = ()
+
+    def __init__(self, subtask: str | None = None, n_candidates: int | None = None,
+                 n_distractors: int | None = None):
+        if subtask is not None and subtask not in self.subtasks:
+            raise ValueError(f"{self.name}: unknown subtask {subtask!r}; choose one of {self.subtasks}")
+        if n_candidates is not None and n_candidates not in (2, 3):
+            raise ValueError(f"{self.name}: n_candidates must be 2 or 3, got {n_candidates}")
+        if n_distractors is not None and not 0 <= n_distractors <= 2:
+            raise ValueError(f"{self.name}: n_distractors must be 0..2, got {n_distractors}")
+        self.subtask = subtask
+        self.n_candidates = n_candidates
+        self.n_distractors = n_distractors
+
+    def slots(self) -> dict[str, str]:
+        raise NotImplementedError
+
+    def sample(self, rng: np.random.Generator) -> Episode:
+        raise NotImplementedError
+
+    # helpers for subclasses -------------------------------------------------------------------------
+    def _pick_subtask(self, rng: np.random.Generator) -> str:
+        return self.subtask if self.subtask is not None else str(rng.choice(self.subtasks))
+
+    def _count(self, rng: np.random.Generator) -> int:
+        return self.n_candidates if self.n_candidates is not None else int(rng.integers(2, 4))
+
+    def _n_distractors(self, rng: np.random.Generator) -> int:
+        return self.n_distractors if self.n_distractors is not None else int(rng.integers(0, 3))
