@@ -53,16 +53,19 @@ class SensorPose:
         if rotation.shape != (3, 3):
             raise ValueError(f"SensorPose.rotation must have shape (3, 3), got {np.shape(self.rotation)}")
         err = np.abs(rotation.T @ rotation - np.eye(3)).max()
-        if err > 1e-6 or np.linalg.det(rotation) < 0:
-            raise ValueError(f"SensorPose.rotation must be a proper rotation (orthonormal, det +1); "
-                             f"|R^T R - I| = {err:.2e}, det = {np.linalg.det(rotation):.3f}")
+        # (right, up, forward) is a LEFT-handed triple (a camera's x, y, -z), so det = -1. A det of +1
+        # means one axis is flipped, which would mirror the heatmap: refuse it.
+        if err > 1e-6 or np.linalg.det(rotation) > 0:
+            raise ValueError(f"SensorPose.rotation must be orthonormal with columns (right, up, forward), "
+                             f"det -1 (e.g. MuJoCo camera x, y, -z); got |R^T R - I| = {err:.2e}, "
+                             f"det = {np.linalg.det(rotation):+.3f}")
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "rotation", rotation)
 
     @classmethod
     def look_at(cls, origin: np.ndarray, target: np.ndarray,
                 world_up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> SensorPose:
-        """Pose at ``origin`` looking at ``target``, right-handed, with no roll about the boresight."""
+        """Pose at ``origin`` looking at ``target`` with up towards ``world_up`` (no roll about the boresight)."""
         origin = np.asarray(origin, dtype=np.float64)
         forward = np.asarray(target, dtype=np.float64) - origin
         forward /= np.linalg.norm(forward)

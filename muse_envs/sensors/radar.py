@@ -175,17 +175,28 @@ class Scatterers:
 
 
 def surface_scatterers(points: np.ndarray, normals: np.ndarray, areas: np.ndarray, rel_db: float,
-                       phase_seed: int, two_way_loss_db: float | np.ndarray = 0.0) -> Scatterers:
-    """Diffuse-surface scatterers: amplitude 10^(rel_db/20) sqrt(area / REF_AREA_M2) e^{j psi}.
+                       phase_seed: int, two_way_loss_db: float | np.ndarray = 0.0,
+                       geom_area_m2: float | None = None) -> Scatterers:
+    """Diffuse-surface scatterers: amplitude 10^(rel_db/20) sqrt(area / A_norm) e^{j psi}.
 
-    ``rel_db`` is the material's ``radar_rel_db`` (echo per unit projected area relative to metal, the
-    spec's relative levels). Each point gets a fixed random phase psi drawn from ``phase_seed`` (spec:
-    random-phase clutter), so the echo POWER of a surface adds up by area; modelling the coherent
-    specular glint would need lambda/4 = 1.25 mm sampling. Use one seed per object so its set is fixed.
+    ``rel_db`` is the material's ``radar_rel_db``. The spec's relative levels are OBJECT echoes ("metal can
+    = 0 dB, water-filled bottle -5, tape roll -12, cardboard wall -16"), so for a finite geom pass its
+    total surface area ``geom_area_m2``: A_norm = geom_area_m2 / 4, the geom's mean projected area
+    (Cauchy's formula for convex bodies), which makes the lit scatterers of the geom sum (over views, on
+    average) to exactly rel_db. For an extended surface (the table top) leave it None: A_norm =
+    REF_AREA_M2, i.e. a patch with the reference can's projected area echoes at rel_db. The two agree for
+    the reference can itself (its area / 4 = 0.0080 m^2 = REF_AREA_M2).
+
+    Each point gets a fixed random phase psi drawn from ``phase_seed`` (spec: random-phase clutter), so
+    echo POWER adds up by area; modelling the coherent specular glint would need lambda/4 = 1.25 mm
+    sampling. Use one seed per object so its scatterer set is fixed.
     """
     areas = np.asarray(areas, dtype=np.float64)
+    a_norm = REF_AREA_M2 if geom_area_m2 is None else geom_area_m2 / 4
+    if not a_norm > 0:
+        raise ValueError(f"surface_scatterers: geom_area_m2 must be > 0, got {geom_area_m2!r}")
     psi = 2 * np.pi * np.random.default_rng(phase_seed).random(len(areas))
-    amp = 10 ** (rel_db / 20) * np.sqrt(areas / REF_AREA_M2) * np.exp(1j * psi)
+    amp = 10 ** (rel_db / 20) * np.sqrt(areas / a_norm) * np.exp(1j * psi)
     return Scatterers(points, normals, amp, two_way_loss_db)
 
 
@@ -314,14 +325,22 @@ class MmWaveRadar:
         if noise:
             if rng is None:
                 raise ValueError("range_profiles(noise=True) needs an rng; pass noise=False for a clean profile")
-            w = rng.standard_normal((2, len(self.range_bins), 16)).astype(np.float32)
-            out += self._noise_chol @ (w[0] + 1j * w[1])
+            out += self._noise(rng)
         return out
 
+    def _noise(self, rng: np.random.Generator) -> np.ndarray:
+        """(B, 16) complex64 thermal noise of one frame in the gated bins."""
+        w = rng.standard_normal((2, len(self.range_bins), 16)).astype(np.float32)
+        return self._noise_chol @ (w[0] + 1j * w[1])
+
     def capture_background(self, scatterers: Scatterers, pose: SensorPose, rng: np.random.Generator) -> np.ndarray:
-        """(B, 16) complex64 mean of ``config.background_frames`` captures of an empty scene (the table)."""
-        frames = [self.range_profiles(scatterers, pose, rng) for _ in range(self.config.background_frames)]
-        return np.mean(frames, axis=0).astype(np.complex64)
+        """(B, 16) complex64 empty-scene capture: the mean of ``config.background_frames`` frames.
+
+        Drawn in one go as the clean profile plus noise of 1/n the power, which is exactly the
+        distribution of an n-frame mean of a static scene (and n times cheaper).
+        """
+        clean = self.range_profiles(scatterers, pose, None, noise=False)
+        return clean + self._noise(rng) * np.float32(1 / np.sqrt(self.config.background_frames))
 
     def heatmap_db(self, profiles: np.ndarray, grid: SensorGrid | None = None) -> np.ndarray:
         """(H, W) float32 dB re the reference can at ref_range_m: delay-and-sum per bin, combined."""
