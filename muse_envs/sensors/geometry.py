@@ -151,18 +151,19 @@ def segments_cross_boxes(origin: np.ndarray, points: np.ndarray, box_centers: np
     half = np.asarray(box_half_sizes, dtype=np.float64).reshape(-1, 3)
     if not len(c) == len(rot) == len(half):
         raise ValueError(f"box arrays disagree: {len(c)} centres, {len(rot)} rotations, {len(half)} half-sizes")
-    o_l = np.einsum("mi,mij->mj", o - c, rot)  # (M, 3) origin in each box frame
-    p_l = np.einsum("nmi,mij->nmj", p[:, None, :] - c[None], rot)  # (N, M, 3)
-    d = p_l - o_l  # (N, M, 3) segment direction, t in [0, 1]
+    rot_all = rot.transpose(1, 0, 2).reshape(3, -1)  # (3, 3M): every box frame in one matrix product
+    shift = np.einsum("mi,mij->mj", c, rot)  # (M, 3) box centres in their own frames
+    o_l = (o @ rot_all).reshape(-1, 3) - shift  # (M, 3) origin in each box frame
+    d = (p @ rot_all).reshape(len(p), -1, 3) - shift - o_l  # (N, M, 3) segment direction, t in [0, 1]
     h = np.maximum(half - inset_m, 0.0)  # (M, 3)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (-h - o_l) / d
-        t2 = (h - o_l) / d
     parallel = np.abs(d) < 1e-15
-    outside_slab = np.abs(o_l)[None] > h[None]  # (1, M, 3) broadcast over points
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(parallel, 1.0, d)
+        t1, t2 = (-h - o_l) * inv, (h - o_l) * inv
+    outside_slab = np.broadcast_to(np.abs(o_l) > h, d.shape)  # a parallel axis outside its slab never hits
     lo = np.where(parallel, np.where(outside_slab, np.inf, -np.inf), np.minimum(t1, t2))
     hi = np.where(parallel, np.where(outside_slab, -np.inf, np.inf), np.maximum(t1, t2))
     t_in, t_out = lo.max(axis=2), hi.min(axis=2)  # (N, M)
     hits = (t_in <= t_out) & (t_out > 0.0) & (t_in < 1.0)
-    on_or_in = np.all(np.abs(p_l) <= half[None] + inset_m, axis=2)  # (N, M)
+    on_or_in = np.all(np.abs(d + o_l) <= half + inset_m, axis=2)  # (N, M): the point lies on or in box m
     return hits & ~on_or_in
