@@ -23,9 +23,10 @@ channels) and t = T/2 + u, X = sum_p K_p(B taubar_s - m) C_p[s, k] with
     C_p    = A exp(j [-2 pi f_c tau + pi S tau^2 + pi B taubar]) (-j 2 pi B D)^p / p!
 
 i.e. the exact carrier phase per channel and a Taylor series in the tiny per-channel change of beat
-frequency (|B D| <= 0.25 of a range bin at table range, so |2 pi B D u / T| <= 0.8 rad; three terms leave
-< 1e-2 relative error, checked against brute-force synthesis of the samples in tests/sensors/test_radar.py).
-The cost is three (bins x S) @ (S x 16) matrix products instead of S x 16 x N samples.
+frequency (|B D| <= 0.25 of a range bin at table range, so |2 pi B D u / T| <= 0.8 rad). Against brute-force
+synthesis of every sample (tests/sensors/test_radar.py) the relative error is 2.7 % with the 0th term only,
+0.39 % with terms 0-1 and 0.38 % with 0-2 (the rest is float32 and the kernel table), so we keep 0-1. The
+cost is two (bins x S) @ (S x 16) matrix products instead of S x 16 x N samples.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ C_M_S = 299_792_458.0  # speed of light, m/s
 # = 1) the lit half of a metal cylinder sums to exactly its projected area, so a metal surface of this
 # projected area has total echo power 1: the spec's "metal can = 0 dB" reference.
 REF_AREA_M2 = 0.066 * 0.122
-TAYLOR_ORDER = 2  # beat-frequency Taylor terms 0..2 (see the module docstring)
+TAYLOR_ORDER = 1  # beat-frequency Taylor terms 0..1 (see the module docstring)
 KERNEL_OVERSAMPLE = 256  # range-kernel table samples per bin: nearest-sample phase error <= pi/512 rad
 
 
