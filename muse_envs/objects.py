@@ -38,14 +38,16 @@ COLOURS: dict[str, tuple[float, float, float, float]] = {
 class GraspHint:
     """How the privileged expert grasps this object top-down (palm down, fingers curling over it).
 
-    ``height``: height of the grasp point above the object's base (m); ``width_axis``: local axis ("x" or
-    "y") along which thumb and fingers squeeze (the narrow one); ``close``: finger flexion fraction at
-    closure (0 open, 1 fully flexed) - larger for thin objects.
+    ``height``: height of the grasp point above the object's base (m); objects lower than 5 cm get the
+    low pinch (thumb set beside the object first). ``width_axis``: local axis ("x" or "y") along which
+    thumb and fingers squeeze (the narrow one); ``close``: finger flexion fraction at closure (0 open,
+    1 fully flexed); ``width``: the object's extent along the squeeze axis.
     """
 
     height: float
     width_axis: str = "y"
     close: float = 0.75
+    width: float = 0.06  # extent along the squeeze axis (m)
 
 
 @dataclass(frozen=True)
@@ -251,24 +253,24 @@ _register(ObjectSpec("phone", "phone", ("mobile phone", "smartphone", "cellphone
                      (0.14, 0.068, 0.008), 0.18, "phone", _build_phone, graspable=False))
 _register(ObjectSpec("towel", "covering", ("cloth", "towels", "hand towel", "covering", "coverings"),
                      ("red", "blue", "green", "yellow", "white", "pink", "purple"), (0.26, 0.104, 0.025),
-                     0.09, "cotton_folded", _build_towel, grasp=GraspHint(height=0.012, close=0.9)))
+                     0.09, "cotton_folded", _build_towel, grasp=GraspHint(height=0.012, close=0.9, width=0.08)))
 _register(ObjectSpec("clothes", "covering", ("shirt", "t-shirt", "garment", "clothing", "covering", "coverings"),
                      ("red", "blue", "green", "yellow", "white", "grey", "purple"), (0.3, 0.13, 0.028),
-                     0.12, "cotton_folded", _build_clothes, grasp=GraspHint(height=0.014, close=0.9)))
+                     0.12, "cotton_folded", _build_clothes, grasp=GraspHint(height=0.014, close=0.9, width=0.09)))
 _register(ObjectSpec("box", "box", ("cardboard box", "boxes", "carton"), ("brown",), BOX_OUTER, 0.3,
                      "cardboard", _build_box, graspable=False))
 _register(ObjectSpec("tape", "item", ("tape roll", "roll of tape", "duct tape"), ("grey", "black", "blue"),
-                     (0.09, 0.09, 0.048), 0.12, "tape", _build_tape, grasp=GraspHint(height=0.03, close=0.8)))
+                     (0.09, 0.09, 0.048), 0.12, "tape", _build_tape, grasp=GraspHint(height=0.03, close=0.8, width=0.09)))
 _register(ObjectSpec("shovel", "item", ("trowel", "garden shovel", "hand shovel"), ("red", "green", "brown"),
                      (0.2, 0.06, 0.03), 0.15, "wood", _build_shovel,
-                     grasp=GraspHint(height=0.015, width_axis="y", close=0.95)))
+                     grasp=GraspHint(height=0.015, width_axis="y", close=0.95, width=0.03)))
 _register(ObjectSpec("block", "distractor", ("toy block", "cube", "wooden block"), ("red", "blue", "yellow",
                      "green"), (0.05, 0.05, 0.05), 0.06, "wood", _build_block,
-                     grasp=GraspHint(height=0.03, close=0.85)))
+                     grasp=GraspHint(height=0.03, close=0.85, width=0.05)))
 _register(ObjectSpec("sponge", "distractor", ("kitchen sponge",), ("yellow", "green", "pink"),
-                     (0.09, 0.06, 0.03), 0.02, "foam", _build_block, grasp=GraspHint(height=0.02, close=0.9)))
+                     (0.09, 0.06, 0.03), 0.02, "foam", _build_block, grasp=GraspHint(height=0.02, close=0.9, width=0.06)))
 _register(ObjectSpec("apple", "distractor", ("fruit",), ("red", "green"), (0.074, 0.074, 0.074), 0.18,
-                     "glass_water", _build_apple, grasp=GraspHint(height=0.05, close=0.8)))
+                     "glass_water", _build_apple, grasp=GraspHint(height=0.045, close=0.8, width=0.074)))
 
 
 def spec(name: str) -> ObjectSpec:

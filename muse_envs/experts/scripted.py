@@ -30,6 +30,11 @@ from muse_envs.scene.builder import BASKET_HEIGHT, WRIST_BASE
 OPEN = np.array([1.83, -0.6, 0.0, 0.0, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2])
 CLOSED = np.array([1.83, 1.2, 1.2, 0.0, 1.7, 1.6, 1.7, 1.6, 1.7, 1.6, 1.7, 1.6])
 HOOK = np.array([0.3, 0.0, 0.0, 0.0, 0.9, 1.4, 0.9, 1.4, 0.9, 1.4, 0.9, 1.4])
+OPEN_LOW = np.array([1.83, 0.4, 0.3, 0.0, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2])
+CLOSED_LOW = np.array([1.83, 0.75, 0.6, 0.0, 1.75, 1.7, 1.75, 1.7, 1.75, 1.7, 1.75, 1.7])
+LOW_PITCH = 0.7  # fingers tilted down: brings the fingertips level with the long thumb's tip
+LOW_GAP = 0.02  # thumb tip this far from the object's near side before closing
+LOW_DZ = 0.02  # thumb tip height above the support
 RELAXED = np.array([0.6, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
 SAFE_Z = 0.26  # wrist height (world) for transfers: clears boxes (14 cm) with a held object below
 
@@ -124,32 +129,46 @@ class ScriptedExpert:
                 hand_yaw -= np.pi
             if hand_yaw < -np.pi / 2:
                 hand_yaw += np.pi
-        # Objects inside a box are picked with the squeeze across the box's short side (more room).
         jit = self.rng.normal(0, 0.004 * (self.noise > 0), 3)
-        rot = np.array([hand_yaw, 0.0, 0.0])
-        grasp_pt = centre + np.array([0.0, 0.0, hint.height]) + jit
-        sites = ["thumb_tip", "middle_tip", "index_tip"]
-        shape = 0.55 * OPEN + 0.45 * CLOSED
+        fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
+        low = hint.height < 0.05
+        rot = np.array([hand_yaw, LOW_PITCH if low else 0.0, 0.0])
+        if low:
+            # Low objects: the long thumb is set first beside the object's near side, its tip just above
+            # the support, and the fingers curl over the far side pushing the object against it.
+            open_shape, sites = OPEN_LOW, ["thumb_tip"]
+            support = p[2]  # the body origin is at the object's base
+            grasp_pt = centre - fwd * (hint.width / 2 + LOW_GAP)
+            grasp_pt[2] = support + LOW_DZ
+            grasp_pt += jit
+            shape = OPEN_LOW
+            closed = CLOSED_LOW
+        else:
+            open_shape, sites = OPEN, ["thumb_tip", "middle_tip", "index_tip"]
+            grasp_pt = centre + np.array([0.0, 0.0, hint.height]) + jit
+            shape = 0.55 * OPEN + 0.45 * CLOSED
+            closed = CLOSED
         w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
         w_above = w_grasp.copy()
         w_above[2] = max(w_grasp[2] + 0.12, SAFE_Z - WRIST_BASE[2])
-        close = OPEN + hint.close * (CLOSED - OPEN)
+        close = open_shape + hint.close * (closed - open_shape)
         w_lift = w_grasp.copy()
         w_lift[2] = SAFE_Z - WRIST_BASE[2] + 0.02
         bx, by = env.episode.basket_xy
-        drop_pt = np.array([bx, by, BASKET_HEIGHT + 0.02 + hint.height + 0.03])
-        w_drop = self._wrist_for(drop_pt, rot, shape, sites)
+        w_drop = w_grasp.copy()
+        w_drop[:2] += np.array([bx, by]) - centre[:2]
+        w_drop[2] = w_grasp[2] + BASKET_HEIGHT + 0.03
         w_over = w_drop.copy()
         w_over[2] = w_lift[2]
         w_drop[2] = max(w_drop[2], w_grasp[2] + 0.02)
         return [
-            Waypoint(w_above, OPEN, 14),
-            Waypoint(w_grasp, OPEN, 10),
+            Waypoint(w_above, open_shape, 14),
+            Waypoint(w_grasp, open_shape, 10),
             Waypoint(w_grasp, close, 10),
             Waypoint(w_lift, close, 12),
             Waypoint(w_over, close, 16),
             Waypoint(w_drop, close, 6),
-            Waypoint(w_drop, OPEN, 8),
+            Waypoint(w_drop, open_shape, 8),
             Waypoint(w_over, RELAXED, 8),
         ]
 

@@ -128,8 +128,8 @@ class AcousticSearch(Task):
         n = self._count(rng)
         r = 0.5 * CATALOG[cover].size[0] * 0.9
         # Coverings >= 20 cm apart: the 6+1 array's lobe is wide (spec, "What the physics implies").
-        pts = sample_positions(rng, [0.07] * n, min_gap=0.04, min_centre=[0.24] * n, x_range=(-0.25, 0.25),
-                               y_range=(0.02, 0.2))
+        pts = sample_positions(rng, [0.07] * n, min_gap=0.04, min_centre=[0.22] * n, x_range=(-0.26, 0.26),
+                               y_range=(0.02, 0.27))
         ringing = int(rng.integers(n))
         placements: dict[str, Placement] = {}
         hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))
@@ -299,11 +299,16 @@ class PickPlace(Task):
 
     def sample(self, rng: np.random.Generator) -> Episode:
         target = self._pick_subtask(rng)
-        n_other = self._count(rng) - 1 + self._n_distractors(rng) // 2
-        others = list(rng.choice([o for o in PICKABLE if o != target], size=n_other, replace=False))
+        n_other = self._count(rng) - 1  # 1-2 other catalog objects: the target is named, they distract
+        # At most one covering per scene: two 26-30 cm coverings and a trowel do not fit the workspace.
+        pool = [o for o in PICKABLE if o != target and not (CATALOG[target].category == "covering"
+                                                             and CATALOG[o].category == "covering")]
+        others = list(rng.choice(pool, size=n_other, replace=False))
+        if sum(CATALOG[o].category == "covering" for o in others) > 1:
+            others = others[:1]
         names = [target] + others
         radii = [_footprint(o) if CATALOG[o].category != "covering" else 0.1 for o in names]
-        pts = sample_positions(rng, radii, min_gap=0.04)
+        pts = sample_positions(rng, radii, min_gap=0.03)
         placements = {f"{o}_0": Placement((float(p[0]), float(p[1]), 0.0), float(rng.uniform(-np.pi, np.pi)))
                       for o, p in zip(names, pts)}
         hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))

@@ -7,7 +7,7 @@ import numpy as np
 # Workspace for task objects on the table (world metres): inside the RGB camera's view and the hand's
 # reach, behind the basket (which sits on the robot side).
 WORK_X = (-0.23, 0.23)
-WORK_Y = (0.015, 0.2)  # the basket's back wall reaches y = +0.007
+WORK_Y = (0.015, 0.27)  # the basket's back wall reaches y = +0.007
 BASKET_X = (-0.12, 0.12)
 BASKET_Y = (-0.13, -0.11)
 
