@@ -200,10 +200,11 @@ def _build_clothes(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, 
 
 # Cardboard box with a hinged lid. Outer 16 x 22 x 14 cm, 5 mm walls: a standing 355 ml can fits inside
 # with the lid closed. The lid hinges on the back (+y) top edge and has a front tab that overhangs the
-# front wall by 2 cm, which is what a hand hooks to lift it.
+# front wall by 3 cm, which is what a hand hooks to lift it.
 BOX_OUTER = (0.16, 0.22, 0.14)
 BOX_WALL = 0.005
 LID_HINGE = "lid_hinge"
+LID_TAB = 0.03  # the lid's front tab overhangs the front wall by 3 cm
 
 
 def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
@@ -226,10 +227,8 @@ def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]
             damping=0.02, frictionloss=0.015, armature=0.0005)
     _geom(lid, f"{inst}_lid_top", mats, "cardboard", size=[hx + 0.002, hy, w], pos=[0, -hy, w], mass=0.035,
           **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
-    _geom(lid, f"{inst}_lid_tab", mats, "cardboard", size=[0.035, 0.012, w], pos=[0, -2 * hy - 0.01, w],
+    _geom(lid, f"{inst}_lid_tab", mats, "cardboard", size=[0.04, LID_TAB / 2, w], pos=[0, -2 * hy - LID_TAB / 2, w],
           mass=0.005, **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
-    _geom(lid, f"{inst}_lid_lip", mats, "cardboard", size=[hx + 0.002, w, 0.012], pos=[0, -2 * hy + w, -0.01],
-          mass=0.01, **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
     return mats
 
 

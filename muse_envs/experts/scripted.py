@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from muse_envs.objects import BOX_OUTER
+from muse_envs.objects import BOX_OUTER, LID_TAB
 from muse_envs.robot.hand import MAX_DPOS, MAX_DROT
 from muse_envs.scene.builder import BASKET_HEIGHT, WRIST_BASE
 
@@ -153,7 +153,8 @@ class ScriptedExpert:
         w_above[2] = max(w_grasp[2] + 0.12, SAFE_Z - WRIST_BASE[2])
         close = open_shape + hint.close * (closed - open_shape)
         w_lift = w_grasp.copy()
-        w_lift[2] = SAFE_Z - WRIST_BASE[2] + 0.02
+        # Raise the object 22 cm: a held can then clears standing drinks (17.5 cm) and box walls (14 cm).
+        w_lift[2] = min(w_grasp[2] + 0.22, 0.24)
         bx, by = env.episode.basket_xy
         w_drop = w_grasp.copy()
         w_drop[:2] += np.array([bx, by]) - centre[:2]
@@ -178,23 +179,25 @@ class ScriptedExpert:
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
         hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2]
         hinge = p + R @ np.array([0.0, hy, hz])
-        radius = 2 * hy + 0.012  # hinge to the tab's middle
+        d_tab = 2 * hy + LID_TAB / 2  # hinge to the middle of the lid's front tab
+
+        def under_tab(angle: float, below: float = 0.005) -> np.ndarray:
+            """World point ``below`` under the tab's middle when the lid is open by ``angle``."""
+            y, z = -d_tab, -below
+            ca, sa = np.cos(angle), np.sin(angle)
+            return hinge + R @ np.array([0.0, y * ca + z * sa, -y * sa + z * ca])
+
         # Fingers point down, palm toward the box (+y of the box): yaw the hand by pi, pitch 90 deg.
         rot = np.array([_wrap(yaw + np.pi), 1.5, 0.0])
         sites = ["index_tip", "middle_tip", "ring_tip"]
-        wps: list[Waypoint] = []
-        # Hook point: under the tab, 1 cm below it.
-        under = hinge + R @ np.array([0.0, -radius, -0.022])
-        front = under + R @ np.array([0.0, -0.06, 0.0])
-        w_front_hi = self._wrist_for(front + np.array([0, 0, 0.12]), rot, RELAXED, sites)
-        w_front = self._wrist_for(front, rot, RELAXED, sites)
-        w_under = self._wrist_for(under + R @ np.array([0.0, 0.0, 0.0]), rot, HOOK, sites)
-        wps += [Waypoint(w_front_hi, RELAXED, 14), Waypoint(w_front, RELAXED, 10),
-                Waypoint(w_front, HOOK, 6), Waypoint(w_under, HOOK, 8)]
-        # Follow the lid's arc about the hinge, hooking slightly inside the circle.
-        for ang in np.linspace(0.15, 1.75, 9):
-            pt = hinge + R @ np.array([0.0, -(radius - 0.005) * np.cos(ang), (radius - 0.005) * np.sin(ang) - 0.02])
-            wps.append(Waypoint(self._wrist_for(pt, rot, HOOK, sites), HOOK, 4, tol=0.01))
+        front = under_tab(0.0, 0.03) + R @ np.array([0.0, -0.05, 0.0])
+        w_front_hi = self._wrist_for(front + np.array([0, 0, 0.1]), rot, RELAXED, sites)
+        w_front = self._wrist_for(front, rot, HOOK, sites)
+        w_under = self._wrist_for(under_tab(0.0, 0.02), rot, HOOK, sites)
+        wps = [Waypoint(w_front_hi, RELAXED, 14), Waypoint(w_front, HOOK, 10), Waypoint(w_under, HOOK, 8)]
+        # The hook point stays under the tab in the lid's frame while the lid swings about its hinge.
+        for ang in np.linspace(0.1, 1.8, 10):
+            wps.append(Waypoint(self._wrist_for(under_tab(float(ang)), rot, HOOK, sites), HOOK, 3, tol=0.01))
         last = wps[-1].wrist.copy()
         up = last.copy()
         up[1] -= 0.08
