@@ -156,9 +156,13 @@ class MuseEnv(gym.Env):
     def _init_sensor_layer(self) -> None:
         try:
             from muse_envs.sensors.tools import SensorTools
-        except ImportError:  # sensors not installed in this build
+        except ImportError:
+            # The heatmap renderers exist as physics cores (muse_envs.sensors.acoustic / radar) but are not
+            # wired into the env yet; say so instead of returning painted or empty heatmaps.
             if self.sensors:
-                raise
+                raise NotImplementedError(
+                    f"sensors={self.sensors!r}: the env does not render sensor heatmaps yet; use sensors='none'. "
+                    "The acoustic and radar physics cores are in muse_envs.sensors.acoustic / .radar.") from None
             return
         self.tools = SensorTools(self)
 

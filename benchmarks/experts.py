@@ -1,0 +1,84 @@
+"""Scripted-expert success rates per env ID from real rollouts.
+
+    python -m benchmarks.experts --episodes 50 [--ids MuseEnvs/ThermalPickPlace-v0 ...] [--out runs/experts.jsonl]
+
+Prints sensing / manipulation / task success per ID. With --out, one JSON line per episode is appended
+and episodes already in the file are skipped, so an interrupted run resumes without repeating trials.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import gymnasium as gym
+from tqdm import tqdm
+
+import muse_envs
+from muse_envs.experts.scripted import ScriptedExpert, rollout
+
+
+def _done(path: Path | None) -> set[tuple[str, int]]:
+    if path is None or not path.exists():
+        return set()
+    out = set()
+    for line in path.read_text().splitlines():
+        if line.strip():
+            rec = json.loads(line)
+            out.add((rec["env_id"], rec["seed"]))
+    return out
+
+
+def run(ids: list[str], episodes: int, out: Path | None, noise: float = 0.0) -> dict[str, dict]:
+    done = _done(out)
+    records: dict[str, list[dict]] = {i: [] for i in ids}
+    if out is not None and out.exists():
+        for line in out.read_text().splitlines():
+            rec = json.loads(line)
+            if rec["env_id"] in records and rec["seed"] < episodes:
+                records[rec["env_id"]].append(rec)
+    for env_id in ids:
+        env = gym.make(env_id)
+        expert = ScriptedExpert(env, noise=noise)
+        for seed in tqdm(range(episodes), desc=env_id, leave=False):
+            if (env_id, seed) in done:
+                continue
+            info = rollout(env, expert, seed)
+            rec = {"env_id": env_id, "seed": seed, "subtask": info["subtask"],
+                   "sensing_success": info["sensing_success"], "manipulation_success": info["manipulation_success"],
+                   "task_success": info["task_success"], "steps": env.unwrapped.elapsed_steps,
+                   "stage_results": info["stage_results"]}
+            records[env_id].append(rec)
+            if out is not None:
+                out.parent.mkdir(parents=True, exist_ok=True)
+                with out.open("a") as f:
+                    f.write(json.dumps(rec) + "\n")
+        env.close()
+    summary = {}
+    for env_id, recs in records.items():
+        n = max(len(recs), 1)
+        summary[env_id] = {k: sum(r[k] for r in recs) / n for k in
+                           ("sensing_success", "manipulation_success", "task_success")} | {"n": len(recs)}
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS))
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--noise", type=float, default=0.0)
+    a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    summary = run(a.ids, a.episodes, a.out, a.noise)
+    print(f"{'env id':34s} {'n':>4s} {'sensing':>8s} {'manip':>8s} {'task':>8s}")
+    for env_id, s in summary.items():
+        print(f"{env_id:34s} {s['n']:4d} {s['sensing_success']:8.1%} {s['manipulation_success']:8.1%} "
+              f"{s['task_success']:8.1%}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,27 @@
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import pytest  # noqa: E402
+
+import muse_envs  # noqa: E402,F401
+
+ENV_IDS = list(muse_envs.ENV_IDS)
+
+
+@pytest.fixture(scope="session")
+def env_cache():
+    """One env per ID for the whole session: building a scene costs ~1 s."""
+    envs: dict[str, gym.Env] = {}
+
+    def get(env_id: str) -> gym.Env:
+        if env_id not in envs:
+            envs[env_id] = gym.make(env_id)
+        return envs[env_id]
+
+    yield get
+    for e in envs.values():
+        e.close()

@@ -1,0 +1,145 @@
+"""Env contracts, parametrised over the registry: spaces, check_env, determinism, bad actions, stability."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import muse_envs
+from muse_envs.env import MuseEnv, parse_sensors
+from tests.conftest import ENV_IDS
+
+
+def test_every_id_registered_and_egl_default():
+    import os
+
+    for env_id in ENV_IDS:
+        assert env_id in gym.registry, env_id
+    assert os.environ.get("MUJOCO_GL") is not None
+    assert set(ENV_IDS) >= {"MuseEnvs/ThermalPickPlace-v0", "MuseEnvs/AcousticSearch-v0", "MuseEnvs/RadarBoxOpen-v0",
+                            "MuseEnvs/RadarThenPick-v0", "MuseEnvs/RadarThenThermal-v0", "MuseEnvs/PickPlace-v0"}
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_check_env(env_id, env_cache):
+    env = env_cache(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_spaces_and_info_contract(env_id, env_cache):
+    env = env_cache(env_id)
+    obs, info = env.reset(seed=1)
+    assert env.action_space.shape == (18,) and env.action_space.low.min() == -1 and env.action_space.high.max() == 1
+    assert obs["rgb"].dtype == np.uint8 and obs["rgb"].shape == (128, 128, 3)
+    assert obs["proprio"].shape == (36,) and obs["proprio"].dtype == np.float32
+    assert isinstance(obs["instruction"], str) and obs["instruction"] == info["instruction"]
+    for k in ("sensing_success", "manipulation_success", "task_success", "stage", "target_names", "candidate_names"):
+        assert k in info, k
+    m = env.unwrapped.model
+    for name in info["target_names"] + info["candidate_names"]:
+        assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name) >= 0, name
+    assert set(info["target_names"]) <= set(info["candidate_names"])
+    assert not info["task_success"] and not info["sensing_success"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_observations(env_id, env_cache):
+    env = env_cache(env_id)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (5, 18)).astype(np.float32)
+
+    def run():
+        obs, _ = env.reset(seed=7)
+        out = [obs]
+        for a in actions:
+            out.append(env.step(a)[0])
+        return out
+
+    a, b = run(), run()
+    for oa, ob in zip(a, b):
+        assert np.array_equal(oa["rgb"], ob["rgb"])
+        assert np.array_equal(oa["proprio"], ob["proprio"])
+        assert oa["instruction"] == ob["instruction"]
+    other, _ = env.reset(seed=8)
+    assert not np.array_equal(other["rgb"], a[0]["rgb"])
+
+
+@pytest.mark.parametrize("bad", [np.full(18, np.nan), np.r_[np.zeros(17), np.inf], np.zeros(17), np.zeros((2, 18)),
+                                 np.r_[np.zeros(10), -np.inf, np.zeros(7)]])
+def test_bad_action_raises_and_leaves_state(bad, env_cache):
+    env = env_cache("MuseEnvs/PickPlace-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    before = (u.data.qpos.copy(), u.data.qvel.copy(), u.data.time, u.wrist_target.copy(), u.elapsed_steps)
+    with pytest.raises(ValueError) as e:
+        u.step(bad)
+    assert "Action" in str(e.value)
+    assert np.array_equal(u.data.qpos, before[0]) and np.array_equal(u.data.qvel, before[1])
+    assert u.data.time == before[2] and np.array_equal(u.wrist_target, before[3]) and u.elapsed_steps == before[4]
+
+
+def test_out_of_range_action_is_clipped(env_cache):
+    env = env_cache("MuseEnvs/PickPlace-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    t0 = u.wrist_target.copy()
+    env.step(np.full(18, 5.0, dtype=np.float32))
+    assert np.allclose(u.wrist_target[:3] - t0[:3], 0.02)
+
+
+def test_sensor_argument_validation():
+    assert parse_sensors("none") == () and parse_sensors("all") == ("thermal", "acoustic", "mmwave")
+    assert parse_sensors(["mmwave", "thermal"]) == ("mmwave", "thermal")
+    with pytest.raises(ValueError, match="unknown sensor 'sonar'"):
+        parse_sensors(["sonar"])
+    with pytest.raises(ValueError, match="unknown task"):
+        MuseEnv("NoSuchTask")
+    with pytest.raises(ValueError, match="unknown subtask"):
+        gym.make("MuseEnvs/ThermalPickPlace-v0", subtask="lukewarm")
+
+
+def test_image_size_is_configurable():
+    env = gym.make("MuseEnvs/RadarBoxOpen-v0", image_size=(64, 96))
+    obs, _ = env.reset(seed=0)
+    assert obs["rgb"].shape == (64, 96, 3)
+    assert env.observation_space["rgb"].shape == (64, 96, 3)
+    env.close()
+
+
+def test_random_actions_stay_stable(env_cache):
+    """1,000 random-action steps: no MuJoCo warnings (instability, NaN, contact overflow), finite state."""
+    env = env_cache("MuseEnvs/AcousticSearch-v0")
+    env.reset(seed=3)
+    u = env.unwrapped
+    rng = np.random.default_rng(3)
+    for i in range(1000):
+        _, _, term, trunc, _ = u.step(rng.uniform(-1, 1, 18).astype(np.float32))
+        if term:
+            u.reset(seed=100 + i)
+    warnings = {mujoco.mjtWarning(k).name: int(u.data.warning[k].number) for k in range(len(u.data.warning))}
+    assert all(v == 0 for v in warnings.values()), warnings
+    assert np.all(np.isfinite(u.data.qpos)) and np.all(np.isfinite(u.data.qvel))
+
+
+def test_objects_not_welded_or_attached(env_cache):
+    """Objects are held by contact and friction only: no equality constraints, every object on a free joint."""
+    env = env_cache("MuseEnvs/ThermalPickPlace-v0")
+    m = env.unwrapped.model
+    assert m.neq == 0
+    for inst, body in env.unwrapped.scene.instance_body.items():
+        j = m.body_jntadr[body]
+        assert m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE, inst
+
+
+def test_parked_objects_out_of_view(env_cache):
+    env = env_cache("MuseEnvs/ThermalPickPlace-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    for inst in u.scene.slots:
+        if inst not in u.episode.placements:
+            assert u.data.xpos[u.scene.instance_body[inst]][0] > 2.0
+            assert np.all(u.model.geom_rgba[u.scene.instance_geoms[inst], 3] == 0)

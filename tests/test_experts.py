@@ -1,0 +1,42 @@
+"""Expert rollouts as physics checks: a 0.35 kg can held through lift and carry by friction alone."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from muse_envs.experts.scripted import ScriptedExpert, rollout
+
+
+def test_expert_lifts_and_carries_a_full_can():
+    env = gym.make("MuseEnvs/PickPlace-v0", subtask="can", n_candidates=2)
+    u = env.unwrapped
+    ex = ScriptedExpert(env)
+    obs, info = env.reset(seed=0)
+    ex.reset()
+    body = u.scene.instance_body["can_0"]
+    z_max, held_steps = 0.0, 0
+    for _ in range(260):
+        obs, r, term, trunc, info = env.step(ex.act(obs))
+        z = u.data.xpos[body][2]
+        z_max = max(z_max, z)
+        if z > 0.1 and "can_0" in u.hand_contacts():
+            held_steps += 1
+        if term or trunc:
+            break
+    assert u.scene.slots["can_0"].mass == 0.35
+    assert z_max > 0.15  # lifted 15 cm
+    assert held_steps >= 15  # and carried for >= 0.75 s
+    assert info["task_success"]
+    env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id,threshold", [("MuseEnvs/ThermalPickPlace-v0", 0.95),
+                                              ("MuseEnvs/AcousticSearch-v0", 0.95)])
+def test_expert_success_rate(env_id, threshold):
+    env = gym.make(env_id)
+    ex = ScriptedExpert(env)
+    wins = [rollout(env, ex, s)["task_success"] for s in range(50)]
+    assert np.mean(wins) >= threshold
