@@ -1,0 +1,26 @@
+"""``muse-bench``: one entry point for the project's benchmark commands.
+
+    muse-bench experts --episodes 50 --out runs/experts.jsonl
+    muse-bench perf --steps 300
+    muse-bench physics
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics"}
+    if not argv or argv[0] not in commands:
+        print(__doc__)
+        raise SystemExit(f"muse-bench: choose a command from {sorted(commands)}")
+    import importlib
+
+    module = importlib.import_module(commands[argv[0]])
+    module.main(argv[1:]) if "argv" in module.main.__code__.co_varnames else module.main()
+
+
+if __name__ == "__main__":
+    main()
