@@ -161,7 +161,6 @@ class Task:
 
     name: str = ""
     modality: str = "rgb"
-    max_episode_steps: int = 300
     subtasks: tuple[str, ...] = ()
 
     def __init__(self, subtask: str | None = None, n_candidates: int | None = None,

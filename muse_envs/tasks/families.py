@@ -70,7 +70,6 @@ class ThermalPickPlace(Task):
 
     name = "ThermalPickPlace"
     modality = "thermal"
-    max_episode_steps = 260
     subtasks = tuple(f"{t}_{d}" for d in ("can", "bottle") for t in ("hot", "cold", "room"))
 
     def slots(self) -> dict[str, str]:
@@ -114,7 +113,6 @@ class AcousticSearch(Task):
 
     name = "AcousticSearch"
     modality = "acoustic"
-    max_episode_steps = 260
     subtasks = ("towel", "clothes")
 
     def slots(self) -> dict[str, str]:
@@ -172,7 +170,6 @@ class RadarBoxOpen(Task):
 
     name = "RadarBoxOpen"
     modality = "mmwave"
-    max_episode_steps = 200
     subtasks = ("occupied", "empty")
 
     def slots(self) -> dict[str, str]:
@@ -219,7 +216,6 @@ class RadarThenPick(RadarBoxOpen):
 
     name = "RadarThenPick"
     modality = "mmwave+rgb"
-    max_episode_steps = 420
     subtasks = HIDDEN_ITEMS
 
     def sample(self, rng: np.random.Generator) -> Episode:
@@ -243,7 +239,6 @@ class RadarThenThermal(RadarBoxOpen):
 
     name = "RadarThenThermal"
     modality = "mmwave+thermal"
-    max_episode_steps = 420
     subtasks = ("hot", "cold", "room")
 
     def slots(self) -> dict[str, str]:
@@ -291,7 +286,6 @@ class PickPlace(Task):
 
     name = "PickPlace"
     modality = "rgb"
-    max_episode_steps = 260
     subtasks = PICKABLE
 
     def slots(self) -> dict[str, str]:
