@@ -130,6 +130,15 @@ class ScriptedExpert:
             if hand_yaw < -np.pi / 2:
                 hand_yaw += np.pi
         jit = self.rng.normal(0, 0.004 * (self.noise > 0), 3)
+        box = next((b for b, items in env.episode.hidden.box_contents.items() if inst in items), None)
+        if box is not None and spec.name in ("can", "bottle", "tape"):
+            # Inside a box, round items are squeezed across the box's short (local x) side, where the
+            # thumb and fingers have room beside the item.
+            hand_yaw = _wrap(self._body_pose(box)[1] + np.pi / 2)
+            if hand_yaw > np.pi / 2:
+                hand_yaw -= np.pi
+            if hand_yaw < -np.pi / 2:
+                hand_yaw += np.pi
         fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
         low = hint.height < 0.05
         rot = np.array([hand_yaw, LOW_PITCH if low else 0.0, 0.0])
