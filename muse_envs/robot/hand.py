@@ -27,8 +27,9 @@ ACTION_DIM = 18
 # 2 cm and 0.12 rad per 50 ms step: 0.4 m/s and 2.4 rad/s, a brisk but ordinary arm speed.
 MAX_DPOS = 0.02
 MAX_DROT = 0.12
-# Wrist joint values at reset: hand above the robot side of the table, palm down, fingers forward.
-HOME_WRIST = np.array([0.0, -0.22, 0.02, 0.0, 0.0, 0.0])
+# Wrist joint values at reset: hand parked high on the right, out of the head camera's view of the
+# workspace (a hand hanging between camera and table would hide every object at the first frame).
+HOME_WRIST = np.array([0.42, -0.05, 0.12, 0.0, 0.0, 0.0])
 PROPRIO_DIM = 36
 
 
