@@ -48,6 +48,7 @@ class GraspHint:
     width_axis: str = "y"
     close: float = 0.75
     width: float = 0.06  # extent along the squeeze axis (m)
+    pinch_dz: float | None = None  # low pinch: thumb-tip height above the object's base (None: expert default)
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,9 @@ def _add_flap(body, inst: str, mats: dict, side: str, edge: tuple, axis: tuple, 
 
 def _build_towel(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
     mats: dict[str, str] = {}
-    cx, cy, cz = 0.05, 0.04, 0.0125  # folded centre half sizes: 10 x 8 x 2.5 cm
+    # Folded centre 10 x 10 x 2.5 cm: wider than the phone (6.8 cm) it lies on, so a pinch closes on
+    # cloth, not on the phone's edge.
+    cx, cy, cz = 0.05, 0.05, 0.0125
     _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
           mass=spec.mass - 0.024, rgba=rgba, **_GRIP)
     hinge_z = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.003])
@@ -233,6 +236,7 @@ def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]
 
 
 CATALOG: dict[str, ObjectSpec] = {}
+PINCH_DZ_TOWEL = 0.02
 
 
 def _register(spec: ObjectSpec) -> ObjectSpec:
@@ -251,8 +255,8 @@ _register(ObjectSpec("bottle", "drink", ("juice bottle", "drink", "beverage", "d
 _register(ObjectSpec("phone", "phone", ("mobile phone", "smartphone", "cellphone"), ("black", "white", "grey"),
                      (0.14, 0.068, 0.008), 0.18, "phone", _build_phone, graspable=False))
 _register(ObjectSpec("towel", "covering", ("cloth", "towels", "hand towel", "covering", "coverings"),
-                     ("red", "blue", "green", "yellow", "white", "pink", "purple"), (0.26, 0.104, 0.025),
-                     0.09, "cotton_folded", _build_towel, grasp=GraspHint(height=0.012, close=0.9, width=0.08)))
+                     ("red", "blue", "green", "yellow", "white", "pink", "purple"), (0.26, 0.124, 0.025),
+                     0.09, "cotton_folded", _build_towel, grasp=GraspHint(height=0.012, close=0.9, width=0.1, pinch_dz=PINCH_DZ_TOWEL)))
 _register(ObjectSpec("clothes", "covering", ("shirt", "t-shirt", "garment", "clothing", "covering", "coverings"),
                      ("red", "blue", "green", "yellow", "white", "grey", "purple"), (0.3, 0.13, 0.028),
                      0.12, "cotton_folded", _build_clothes, grasp=GraspHint(height=0.014, close=0.9, width=0.09)))

@@ -148,7 +148,7 @@ class ScriptedExpert:
             open_shape, sites = OPEN_LOW, ["thumb_tip"]
             support = p[2]  # the body origin is at the object's base
             grasp_pt = centre - fwd * (hint.width / 2 + LOW_GAP)
-            grasp_pt[2] = support + LOW_DZ
+            grasp_pt[2] = support + (hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ)
             grasp_pt += jit
             shape = OPEN_LOW
             closed = CLOSED_LOW
