@@ -1,0 +1,342 @@
+"""Adapters from a live MuJoCo scene to the acoustic and radar physics cores.
+
+- :func:`acoustic_sources`: the episode's ringing phones as :class:`AcousticSource` (position of the phone
+  body now, its :class:`Ringtone`, and the fabric layers lying over it NOW, so lifting a towel off the
+  phone raises the level).
+- :class:`RadarSceneModel` / :func:`radar_scatterers`: every visible surface (the placed objects, a finite
+  table patch, the basket and the hand) as point scatterers, sampled once per geom in its local frame and
+  moved with ``data.geom_xpos`` / ``geom_xmat`` at each read, with the two-way loss of the walls and cloth
+  between the radar and each point (opaque items hide what lies behind them).
+- :func:`mic_pose`, :func:`radar_pose`: the sensors' poses on the rig (``muse_envs.scene.builder``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, rig_point
+from muse_envs.sensors.acoustic import AcousticSource, Ringtone
+from muse_envs.sensors.beamforming import SensorPose
+from muse_envs.sensors.geometry import sample_geom_surface
+from muse_envs.sensors.materials import material
+from muse_envs.sensors.radar import RadarConfig, Scatterers, surface_scatterers
+
+G = mujoco.mjtGeom
+
+# Surface sampling of object geoms: 2 cm. Every point is a diffuse random-phase scatterer carrying its
+# cell's area, so the echo POWER of a surface is its area whatever the spacing; 2 cm is still finer than
+# the range resolution (3.75 cm) and much finer than the azimuth cell (~14 deg, ~12 cm at 0.5 m), so each
+# resolution cell holds many points. The spec's numpy model used 1 cm; 2 cm quarters the scatterer count
+# (a three-box scene: ~8200 lit points at 1 cm, ~2300 at 2 cm), which is what the read-time budget allows.
+OBJECT_SPACING_M = 0.02
+# The table top: 2 cm. Each point carries its cell's area, and the points have independent random phases,
+# so the clutter POWER per range-azimuth cell (3.75 cm x ~14 deg) is the same as at 1 cm; 4x fewer points
+# keeps the read inside its time budget. (After the empty-table background is subtracted only the table
+# points whose path a wall or an item changed contribute at all; see RadarSceneModel.)
+TABLE_SPACING_M = 0.02
+# Table points farther than the range gate's far edge plus this margin are dropped: the Hann-windowed range
+# DFT's sidelobes are below -31 dB two bins (7.5 cm) away, so they cannot reach the gated bins.
+RANGE_MARGIN_M = 0.1
+TABLE_GEOM = "table"  # the collision plane (its size is the table top's half extent)
+BASKET_PREFIX = "basket_"
+
+
+def mic_pose() -> SensorPose:
+    """The microphone array on the rig (origin = array centre, columns = right, up, forward)."""
+    return SensorPose(origin=rig_point(MIC_OFFSET), rotation=RIG_ROT)
+
+
+def radar_pose() -> SensorPose:
+    """The radar's virtual-array centre on the rig (columns = right, up, forward)."""
+    return SensorPose(origin=rig_point(RADAR_OFFSET), rotation=RIG_ROT)
+
+
+# ---------------------------------------------------------------------------------------- acoustic
+def ringtone_of(source) -> Ringtone:
+    """A :class:`Ringtone` from a task's ``SoundSource`` (level at 1 m, pulse period, on time, start)."""
+    return Ringtone(level_db_spl_1m=float(source.level_db), period_s=float(source.period_s),
+                    on_s=float(source.on_s), start_s=float(source.start_s))
+
+
+def _geom_half_extent(model: mujoco.MjModel, g: int) -> np.ndarray:
+    """(3,) half sizes of the geom's oriented bounding box in its own frame."""
+    t, s = int(model.geom_type[g]), model.geom_size[g]
+    if t == G.mjGEOM_BOX or t == G.mjGEOM_ELLIPSOID:
+        return s[:3].copy()
+    if t == G.mjGEOM_SPHERE:
+        return np.full(3, s[0])
+    if t == G.mjGEOM_CYLINDER:
+        return np.array([s[0], s[0], s[1]])
+    if t == G.mjGEOM_CAPSULE:
+        return np.array([s[0], s[0], s[1] + s[0]])
+    # Meshes and others: MuJoCo's bounding-box half sizes (geom_aabb[3:]).
+    return model.geom_aabb[g, 3:].copy()
+
+
+def covering_layers(env, point: np.ndarray) -> int:
+    """Fabric layers lying over ``point`` (3,) world m now: the acoustic layers of every placed geom
+    whose xy footprint (its oriented bounding box, seen from above) contains the point's xy and whose
+    centre is above it. A towel's folded centre counts 2 (materials.py), a flap or sleeve 1."""
+    m, d = env.model, env.data
+    layers = 0
+    for g in _covering_geoms(env):
+        c = d.geom_xpos[g]
+        if c[2] <= point[2]:
+            continue
+        rot = d.geom_xmat[g].reshape(3, 3)
+        half = _geom_half_extent(m, g)
+        local = rot.T @ (np.asarray(point, dtype=float) - c)  # the point in the geom frame
+        # Footprint from above: the point's vertical through the geom box. Project along world z: solve
+        # c + rot (x) = point + (0, 0, s) for the in-plane coordinates when the geom lies roughly flat.
+        # For draped flaps (tilted up to ~90 deg) the test along the world vertical is done exactly by
+        # intersecting the vertical line with the box (slab test in the geom frame).
+        dz = rot.T @ np.array([0.0, 0.0, 1.0])
+        lo, hi = -np.inf, np.inf
+        inside = True
+        for k in range(3):
+            if abs(dz[k]) < 1e-12:
+                if abs(local[k]) > half[k]:
+                    inside = False
+                    break
+                continue
+            t1, t2 = (-half[k] - local[k]) / dz[k], (half[k] - local[k]) / dz[k]
+            lo, hi = max(lo, min(t1, t2)), min(hi, max(t1, t2))
+        if inside and lo <= hi and hi > 0:
+            layers += material(env.scene.geom_material[g]).acoustic_layers
+    return layers
+
+
+def _covering_geoms(env) -> list[int]:
+    """Geoms of placed instances whose material has acoustic layers (the fabrics)."""
+    out = []
+    for inst in env.episode.placements:
+        for g in env.scene.instance_geoms[inst]:
+            if material(env.scene.geom_material[g]).acoustic_layers > 0:
+                out.append(int(g))
+    return out
+
+
+def acoustic_sources(env) -> list[AcousticSource]:
+    """The episode's sound sources as the microphone array sees them now.
+
+    Position: the source body's position (the phone's body frame sits on its base; the speaker is at the
+    body centre, 4 mm up). Layers: :func:`covering_layers` at that point.
+    """
+    out = []
+    for src in env.episode.hidden.sound_sources:
+        body = env.scene.instance_body[src.instance]
+        geoms = env.scene.instance_geoms[src.instance]
+        pos = env.data.geom_xpos[geoms[0]].copy() if len(geoms) else env.data.xpos[body].copy()
+        out.append(AcousticSource(pos, ringtone=ringtone_of(src), covering_layers=covering_layers(env, pos)))
+    return out
+
+
+# ---------------------------------------------------------------------------------------- radar
+def _pair_crossings(origin: np.ndarray, points: np.ndarray, centres: np.ndarray, rots: np.ndarray,
+                    halves: np.ndarray, inset_m: float = 1e-4) -> np.ndarray:
+    """(P,) bool: does the segment origin -> points[p] cross box p? Pairwise form of
+    ``geometry.segments_cross_boxes`` (same slab test, same inset, a point on or in its box not counted),
+    for the candidate (point, box) pairs left after the angular pruning in ``RadarSceneModel._losses``."""
+    o_l = np.einsum("pi,pij->pj", origin[None, :] - centres, rots)  # (P, 3) origin in the box frame
+    q_l = np.einsum("pi,pij->pj", points - centres, rots)  # (P, 3) point in the box frame
+    d = q_l - o_l
+    h = np.maximum(halves - inset_m, 0.0)
+    parallel = np.abs(d) < 1e-15
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(parallel, 1.0, d)
+        t1, t2 = (-h - o_l) * inv, (h - o_l) * inv
+    outside = np.abs(o_l) > h
+    lo = np.where(parallel, np.where(outside, np.inf, -np.inf), np.minimum(t1, t2))
+    hi = np.where(parallel, np.where(outside, -np.inf, np.inf), np.maximum(t1, t2))
+    t_in, t_out = lo.max(axis=1), hi.min(axis=1)
+    hits = (t_in <= t_out) & (t_out > 0.0) & (t_in < 1.0)
+    on_or_in = np.all(np.abs(q_l) <= halves + inset_m, axis=1)
+    return hits & ~on_or_in
+
+
+@dataclass
+class _GeomSamples:
+    """One geom's scatterers in its local frame, fixed for the life of the env."""
+
+    points: np.ndarray  # (n, 3) m, geom frame
+    normals: np.ndarray  # (n, 3), geom frame
+    amplitude: np.ndarray  # (n,) complex, from the material's radar_rel_db and a per-geom phase seed
+
+
+class RadarSceneModel:
+    """The radar's view of a live scene: scatterers of every visible surface, with wall losses.
+
+    Which geoms: the geoms of the episode's placed instances, the basket walls and the hand (all
+    primitives), plus a finite table patch (the table's collision plane is infinite for MuJoCo's
+    renderer-free code, so its extent ``TABLE_HALF`` is sampled directly). The floor (1.3 m+ away, beyond
+    the 0.9 m range gate) and the parking shelf (outside every frustum) are left out.
+
+    Wall losses: ``radar.two_way_wall_loss_db`` over the oriented bounding boxes of those geoms, each with
+    its material's one-way loss (cardboard 1 dB, cloth 0.5-1 dB, plastic 0.3 dB) or np.inf for opaque
+    materials (metal, water, wood, the hand), which hides what lies behind them. Cylinders, capsules and
+    spheres are represented by their bounding boxes here (a few mm too large at the corners).
+
+    Background: :meth:`table_scatterers` is the empty table; the env captures it at reset and subtracts
+    it from every frame (spec: "subtract an empty-scene capture"). Because the range profile is linear in
+    the scatterers, frame - background = profile(objects) + profile(table points whose path changed,
+    with amplitude a (10^(-L/20) - 1)) + noise - background noise, exactly; :meth:`residual_scatterers`
+    returns those scatterers, so a read costs the objects plus the shadowed table cells instead of the
+    whole table (tests/sensors/test_scene_physics.py checks the identity against the full computation).
+    """
+
+    def __init__(self, env, config: RadarConfig | None = None, object_spacing_m: float = OBJECT_SPACING_M,
+                 table_spacing_m: float = TABLE_SPACING_M) -> None:
+        self.env = env
+        self.config = config or RadarConfig()
+        self.pose = radar_pose()
+        self.object_spacing_m = object_spacing_m
+        model = env.model
+        self._samples: dict[int, _GeomSamples] = {}
+        self._half = np.array([_geom_half_extent(model, g) for g in range(model.ngeom)])  # (ngeom, 3)
+        loss = []
+        for g in range(model.ngeom):
+            one_way = material(env.scene.geom_material[g]).radar_one_way_loss_db
+            loss.append(np.inf if one_way is None else float(one_way))
+        self._one_way_db = np.array(loss)  # (ngeom,)
+        names = [model.geom(g).name for g in range(model.ngeom)]
+        self._basket = [g for g, n in enumerate(names) if n.startswith(BASKET_PREFIX)]
+        self._hand = [int(g) for g in env.hand.geom_ids] if hasattr(env.hand, "geom_ids") else \
+            [g for g in range(model.ngeom) if env.scene.geom_material[g] == "robot"]
+        self._hand = [g for g in self._hand if model.geom_type[g] != G.mjGEOM_MESH]
+        self._table = self._table_patch(names.index(TABLE_GEOM), table_spacing_m)
+        self._geoms: np.ndarray = np.zeros(0, dtype=int)
+        self._episode = None  # the episode whose geoms are selected (radar_model re-selects on a new one)
+
+    # -- geometry ---------------------------------------------------------------------------------
+    def _table_patch(self, g: int, spacing: float) -> Scatterers:
+        """The table top as a grid of random-phase cells, kept where the range gate can see them."""
+        model = self.env.model
+        centre = model.geom_pos[g]
+        hx, hy = TABLE_HALF
+        x = np.arange(-hx + spacing / 2, hx, spacing) + centre[0]
+        y = np.arange(-hy + spacing / 2, hy, spacing) + centre[1]
+        gx, gy = (a.reshape(-1) for a in np.meshgrid(x, y))
+        pts = np.column_stack([gx, gy, np.full(len(gx), centre[2])])
+        r = np.linalg.norm(pts - self.pose.origin, axis=1)
+        keep = r <= self.config.range_gate_m[1] + RANGE_MARGIN_M
+        pts = pts[keep]
+        nrm = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+        area = np.full(len(pts), spacing * spacing)
+        # Extended surface: no geom_area_m2 (a patch of the reference can's projected area echoes at rel_db).
+        return surface_scatterers(pts, nrm, area, material("table").radar_rel_db, phase_seed=7919)
+
+    def _geom_samples(self, g: int) -> _GeomSamples:
+        s = self._samples.get(g)
+        if s is None:
+            model = self.env.model
+            pts, nrm, area = sample_geom_surface(int(model.geom_type[g]), model.geom_size[g], self.object_spacing_m)
+            rel = material(self.env.scene.geom_material[g]).radar_rel_db
+            sc = surface_scatterers(pts, nrm, area, rel, phase_seed=100_003 + g, geom_area_m2=float(area.sum()))
+            s = _GeomSamples(sc.positions, sc.normals, sc.amplitude)
+            self._samples[g] = s
+        return s
+
+    def reset(self) -> None:
+        """Select this episode's geoms (placed instances, basket, hand)."""
+        env = self.env
+        self._episode = env.episode
+        gs = [int(g) for inst in env.episode.placements for g in env.scene.instance_geoms[inst]]
+        self._geoms = np.array(sorted(set(gs + self._basket + self._hand)), dtype=int)
+        for g in self._geoms:
+            self._geom_samples(int(g))
+
+    def _occluders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """World centres (M, 3), rotations (M, 3, 3), half sizes (M, 3), one-way loss (M,) of all geoms."""
+        d = self.env.data
+        gs = self._geoms
+        return (d.geom_xpos[gs], d.geom_xmat[gs].reshape(-1, 3, 3), self._half[gs], self._one_way_db[gs])
+
+    def _losses(self, points: np.ndarray) -> np.ndarray:
+        """(N,) two-way loss (dB) for world points, pruned by each occluder's angular extent first."""
+        centres, rots, halves, one_way = self._occluders()
+        n = len(points)
+        loss = np.zeros(n)
+        if n == 0 or len(centres) == 0:
+            return loss
+        pose = self.pose
+        p = pose.to_sensor(points)  # (N, 3)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pu, pv = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+        # Corners of every occluder box in the sensor frame -> an angular bounding rectangle and nearest depth.
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        corners = centres[:, None, :] + np.einsum("mij,mcj->mci", rots, signs[None, :, :] * halves[:, None, :])
+        cs = (corners - pose.origin) @ pose.rotation  # (M, 8, 3)
+        zc = np.maximum(cs[..., 2], 1e-6)
+        cu, cv = cs[..., 0] / zc, cs[..., 1] / zc
+        umin, umax, vmin, vmax = cu.min(1), cu.max(1), cv.min(1), cv.max(1)
+        zmin = cs[..., 2].min(1)
+        cand = ((pu[:, None] >= umin) & (pu[:, None] <= umax) & (pv[:, None] >= vmin) & (pv[:, None] <= vmax)
+                & (p[:, 2:3] > zmin[None, :]))  # (N, M) may cross
+        ip, im = np.nonzero(cand)
+        if len(ip):
+            hit = _pair_crossings(pose.origin, points[ip], centres[im], rots[im], halves[im])
+            np.add.at(loss, ip[hit], 2 * one_way[im[hit]])
+        return loss
+
+    def object_scatterers(self) -> Scatterers:
+        """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses."""
+        d = self.env.data
+        pts, nrm, amp = [], [], []
+        for g in self._geoms:
+            s = self._samples[int(g)]
+            rot = d.geom_xmat[g].reshape(3, 3)
+            pts.append(d.geom_xpos[g] + s.points @ rot.T)
+            nrm.append(s.normals @ rot.T)
+            amp.append(s.amplitude)
+        if not pts:
+            return Scatterers.concat()
+        points = np.concatenate(pts)
+        normals = np.concatenate(nrm)
+        # Back faces cannot echo; drop them before the (more costly) wall-loss test.
+        front = np.einsum("ij,ij->i", normals, points - self.pose.origin) < 0
+        points, normals, amplitude = points[front], normals[front], np.concatenate(amp)[front]
+        return Scatterers(points, normals, amplitude, self._losses(points))
+
+    def table_scatterers(self) -> Scatterers:
+        """The empty table (what the background capture sees), no losses."""
+        return self._table
+
+    def table_now(self) -> Scatterers:
+        """The table as it echoes now: each cell with the loss of whatever lies between it and the radar."""
+        t = self._table
+        return Scatterers(t.positions, t.normals, t.amplitude, self._losses(t.positions))
+
+    def scatterers(self) -> Scatterers:
+        """The full scene now: objects, basket, hand and the (partly shadowed) table."""
+        return Scatterers.concat(self.table_now(), self.object_scatterers())
+
+    def residual_scatterers(self) -> Scatterers:
+        """Scatterers whose sum equals scene - empty table exactly (see the class docstring)."""
+        t = self._table
+        loss = self._losses(t.positions)
+        changed = loss > 0
+        gain = np.where(np.isinf(loss[changed]), 0.0, 10 ** (-loss[changed] / 20)) - 1.0  # (10^(-L/20) - 1)
+        shadow = Scatterers(t.positions[changed], t.normals[changed], t.amplitude[changed] * gain, 0.0)
+        return Scatterers.concat(shadow, self.object_scatterers())
+
+
+_CACHE_ATTR = "_radar_scene_model"  # the model is cached on the env's Scene (one per compiled scene)
+
+
+def radar_model(env) -> RadarSceneModel:
+    """The env's cached :class:`RadarSceneModel` (geom samples are computed once per env)."""
+    rm = getattr(env.scene, _CACHE_ATTR, None)
+    if rm is None or rm.env is not env:
+        rm = RadarSceneModel(env)
+        setattr(env.scene, _CACHE_ATTR, rm)
+    if rm._episode is not env.episode:
+        rm.reset()
+    return rm
+
+
+def radar_scatterers(env) -> Scatterers:
+    """Every visible surface of the scene now as radar scatterers (objects, basket, hand, table)."""
+    return radar_model(env).scatterers()
