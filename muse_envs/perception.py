@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 from scipy import ndimage
 
-from muse_envs.objects import COLOURS
+from muse_envs.objects import CATALOG, COLOURS
 
 # Words that describe what only a non-RGB sensor reveals, articles and fillers: a segmenter ignores them.
 SENSING_WORDS = frozenset("""
@@ -195,8 +195,9 @@ class SimSegmenter:
             raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
         env = self.env
         active = list(env.episode.placements)
-        specs = list({env.scene.slots[n].name: env.scene.slots[n] for n in env.scene.slots}.values())
-        g = parse_description(text, specs, env.scene.slots)
+        # The whole catalog's vocabulary, so "the towel" in a scene without towels reads as understood
+        # (and unmatched), not as gibberish.
+        g = parse_description(text, list(CATALOG.values()), env.scene.slots)
         if not (g.nouns or g.colours or g.instances):
             raise ValueError(f"segment: could not ground {text!r}: no object name, synonym, colour or instance "
                              f"name understood (ignored sensing words and fillers); objects here: "
