@@ -179,10 +179,12 @@ class MuseEnv(gym.Env):
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
         ep = self.task.sample(rng)
         self.episode = ep
+        # Model edits (basket pose) come before mj_resetData: with island sleeping on, the poses of static
+        # bodies are computed at reset, not at every forward pass.
         m.body_pos[self.basket_body] = [ep.basket_xy[0], ep.basket_xy[1], 0.0]
+        mujoco.mj_resetData(m, d)
         self.colours = {}
         for name in self._inst_names:
             a = self._free_qpos[name]

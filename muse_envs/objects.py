@@ -171,8 +171,9 @@ def _add_flap(body, inst: str, mats: dict, side: str, edge: tuple, axis: tuple, 
     # The flap droops downward: positive rotation about the axis must move the flap's free end down.
     flap.add("joint", name=f"{inst}_{side}_hinge", axis=list(axis), range=[-0.35, lim], **_FLAP_JOINT)
     off = [np.sign(ex) * half[0] if ex else 0.0, np.sign(ey) * half[1] if ey else 0.0, 0.0]
+    # Flaps are never pinched (the hand takes the folded centre): condim 3 is enough and cheaper.
     _geom(flap, f"{inst}_{side}_geom", mats, "cotton", type="box", size=list(half), pos=off, mass=0.012,
-          rgba=rgba, **_GRIP)
+          rgba=rgba, **{**_GRIP, "condim": 3})
 
 
 def _build_towel(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:

@@ -96,12 +96,13 @@ class Scene:
 
 def _add_table_and_basket(root: mjcf.RootElement, mats: dict[str, str]) -> None:
     wb = root.worldbody
-    wb.add("geom", name="floor", type="plane", size=[3, 3, 0.1], pos=[0, 0, -0.75], rgba=[0.35, 0.35, 0.38, 1],
+    # Planes render as grids of quads (thousands for a 3 m floor), so the visual floor is a box.
+    wb.add("geom", name="floor", type="box", size=[3, 3, 0.01], pos=[0, 0, -0.76], rgba=[0.35, 0.35, 0.38, 1],
            contype=0, conaffinity=0)
     # The table top collides as a plane (analytic, cheap contacts for cylinders and boxes resting on it)
-    # and is drawn as a slab.
+    # and is drawn as a slab: the plane sits in geom group 3, which no camera renders.
     wb.add("geom", name="table", type="plane", size=[TABLE_HALF[0], TABLE_HALF[1], 0.05],
-           pos=[0, 0.05, TABLE_TOP_Z], rgba=[0.72, 0.6, 0.45, 1], condim=3, friction=[0.7, 0.01, 0.001])
+           pos=[0, 0.05, TABLE_TOP_Z], rgba=[0.72, 0.6, 0.45, 1], condim=3, friction=[0.7, 0.01, 0.001], group=3)
     wb.add("geom", name="table_slab", type="box", size=[TABLE_HALF[0], TABLE_HALF[1], 0.02],
            pos=[0, 0.05, TABLE_TOP_Z - 0.0201], rgba=[0.72, 0.6, 0.45, 1], contype=0, conaffinity=0)
     mats["table"] = "table"
@@ -161,9 +162,9 @@ def build_scene(slots: dict[str, str], cfg: SceneConfig) -> Scene:
     root.visual.quality.shadowsize = 2048 if cfg.shadows else 0
     root.visual.quality.offsamples = 0
     # Coarser tessellation of capsules/cylinders: on a CPU rasteriser the vertex work of the hand's 17
-    # capsules dominates a 128 px frame; 12 slices still read as round at that size.
-    root.visual.quality.numslices = 12
-    root.visual.quality.numstacks = 6
+    # capsules dominates a 128 px frame; 8 slices still read as round at that size (a can is ~8 px wide).
+    root.visual.quality.numslices = 8
+    root.visual.quality.numstacks = 4
     # World/object geoms: contype 1, conaffinity 3, so they collide with each other and with the hand
     # (contype 2, conaffinity 1) while the hand never collides with itself.
     root.default.geom.contype = 1
@@ -197,6 +198,10 @@ def build_scene(slots: dict[str, str], cfg: SceneConfig) -> Scene:
         mats.update(spec.build(body, inst, colour))
 
     model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+    # Island sleeping: objects at rest on the table (and the parked ones) cost nothing until something
+    # touches them; halves the physics cost of a typical scene. Set here because dm_control's MJCF schema
+    # predates the flag.
+    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 
     ngeom = model.ngeom
     geom_material = np.empty(ngeom, dtype=object)
