@@ -22,9 +22,13 @@ from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import SensorPose
 from muse_envs.sensors.geometry import sample_geom_surface
 from muse_envs.sensors.materials import material
-from muse_envs.sensors.radar import RadarConfig, Scatterers, surface_scatterers
+from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers
 
 G = mujoco.mjtGeom
+_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)  # (8, 3)
+# Cached radar profiles are reused while every relevant geom stays within this of its cached pose
+# (metres for positions, unitless for rotation-matrix entries): 2e-5 m of path is 1.4 deg of 60 GHz phase.
+POSE_TOL = 1e-5
 
 # Surface sampling of object geoms: 2 cm. Every point is a diffuse random-phase scatterer carrying its
 # cell's area, so the echo POWER of a surface is its area whatever the spacing; 2 cm is still finer than
@@ -207,6 +211,11 @@ class RadarSceneModel:
             [g for g in range(model.ngeom) if env.scene.geom_material[g] == "robot"]
         self._hand = [g for g in self._hand if model.geom_type[g] != G.mjGEOM_MESH]
         self._table = self._table_patch(names.index(TABLE_GEOM), table_spacing_m)
+        tp = self.pose.to_sensor(self._table.positions)
+        tu, tv = tp[:, 0] / tp[:, 2], tp[:, 1] / tp[:, 2]
+        self._table_rect = np.array([tu.min(), tu.max(), tv.min(), tv.max()])
+        self._groups: list[np.ndarray] = []
+        self._cache: dict[int, tuple] = {}
         self._geoms: np.ndarray = np.zeros(0, dtype=int)
         self._episode = None  # the episode whose geoms are selected (radar_model re-selects on a new one)
 
@@ -240,23 +249,44 @@ class RadarSceneModel:
         return s
 
     def reset(self) -> None:
-        """Select this episode's geoms (placed instances, basket, hand)."""
+        """Select this episode's geoms (placed instances, basket, hand) and clear the profile cache."""
         env = self.env
         self._episode = env.episode
-        gs = [int(g) for inst in env.episode.placements for g in env.scene.instance_geoms[inst]]
-        self._geoms = np.array(sorted(set(gs + self._basket + self._hand)), dtype=int)
+        groups: list[np.ndarray] = []
+        for inst in env.episode.placements:
+            groups.append(np.asarray(env.scene.instance_geoms[inst], dtype=int))
+        groups += [np.asarray(self._basket, dtype=int), np.asarray(self._hand, dtype=int)]
+        groups = [gr for gr in groups if len(gr)]
+        self._geoms = np.array(sorted({int(g) for gr in groups for g in gr}), dtype=int)
+        pos = {int(g): k for k, g in enumerate(self._geoms)}
+        self._groups = [np.array([pos[int(g)] for g in gr]) for gr in groups]  # indices into self._geoms
         for g in self._geoms:
             self._geom_samples(int(g))
+        self._cache: dict[int, tuple] = {}
 
+    # -- occlusion --------------------------------------------------------------------------------
     def _occluders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """World centres (M, 3), rotations (M, 3, 3), half sizes (M, 3), one-way loss (M,) of all geoms."""
         d = self.env.data
         gs = self._geoms
         return (d.geom_xpos[gs], d.geom_xmat[gs].reshape(-1, 3, 3), self._half[gs], self._one_way_db[gs])
 
-    def _losses(self, points: np.ndarray) -> np.ndarray:
-        """(N,) two-way loss (dB) for world points, pruned by each occluder's angular extent first."""
+    def _angular_rects(self, centres: np.ndarray, rots: np.ndarray, halves: np.ndarray) -> np.ndarray:
+        """(M, 6) per box: u_min, u_max, v_min, v_max (tangent-plane coordinates x/z, y/z in the radar
+        frame) and nearest / farthest depth of its 8 corners."""
+        pose = self.pose
+        corners = centres[:, None, :] + np.einsum("mij,mcj->mci", rots, _SIGNS[None, :, :] * halves[:, None, :])
+        cs = (corners - pose.origin) @ pose.rotation  # (M, 8, 3)
+        zc = np.maximum(cs[..., 2], 1e-6)
+        cu, cv = cs[..., 0] / zc, cs[..., 1] / zc
+        return np.stack([cu.min(1), cu.max(1), cv.min(1), cv.max(1), cs[..., 2].min(1), cs[..., 2].max(1)], 1)
+
+    def _losses(self, points: np.ndarray, occluders: np.ndarray | None = None) -> np.ndarray:
+        """(N,) two-way loss (dB) for world points, against all geoms or the given subset (indices into
+        the selected geoms). Pruned by each occluder's angular rectangle and depth before the exact test."""
         centres, rots, halves, one_way = self._occluders()
+        if occluders is not None:
+            centres, rots, halves, one_way = centres[occluders], rots[occluders], halves[occluders], one_way[occluders]
         n = len(points)
         loss = np.zeros(n)
         if n == 0 or len(centres) == 0:
@@ -265,27 +295,22 @@ class RadarSceneModel:
         p = pose.to_sensor(points)  # (N, 3)
         with np.errstate(divide="ignore", invalid="ignore"):
             pu, pv = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
-        # Corners of every occluder box in the sensor frame -> an angular bounding rectangle and nearest depth.
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-        corners = centres[:, None, :] + np.einsum("mij,mcj->mci", rots, signs[None, :, :] * halves[:, None, :])
-        cs = (corners - pose.origin) @ pose.rotation  # (M, 8, 3)
-        zc = np.maximum(cs[..., 2], 1e-6)
-        cu, cv = cs[..., 0] / zc, cs[..., 1] / zc
-        umin, umax, vmin, vmax = cu.min(1), cu.max(1), cv.min(1), cv.max(1)
-        zmin = cs[..., 2].min(1)
-        cand = ((pu[:, None] >= umin) & (pu[:, None] <= umax) & (pv[:, None] >= vmin) & (pv[:, None] <= vmax)
-                & (p[:, 2:3] > zmin[None, :]))  # (N, M) may cross
+        r = self._angular_rects(centres, rots, halves)
+        cand = ((pu[:, None] >= r[:, 0]) & (pu[:, None] <= r[:, 1]) & (pv[:, None] >= r[:, 2])
+                & (pv[:, None] <= r[:, 3]) & (p[:, 2:3] > r[:, 4]))  # (N, M) may cross
         ip, im = np.nonzero(cand)
         if len(ip):
             hit = _pair_crossings(pose.origin, points[ip], centres[im], rots[im], halves[im])
             np.add.at(loss, ip[hit], 2 * one_way[im[hit]])
         return loss
 
-    def object_scatterers(self) -> Scatterers:
-        """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses."""
+    # -- scatterers -------------------------------------------------------------------------------
+    def _group_scatterers(self, members: np.ndarray, occluders: np.ndarray | None = None) -> Scatterers:
+        """Lit scatterers of the selected geoms ``members`` (indices into the selected geoms), with losses."""
         d = self.env.data
         pts, nrm, amp = [], [], []
-        for g in self._geoms:
+        for k in members:
+            g = self._geoms[k]
             s = self._samples[int(g)]
             rot = d.geom_xmat[g].reshape(3, 3)
             pts.append(d.geom_xpos[g] + s.points @ rot.T)
@@ -293,12 +318,15 @@ class RadarSceneModel:
             amp.append(s.amplitude)
         if not pts:
             return Scatterers.concat()
-        points = np.concatenate(pts)
-        normals = np.concatenate(nrm)
+        points, normals = np.concatenate(pts), np.concatenate(nrm)
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
         front = np.einsum("ij,ij->i", normals, points - self.pose.origin) < 0
         points, normals, amplitude = points[front], normals[front], np.concatenate(amp)[front]
-        return Scatterers(points, normals, amplitude, self._losses(points))
+        return Scatterers(points, normals, amplitude, self._losses(points, occluders))
+
+    def object_scatterers(self) -> Scatterers:
+        """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses."""
+        return self._group_scatterers(np.arange(len(self._geoms)))
 
     def table_scatterers(self) -> Scatterers:
         """The empty table (what the background capture sees), no losses."""
@@ -313,14 +341,60 @@ class RadarSceneModel:
         """The full scene now: objects, basket, hand and the (partly shadowed) table."""
         return Scatterers.concat(self.table_now(), self.object_scatterers())
 
+    def _table_residual(self, loss: np.ndarray) -> Scatterers:
+        """Table cells whose path a wall or an item changed, with amplitude a (10^(-L/20) - 1)."""
+        t = self._table
+        changed = loss > 0
+        lc = loss[changed]
+        gain = np.where(np.isinf(lc), 0.0, 10 ** (-np.where(np.isinf(lc), 0.0, lc) / 20)) - 1.0
+        return Scatterers(t.positions[changed], t.normals[changed], t.amplitude[changed] * gain, 0.0)
+
     def residual_scatterers(self) -> Scatterers:
         """Scatterers whose sum equals scene - empty table exactly (see the class docstring)."""
-        t = self._table
-        loss = self._losses(t.positions)
-        changed = loss > 0
-        gain = np.where(np.isinf(loss[changed]), 0.0, 10 ** (-loss[changed] / 20)) - 1.0  # (10^(-L/20) - 1)
-        shadow = Scatterers(t.positions[changed], t.normals[changed], t.amplitude[changed] * gain, 0.0)
-        return Scatterers.concat(shadow, self.object_scatterers())
+        return Scatterers.concat(self._table_residual(self._losses(self._table.positions)), self.object_scatterers())
+
+    def residual_profile(self, radar: MmWaveRadar) -> np.ndarray:
+        """(B, 16) complex64 clean range profile of :meth:`residual_scatterers`, from per-group caches.
+
+        Groups: each placed instance, the basket, the hand, and the table's shadow. A group's profile is
+        recomputed only when its geoms or an occluder whose angular rectangle overlaps it moved by more
+        than POSE_TOL (1e-5 m, 1e-5 in the rotation matrix: a 2e-5 m path change is 1.4 deg of carrier
+        phase); otherwise the cached profile is reused. Equal to ``radar.range_profiles(
+        self.residual_scatterers(), pose, None, noise=False)`` up to that tolerance.
+        """
+        centres, rots, halves, _ = self._occluders()
+        poses = np.concatenate([centres, rots.reshape(-1, 9)], axis=1)  # (M, 12)
+        rects = self._angular_rects(centres, rots, halves)  # (M, 6)
+        total = np.zeros((len(radar.range_bins), 16), dtype=np.complex64)
+        overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
+                   & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
+                   & (rects[None, :, 4] < rects[:, None, 5]))  # (M, M): column geom may occlude row geom
+        for gi, members in enumerate(self._groups):
+            occ = np.flatnonzero(overlap[members].any(axis=0))
+            key_idx = np.union1d(members, occ)
+            prof = self._cached(gi, key_idx, poses)
+            if prof is None:
+                sc = self._group_scatterers(members, occ)
+                prof = radar.range_profiles(sc, self.pose, None, noise=False)
+                self._cache[gi] = (key_idx, poses[key_idx].copy(), prof)
+            total += prof
+        # The table's shadow: the occluders over the table's angular extent.
+        occ = np.flatnonzero((rects[:, 0] <= self._table_rect[1]) & (self._table_rect[0] <= rects[:, 1])
+                             & (rects[:, 2] <= self._table_rect[3]) & (self._table_rect[2] <= rects[:, 3]))
+        prof = self._cached(-1, occ, poses)
+        if prof is None:
+            sc = self._table_residual(self._losses(self._table.positions, occ))
+            prof = radar.range_profiles(sc, self.pose, None, noise=False)
+            self._cache[-1] = (occ, poses[occ].copy(), prof)
+        return total + prof
+
+    def _cached(self, key: int, idx: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
+        hit = self._cache.get(key)
+        if hit is None or len(hit[0]) != len(idx) or not np.array_equal(hit[0], idx):
+            return None
+        if np.abs(hit[1] - poses[idx]).max(initial=0.0) > POSE_TOL:
+            return None
+        return hit[2]
 
 
 _CACHE_ATTR = "_radar_scene_model"  # the model is cached on the env's Scene (one per compiled scene)

@@ -1,0 +1,204 @@
+"""The robot's sensors as on-demand tools (DESIGN.md, "One picture of the data flow").
+
+``env.unwrapped.tools`` is a :class:`SensorTools`. A policy calls
+
+    tools.read(sensor)                  -> (H, W) float32 heatmap on the RGB pixel grid, physical units
+                                           (thermal deg C, acoustic dB SPL, mmwave dB re the reference can)
+    tools.segment(text)                 -> (H, W) bool mask of the described objects
+    tools.grounded_image(sensor, text)  -> (H, W, 3) uint8: colorized heatmap inside the mask, RGB elsewhere
+    tools.colorize(sensor, heatmap)     -> (H, W, 3) uint8 with the sensor's fixed colormap and range
+
+and ``tools.counts`` says how often each sensor and the segmenter were invoked (observations assembled by
+the env do not count). Rendering is lazy: nothing is rendered for a sensor nobody asks for, and every
+result is cached for the current env step, so two reads in one step cost one render (``tools.renders``
+counts the actual renders).
+
+The env drives it: ``reset()`` at the end of ``env.reset`` (after settling), ``advance(dt)`` after every
+``env.step`` (the thermal model evolves with the hand's contacts; the ringtone clock is the episode time,
+``elapsed_steps * control_dt``), ``close()`` with the env. Noise generators are seeded from the env's
+``np_random`` at reset, so the same seed gives the same heatmaps.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from muse_envs.perception import Segmenter, SegNoise, SimSegmenter
+from muse_envs.perception import grounded_image as compose_grounded
+from muse_envs.sensors import calibration as calib_mod
+from muse_envs.sensors import colormap as colormap_mod
+from muse_envs.sensors import thermal as thermal_mod
+from muse_envs.sensors.acoustic import MicArrayConfig, MicrophoneArray
+from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
+from muse_envs.sensors.scene_sensors import RadarSceneModel, acoustic_sources, mic_pose
+
+SENSORS = ("thermal", "acoustic", "mmwave")
+
+
+def _check_sensor(sensor: str) -> str:
+    if sensor not in SENSORS:
+        raise ValueError(f"unknown sensor {sensor!r}; choose one of {SENSORS}")
+    return sensor
+
+
+class SensorTools:
+    """On-demand sensors of one :class:`muse_envs.env.MuseEnv` (see the module docstring).
+
+    ``segmenter``: any :class:`muse_envs.perception.Segmenter` (default: :class:`SimSegmenter` with
+    ``seg_noise``). Configs default to the physics cores' documented defaults.
+    """
+
+    def __init__(self, env, segmenter: Segmenter | None = None, seg_noise: SegNoise | None = None,
+                 mic_config: MicArrayConfig | None = None, radar_config: RadarConfig | None = None,
+                 thermal_config=None) -> None:
+        self.env = env
+        self._sim_segmenter = SimSegmenter(env, seg_noise)
+        self.segmenter: Segmenter = segmenter or self._sim_segmenter
+        self._mic_config = mic_config
+        self._radar_config = radar_config
+        self._thermal_config = thermal_config or thermal_mod.ThermalConfig()
+        # The heat model always runs (it is cheap and it writes the temperatures the scorer and experts
+        # read into the episode's HiddenState); only the camera is built on the first thermal read.
+        self._thermal_model = thermal_mod.ThermalModel(env.scene, self._thermal_config)
+        self._emissivity = thermal_mod.geom_emissivities(env.scene)  # (ngeom,)
+        self._mic: MicrophoneArray | None = None
+        self._radar: MmWaveRadar | None = None
+        self._radar_scene: RadarSceneModel | None = None
+        self._radar_bg: np.ndarray | None = None
+        self._thermal_cam = None
+        self._calib: dict[str, object] = {}
+        self.counts: dict[str, int] = {s: 0 for s in (*SENSORS, "segment")}
+        self.renders: dict[str, int] = {s: 0 for s in SENSORS}
+        self._cache: dict[str, np.ndarray] = {}
+        self._cache_step: tuple | None = None
+        self._rngs: dict[str, np.random.Generator] = {}
+        self._seed_base: np.ndarray | None = None
+        self._time_s = 0.0
+
+    # -- lifecycle --------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """New episode: reseed the noise, restart the clocks, re-select the radar's geoms."""
+        env = self.env
+        # One draw from the env's np_random fixes every sensor's noise stream for this episode.
+        seeds = env.np_random.integers(0, 2 ** 63 - 1, size=len(SENSORS) + 1)
+        self._rngs = {s: np.random.default_rng(int(k)) for s, k in zip(SENSORS, seeds)}
+        self._sim_segmenter.rng = np.random.default_rng(int(seeds[-1]))
+        self._time_s = 0.0
+        self._cache.clear()
+        self._cache_step = None
+        self._radar_bg = None  # recaptured lazily (the empty table, before the objects)
+        if self._radar_scene is not None:
+            self._radar_scene.reset()
+        self._thermal_model.reset(env.episode.hidden)
+        if self._thermal_cam is not None:
+            self._thermal_cam.reset(self._rngs["thermal"])  # the episode's global offset
+
+    def advance(self, dt: float) -> None:
+        """One env step of ``dt`` seconds has passed: evolve the temperatures, advance the clock."""
+        self._time_s = self.env.elapsed_steps * self.env.cfg.control_dt
+        self._thermal_model.step(dt, self.env.hand_contacts())
+        self._cache.clear()
+
+    def close(self) -> None:
+        self._sim_segmenter.close()
+        if self._thermal_cam is not None:
+            self._thermal_cam.close()
+        self._thermal_cam = None
+
+    @property
+    def time_s(self) -> float:
+        """Episode time (s) the sensors integrate up to."""
+        return self._time_s
+
+    # -- public API -------------------------------------------------------------------------------
+    def read(self, sensor: str, count: bool = True) -> np.ndarray:
+        """(H, W) float32 heatmap of ``sensor`` warped onto the RGB pixel grid, in physical units."""
+        _check_sensor(sensor)
+        if self.env.episode is None:
+            raise RuntimeError("SensorTools.read: call env.reset() first")
+        if count:
+            self.counts[sensor] += 1
+        self._sync_step()
+        if sensor not in self._cache:
+            native = self._render_native(sensor)
+            self.renders[sensor] += 1
+            self._cache[sensor] = calib_mod.warp_to_rgb(native, self._calibration(sensor),
+                                                        tuple(self.env.cfg.image_size)).astype(np.float32)
+        return self._cache[sensor].copy()
+
+    def read_native(self, sensor: str) -> np.ndarray:
+        """The heatmap on the sensor's own grid (thermal 192 x 256; acoustic / radar beamformer grids).
+        Not cached and not counted: for calibration and diagnostics."""
+        return self._render_native(_check_sensor(sensor))
+
+    def segment(self, text: str) -> np.ndarray:
+        """(H, W) bool mask of the objects ``text`` describes (ValueError if it describes nothing)."""
+        if not isinstance(text, str) or not text.strip():
+            raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
+        self.counts["segment"] += 1
+        return np.asarray(self.segmenter(self.env.render_rgb(), text), dtype=bool)
+
+    def colorize(self, sensor: str, heatmap: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8: the sensor's fixed colormap (inferno / plasma / viridis, fixed ranges)."""
+        return colormap_mod.colorize(_check_sensor(sensor), heatmap)
+
+    def grounded_image(self, sensor: str, text: str) -> np.ndarray:
+        """(H, W, 3) uint8: m = M * colorize(read(sensor)) + (1 - M) * rgb with M = segment(text)."""
+        _check_sensor(sensor)
+        if not isinstance(text, str) or not text.strip():
+            raise ValueError(f"grounded_image: empty description {text!r}")
+        mask = self.segment(text)
+        heat = self.read(sensor)
+        return compose_grounded(self.env.render_rgb(), mask, self.colorize(sensor, heat))
+
+    # -- internals --------------------------------------------------------------------------------
+    def _sync_step(self) -> None:
+        env = self.env
+        key = (id(env.episode), env.elapsed_steps)
+        if key != self._cache_step:
+            self._cache.clear()
+            self._cache_step = key
+
+    def _calibration(self, sensor: str):
+        if sensor not in self._calib:
+            self._calib[sensor] = calib_mod.load_calibration(sensor)
+        return self._calib[sensor]
+
+    def _render_native(self, sensor: str) -> np.ndarray:
+        render: dict[str, Callable[[], np.ndarray]] = {
+            "thermal": self._render_thermal, "acoustic": self._render_acoustic, "mmwave": self._render_radar}
+        return render[sensor]()
+
+    def _render_acoustic(self) -> np.ndarray:
+        if self._mic is None:
+            self._mic = MicrophoneArray(self._mic_config)
+        return self._mic.read(acoustic_sources(self.env), mic_pose(), self._time_s, self._rngs["acoustic"])
+
+    def _radar_parts(self) -> tuple[MmWaveRadar, RadarSceneModel]:
+        if self._radar is None:
+            self._radar = MmWaveRadar(self._radar_config)
+            self._radar_scene = RadarSceneModel(self.env, self._radar.config)
+            self._radar_scene.reset()
+        return self._radar, self._radar_scene
+
+    def _render_radar(self) -> np.ndarray:
+        radar, scene = self._radar_parts()
+        rng = self._rngs["mmwave"]
+        if self._radar_bg is None:
+            # The empty-table capture (spec: "subtract an empty-scene capture"), a 16-frame mean. Its clean
+            # part is the table's echo, which RadarSceneModel.residual_profile already leaves out (it sums
+            # scene - empty table exactly), so what remains of it here is its noise (1/16 the power).
+            self._radar_bg = radar.capture_background(Scatterers.concat(), scene.pose, rng)
+        noise = radar.range_profiles(Scatterers.concat(), scene.pose, rng)  # this frame's thermal noise
+        return radar.heatmap_db(scene.residual_profile(radar) + noise - self._radar_bg)
+
+    def _render_thermal(self) -> np.ndarray:
+        env = self.env
+        if self._thermal_cam is None:
+            self._thermal_cam = thermal_mod.ThermalCamera(env.model, self._thermal_config)
+            self._thermal_cam.reset(self._rngs["thermal"])
+        hidden = env.episode.hidden
+        temps = thermal_mod.geom_temperatures(env.scene, hidden, self._thermal_config.hand_temp_c)
+        return self._thermal_cam.render(env.data, temps, self._emissivity, hidden.room_temp_c, self._rngs["thermal"])
