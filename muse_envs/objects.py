@@ -49,6 +49,7 @@ class GraspHint:
     close: float = 0.75
     width: float = 0.06  # extent along the squeeze axis (m)
     pinch_dz: float | None = None  # low pinch: thumb-tip height above the object's base (None: expert default)
+    pinch_gap: float | None = None  # low pinch: thumb-tip gap to the object's near side (None: expert default)
 
 
 @dataclass(frozen=True)
@@ -264,10 +265,10 @@ _register(ObjectSpec("clothes", "covering", ("shirt", "t-shirt", "garment", "clo
 _register(ObjectSpec("box", "box", ("cardboard box", "boxes", "carton"), ("brown",), BOX_OUTER, 0.3,
                      "cardboard", _build_box, graspable=False))
 _register(ObjectSpec("tape", "item", ("tape roll", "roll of tape", "duct tape"), ("grey", "black", "blue"),
-                     (0.09, 0.09, 0.048), 0.12, "tape", _build_tape, grasp=GraspHint(height=0.03, close=0.8, width=0.09)))
+                     (0.09, 0.09, 0.048), 0.12, "tape", _build_tape, grasp=GraspHint(height=0.03, close=0.8, width=0.09, pinch_gap=0.02)))
 _register(ObjectSpec("shovel", "item", ("trowel", "garden shovel", "hand shovel"), ("red", "green", "brown"),
                      (0.2, 0.06, 0.03), 0.15, "wood", _build_shovel,
-                     grasp=GraspHint(height=0.015, width_axis="y", close=0.95, width=0.03)))
+                     grasp=GraspHint(height=0.015, width_axis="y", close=0.95, width=0.03, pinch_dz=0.012)))
 _register(ObjectSpec("block", "distractor", ("toy block", "cube", "wooden block"), ("red", "blue", "yellow",
                      "green"), (0.05, 0.05, 0.05), 0.06, "wood", _build_block,
                      grasp=GraspHint(height=0.03, close=0.85, width=0.05)))

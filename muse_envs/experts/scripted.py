@@ -33,8 +33,11 @@ HOOK = np.array([0.3, 0.0, 0.0, 0.0, 0.9, 1.4, 0.9, 1.4, 0.9, 1.4, 0.9, 1.4])
 OPEN_LOW = np.array([1.83, 0.4, 0.3, 0.0, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2])
 CLOSED_LOW = np.array([1.83, 0.75, 0.6, 0.0, 1.75, 1.7, 1.75, 1.7, 1.75, 1.7, 1.75, 1.7])
 LOW_PITCH = 0.7  # fingers tilted down: brings the fingertips level with the long thumb's tip
-LOW_GAP = 0.02  # thumb tip this far from the object's near side before closing
+LOW_GAP = 0.015  # thumb tip this far from the object's near side before closing
 LOW_DZ = 0.02  # thumb tip height above the support
+LID_ARC_END = 1.6  # rad: just past vertical; the creased hinge's friction holds the lid there
+LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
+IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
 RELAXED = np.array([0.6, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
 SAFE_Z = 0.26  # wrist height (world) for transfers: clears boxes (14 cm) with a held object below
 
@@ -147,14 +150,17 @@ class ScriptedExpert:
             # the support, and the fingers curl over the far side pushing the object against it.
             open_shape, sites = OPEN_LOW, ["thumb_tip"]
             support = p[2]  # the body origin is at the object's base
-            grasp_pt = centre - fwd * (hint.width / 2 + LOW_GAP)
+            gap = hint.pinch_gap if hint.pinch_gap is not None else LOW_GAP
+            grasp_pt = centre - fwd * (hint.width / 2 + gap)
             grasp_pt[2] = support + (hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ)
             grasp_pt += jit
             shape = OPEN_LOW
             closed = CLOSED_LOW
         else:
             open_shape, sites = OPEN, ["thumb_tip", "middle_tip", "index_tip"]
-            grasp_pt = centre + np.array([0.0, 0.0, hint.height]) + jit
+            # In a box the pinch height shifts by IN_BOX_RAISE (a little lower: a higher pinch lets the can slip).
+            raise_z = IN_BOX_RAISE if box is not None else 0.0
+            grasp_pt = centre + np.array([0.0, 0.0, hint.height + raise_z]) + jit
             shape = 0.55 * OPEN + 0.45 * CLOSED
             closed = CLOSED
         w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
@@ -190,7 +196,7 @@ class ScriptedExpert:
         hinge = p + R @ np.array([0.0, hy, hz])
         d_tab = 2 * hy + LID_TAB / 2  # hinge to the middle of the lid's front tab
 
-        def under_tab(angle: float, below: float = 0.005) -> np.ndarray:
+        def under_tab(angle: float, below: float = LID_HOOK_BELOW) -> np.ndarray:
             """World point ``below`` under the tab's middle when the lid is open by ``angle``."""
             y, z = -d_tab, -below
             ca, sa = np.cos(angle), np.sin(angle)
@@ -205,7 +211,7 @@ class ScriptedExpert:
         w_under = self._wrist_for(under_tab(0.0, 0.02), rot, HOOK, sites)
         wps = [Waypoint(w_front_hi, RELAXED, 14), Waypoint(w_front, HOOK, 10), Waypoint(w_under, HOOK, 8)]
         # The hook point stays under the tab in the lid's frame while the lid swings about its hinge.
-        for ang in np.linspace(0.1, 1.8, 10):
+        for ang in np.linspace(0.1, LID_ARC_END, 10):
             wps.append(Waypoint(self._wrist_for(under_tab(float(ang)), rot, HOOK, sites), HOOK, 3, tol=0.01))
         last = wps[-1].wrist.copy()
         up = last.copy()

@@ -22,7 +22,7 @@ N_MAX = 3
 DISTRACTOR_POOL = ("block", "sponge", "apple", "tape")
 TEMP_RANGES = {"hot": (50.0, 60.0), "cold": (4.0, 8.0)}  # spec "Task temperatures"
 TEMP_WORDS = {"hot": "hot", "cold": "cold", "room": "room-temperature"}
-BOX_PITCH = 0.21  # box centres 21 cm apart (>= 20 cm, spec radar model)
+BOX_PITCH = 0.2  # box centres 20 cm apart (spec radar model); 3 boxes then fit the RGB view
 
 
 def _footprint(name: str) -> float:

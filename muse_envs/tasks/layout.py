@@ -46,8 +46,8 @@ def sample_positions(rng: np.random.Generator, radii: list[float], min_gap: floa
     raise RuntimeError(f"could not place {n} objects with radii {radii} in the workspace")
 
 
-def sample_row(rng: np.random.Generator, n: int, pitch: float, jitter: float = 0.015,
+def sample_row(rng: np.random.Generator, n: int, pitch: float, jitter: float = 0.008,
                y_range: tuple[float, float] = (0.07, 0.13)) -> list[np.ndarray]:
     """n objects side by side along x, ``pitch`` apart (boxes: a row across the radar's azimuth)."""
-    x0 = -(n - 1) * pitch / 2 + rng.uniform(-0.02, 0.02)
+    x0 = -(n - 1) * pitch / 2 + rng.uniform(-0.015, 0.015)
     return [np.array([x0 + i * pitch + rng.uniform(-jitter, jitter), rng.uniform(*y_range)]) for i in range(n)]
