@@ -19,7 +19,7 @@ import numpy as np
 
 from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
-from muse_envs.sensors.beamforming import SensorPose
+from muse_envs.sensors.beamforming import SensorPose, beam_powers, power_to_db
 from muse_envs.sensors.geometry import sample_geom_surface
 from muse_envs.sensors.materials import material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers
@@ -46,6 +46,7 @@ TABLE_SPACING_M = 0.02
 RANGE_MARGIN_M = 0.1
 TABLE_GEOM = "table"  # the collision plane (its size is the table top's half extent)
 BASKET_PREFIX = "basket_"
+COVER_GAP_M = 0.03  # a fabric geom counts as lying over a sound source when it starts <= 3 cm above it
 
 
 def mic_pose() -> SensorPose:
@@ -82,8 +83,9 @@ def _geom_half_extent(model: mujoco.MjModel, g: int) -> np.ndarray:
 
 def covering_layers(env, point: np.ndarray) -> int:
     """Fabric layers lying over ``point`` (3,) world m now: the acoustic layers of every placed geom
-    whose xy footprint (its oriented bounding box, seen from above) contains the point's xy and whose
-    centre is above it. A towel's folded centre counts 2 (materials.py), a flap or sleeve 1."""
+    whose xy footprint (its oriented bounding box, seen from above) contains the point's xy and that lies
+    on it (the vertical through the point enters the geom at most COVER_GAP_M above the point). A towel's
+    folded centre counts 2 (materials.py), a flap or sleeve 1."""
     m, d = env.model, env.data
     layers = 0
     for g in _covering_geoms(env):
@@ -93,10 +95,8 @@ def covering_layers(env, point: np.ndarray) -> int:
         rot = d.geom_xmat[g].reshape(3, 3)
         half = _geom_half_extent(m, g)
         local = rot.T @ (np.asarray(point, dtype=float) - c)  # the point in the geom frame
-        # Footprint from above: the point's vertical through the geom box. Project along world z: solve
-        # c + rot (x) = point + (0, 0, s) for the in-plane coordinates when the geom lies roughly flat.
-        # For draped flaps (tilted up to ~90 deg) the test along the world vertical is done exactly by
-        # intersecting the vertical line with the box (slab test in the geom frame).
+        # Footprint from above, exact for tilted (draped) flaps too: intersect the vertical line through
+        # the point with the geom's box (slab test in the geom frame); [lo, hi] = heights above the point.
         dz = rot.T @ np.array([0.0, 0.0, 1.0])
         lo, hi = -np.inf, np.inf
         inside = True
@@ -108,7 +108,10 @@ def covering_layers(env, point: np.ndarray) -> int:
                 continue
             t1, t2 = (-half[k] - local[k]) / dz[k], (half[k] - local[k]) / dz[k]
             lo, hi = max(lo, min(t1, t2)), min(hi, max(t1, t2))
-        if inside and lo <= hi and hi > 0:
+        # The vertical through the point enters the geom at height lo above it: it lies over the source
+        # only if it is no more than COVER_GAP_M up (a towel held 10 cm above the phone no longer muffles
+        # it as a layer lying on it does; the spec's insertion loss is for fabric over the source).
+        if inside and lo <= hi and hi > 0 and lo <= COVER_GAP_M:
             layers += material(env.scene.geom_material[g]).acoustic_layers
     return layers
 
@@ -414,3 +417,48 @@ def radar_model(env) -> RadarSceneModel:
 def radar_scatterers(env) -> Scatterers:
     """Every visible surface of the scene now as radar scatterers (objects, basket, hand, table)."""
     return radar_model(env).scatterers()
+
+
+# ---------------------------------------------------------------------------------------- radar imaging
+# The 2 x 8 virtual array resolves azimuth (~14 deg) but hardly elevation (2 rows: ~60 deg lobes), so a
+# plain max over the range gate paints every object at a given azimuth (the basket in front of a box, the
+# table behind it) into every elevation of that column. Looking down at a table, range does what the
+# elevation aperture cannot: each map direction meets the workspace at a known range. The plane-gated map
+# keeps, per pixel, only the range bins within PLANE_WINDOW_M of where that pixel's ray crosses the plane
+# PLANE_Z_M above the table (mid-height of the boxes and drinks), and takes their max: range-azimuth
+# back-projection onto the workspace (the spec's "range bins chosen just under the lids", per pixel).
+PLANE_Z_M = 0.07
+# +-0.1 m of range (about +-3 bins of 3.75 cm): a ray crosses a 14 cm box's lid and floor within
+# ~0.07 / sin(35 deg) = 0.12 m of the mid plane, while the basket in front of a box is ~0.15 m closer.
+PLANE_WINDOW_M = 0.1
+# The range gate: this rig sees the workspace from 0.45 m (the basket's front) to 1.2 m (the table's back
+# edge), farther than the spec's "about 0.3-0.9 m"; the boxes' back walls sit at ~0.95 m.
+RANGE_GATE_M = (0.3, 1.2)
+
+
+def scene_radar_config() -> RadarConfig:
+    """The radar config the env uses: the core's defaults with the rig's range gate (RANGE_GATE_M)."""
+    return RadarConfig(range_gate_m=RANGE_GATE_M)
+
+
+def plane_bin_mask(radar: MmWaveRadar, pose: SensorPose, plane_z_m: float = PLANE_Z_M,
+                   window_m: float = PLANE_WINDOW_M) -> np.ndarray:
+    """(B, H*W) bool: the range bins each map pixel keeps (rays that miss the plane keep every bin)."""
+    grid = radar.config.grid
+    d = grid.directions().reshape(-1, 3) @ pose.rotation.T  # (HW, 3) world directions
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (plane_z_m - pose.origin[2]) / d[:, 2]  # range to the plane along each ray
+    hits = np.isfinite(t) & (t > 0)
+    keep = np.abs(radar.bin_ranges_m[:, None] - t[None, :]) <= window_m
+    keep[:, ~hits] = True
+    keep[:, hits & ~keep.any(axis=0)] = True  # the plane lies outside the gate: fall back to every bin
+    return keep
+
+
+def plane_gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """(H, W) float32 dB: per pixel the max beam power over its kept bins (see PLANE_Z_M)."""
+    grid = radar.config.grid
+    lam = np.full(len(profiles), radar.config.wavelength_m)
+    powers = beam_powers(profiles, radar.virtual_xy, lam, grid)  # (B, HW) float32
+    combined = np.where(keep, powers, 0.0).max(axis=0)
+    return power_to_db(combined.reshape(grid.height, grid.width))

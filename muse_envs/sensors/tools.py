@@ -32,7 +32,8 @@ from muse_envs.sensors import colormap as colormap_mod
 from muse_envs.sensors import thermal as thermal_mod
 from muse_envs.sensors.acoustic import MicArrayConfig, MicrophoneArray
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
-from muse_envs.sensors.scene_sensors import RadarSceneModel, acoustic_sources, mic_pose
+from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, mic_pose, plane_bin_mask,
+                                             plane_gated_heatmap_db, scene_radar_config)
 
 SENSORS = ("thermal", "acoustic", "mmwave")
 
@@ -178,9 +179,10 @@ class SensorTools:
 
     def _radar_parts(self) -> tuple[MmWaveRadar, RadarSceneModel]:
         if self._radar is None:
-            self._radar = MmWaveRadar(self._radar_config)
+            self._radar = MmWaveRadar(self._radar_config or scene_radar_config())
             self._radar_scene = RadarSceneModel(self.env, self._radar.config)
             self._radar_scene.reset()
+            self._radar_keep = plane_bin_mask(self._radar, self._radar_scene.pose)  # (B, HW)
         return self._radar, self._radar_scene
 
     def _render_radar(self) -> np.ndarray:
@@ -192,7 +194,8 @@ class SensorTools:
             # scene - empty table exactly), so what remains of it here is its noise (1/16 the power).
             self._radar_bg = radar.capture_background(Scatterers.concat(), scene.pose, rng)
         noise = radar.range_profiles(Scatterers.concat(), scene.pose, rng)  # this frame's thermal noise
-        return radar.heatmap_db(scene.residual_profile(radar) + noise - self._radar_bg)
+        return plane_gated_heatmap_db(radar, scene.residual_profile(radar) + noise - self._radar_bg,
+                                      self._radar_keep)
 
     def _render_thermal(self) -> np.ndarray:
         env = self.env
