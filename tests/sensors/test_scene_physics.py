@@ -128,8 +128,8 @@ def test_lifting_the_covering_raises_the_level_by_its_insertion_loss():
     (s,) = acoustic_sources(u)
     p2 = mic.band_weights * s.ringtone.bin_pressure_1m(mic.band_hz, mic.config.bin_width_hz) ** 2
     expected = -10 * np.log10((p2 * 10 ** (-insertion_loss_db(mic.band_hz, 2) / 10)).sum() / p2.sum())
-    # Measured: 12.0 dB rise for 12.4 dB expected (noise and the other phones' silence: within 1 dB).
-    assert bare - covered == pytest.approx(expected, abs=1.0)
+    # Measured (seeds 0-4): an 11.51-11.52 dB rise for 11.54 dB expected (two layers, band-weighted).
+    assert bare - covered == pytest.approx(expected, abs=0.5)
     env.close()
 
 

@@ -1,0 +1,121 @@
+"""SensorTools: the on-demand sensor API (counts, lazy per-step rendering, errors, grounded images) and
+the env's heatmap observations (check_env, Box bounds, determinism)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import muse_envs
+from muse_envs.sensors.tools import SENSORS, SensorTools
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make("MuseEnvs/AcousticSearch-v0")
+    e.reset(seed=0)
+    yield e.unwrapped
+    e.close()
+
+
+def test_env_builds_tools(env):
+    assert isinstance(env.tools, SensorTools)
+
+
+def test_read_shapes_units_and_counts(env):
+    tools = env.tools
+    before = dict(tools.counts)
+    h, w = env.cfg.image_size
+    for s in SENSORS:
+        m = tools.read(s)
+        assert m.shape == (h, w) and m.dtype == np.float32 and np.isfinite(m).all()
+    room = env.episode.hidden.room_temp_c
+    assert abs(np.median(tools.read("thermal")) - room) < 3.0, "a room-temperature scene reads near the room"
+    assert 40 < tools.read("acoustic").max() < 90, "a phone ringing at ~80 dB SPL at 1 m, ~0.8 m away"
+    assert {s: tools.counts[s] - before[s] for s in SENSORS} == {"thermal": 2, "acoustic": 2, "mmwave": 1}
+    assert tools.counts["segment"] == before["segment"]
+
+
+def test_lazy_and_cached_per_step(env):
+    tools = env.tools
+    env.reset(seed=1)
+    r0 = dict(tools.renders)
+    tools.read("acoustic")
+    tools.read("acoustic")
+    assert tools.renders["acoustic"] == r0["acoustic"] + 1, "two reads in one step cost one render"
+    assert tools.renders["thermal"] == r0["thermal"] and tools.renders["mmwave"] == r0["mmwave"], \
+        "nothing is rendered for sensors nobody asked for"
+    env.step(np.zeros(18))
+    tools.read("acoustic")
+    assert tools.renders["acoustic"] == r0["acoustic"] + 2, "a new step renders again"
+
+
+def test_obs_reads_do_not_count():
+    e = gym.make("MuseEnvs/ThermalPickPlace-v0", sensors=("thermal",))
+    u = e.unwrapped
+    obs, _ = e.reset(seed=0)
+    e.step(np.zeros(18, np.float32))
+    assert set(obs) >= {"thermal"} and "acoustic" not in obs
+    assert u.tools.counts == {"thermal": 0, "acoustic": 0, "mmwave": 0, "segment": 0}
+    assert u.tools.renders["acoustic"] == 0 and u.tools.renders["mmwave"] == 0
+    # A policy's read in the same step reuses the observation's render.
+    r = u.tools.renders["thermal"]
+    np.testing.assert_array_equal(u.tools.read("thermal"), e.unwrapped._obs()["thermal"])
+    assert u.tools.renders["thermal"] == r and u.tools.counts["thermal"] == 1
+    e.close()
+
+
+def test_errors(env):
+    with pytest.raises(ValueError, match="unknown sensor"):
+        env.tools.read("lidar")
+    with pytest.raises(ValueError, match="unknown sensor"):
+        env.tools.grounded_image("sonar", "the towels")
+    for bad in ("", "   "):
+        with pytest.raises(ValueError, match="empty description"):
+            env.tools.segment(bad)
+        with pytest.raises(ValueError, match="empty description"):
+            env.tools.grounded_image("acoustic", bad)
+    with pytest.raises(ValueError, match="understood as"):
+        env.tools.segment("the boxes")
+
+
+def test_grounded_image_is_rgb_outside_and_heatmap_inside(env):
+    tools = env.tools
+    env.reset(seed=2)
+    text = "the " + env.scene.slots[env.episode.stages[0].candidates[0]].name
+    seg0 = tools.counts["segment"]
+    g = tools.grounded_image("acoustic", text)
+    mask = tools.segment(text)
+    assert tools.counts["segment"] == seg0 + 2
+    assert g.shape == (*env.cfg.image_size, 3) and g.dtype == np.uint8
+    assert mask.any() and (~mask).any()
+    rgb = env.render_rgb()
+    colored = tools.colorize("acoustic", tools.read("acoustic"))
+    np.testing.assert_array_equal(g[~mask], rgb[~mask])
+    np.testing.assert_array_equal(g[mask], colored[mask])
+
+
+def test_same_seed_same_heatmaps():
+    maps = []
+    for _ in range(2):
+        e = gym.make("MuseEnvs/RadarBoxOpen-v0", sensors="all")
+        obs, _ = e.reset(seed=5)
+        obs, *_ = e.step(np.zeros(18, np.float32))
+        maps.append({s: obs[s] for s in SENSORS})
+        e.close()
+    for s in SENSORS:
+        np.testing.assert_array_equal(maps[0][s], maps[1][s])
+
+
+@pytest.mark.parametrize("env_id", list(muse_envs.ENV_IDS))
+def test_check_env_with_all_sensors(env_id):
+    e = gym.make(env_id, sensors="all")
+    check_env(e.unwrapped, skip_render_check=True)
+    obs, _ = e.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = e.step(e.action_space.sample())
+    for s in SENSORS:
+        assert e.observation_space[s].contains(obs[s]), (s, float(obs[s].min()), float(obs[s].max()))
+    e.close()
