@@ -1,0 +1,529 @@
+"""Thermal camera (infiRay T2S+ class): heat exchange of the scene's objects and a radiometric renderer.
+
+Facts from ``shared/specs/sensors.md`` ("Thermal camera"). Two parts:
+
+- :class:`ThermalModel` evolves the surface temperature of every active instance: Newton cooling toward
+  the room with the object's catalog time constant ``tau_s`` (spec: T(t) = T_room + (T0 - T_room)
+  exp(-t / tau)), plus slow conduction with the hand while the hand touches it. It writes the values back
+  into ``HiddenState.temperature_c`` (and ``liquid_temp_c``), so the scorer, the experts and the renderer
+  all read one truth.
+- :class:`ThermalCamera` renders what the camera reads, in deg C on its own 256 x 192 pixel grid. Per
+  pixel the camera sees the in-band radiance ``e L(T_obj) + (1 - e) L(T_room)`` (reflected temperature =
+  room), where ``L`` is Planck's law integrated over 8-14 um (a lookup table, no T^4 shortcut). The
+  camera converts radiance back to a temperature assuming its emissivity setting (0.95) and a reflected
+  temperature equal to the room, so bare aluminium (e 0.07) at 55 C reads near room and a printed can
+  (e 0.93) reads about right. Then: optics blur, vignetting, fixed pattern, temporal noise and the
+  per-episode global offset (all in deg C, as the spec states them).
+
+Which geom a pixel sees comes from a MuJoCo segmentation render of the ``thermal_cam`` camera; pixels
+that see no geom read the room (walls and floor at room temperature).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from functools import lru_cache
+
+import cv2
+import mujoco
+import numpy as np
+from scipy.special import ndtri
+
+from muse_envs.sensors.beamforming import SensorGrid
+from muse_envs.sensors.materials import material
+
+# Physical constants (CODATA 2018), SI.
+H_PLANCK = 6.62607015e-34  # J s
+C_LIGHT = 299_792_458.0  # m / s
+K_BOLTZMANN = 1.380649e-23  # J / K
+ZERO_C_K = 273.15
+
+# Defaults mirrored from muse_envs.scene.builder (THERMAL_FOVY, THERMAL_RES); repeated here so the physics
+# module does not import the scene builder. tests/sensors/test_thermal.py checks they agree.
+_THERMAL_FOVY_DEG = 38.0
+_THERMAL_RES = (256, 192)  # (width, height)
+
+
+# --------------------------------------------------------------------------------------------------
+# Band radiance lookup table
+# --------------------------------------------------------------------------------------------------
+
+def planck_band_radiance(temp_c: np.ndarray, band_um: tuple[float, float] = (8.0, 14.0),
+                         n_wavelengths: int = 601) -> np.ndarray:
+    """In-band blackbody radiance (W m^-2 sr^-1) of ``temp_c`` (any shape, deg C) over ``band_um``.
+
+    Planck's spectral radiance 2 h c^2 / lambda^5 / (exp(h c / (lambda k T)) - 1) integrated over the band
+    by Simpson's rule on ``n_wavelengths`` (odd) points; 601 points make the integral exact to ~1e-12
+    relative, far below anything a 0.01 C LUT step resolves.
+    """
+    if n_wavelengths < 3 or n_wavelengths % 2 == 0:
+        raise ValueError(f"n_wavelengths must be odd and >= 3 for Simpson's rule, got {n_wavelengths}")
+    lo, hi = band_um
+    if not 0 < lo < hi:
+        raise ValueError(f"band_um must be (lo, hi) micrometres with 0 < lo < hi, got {band_um}")
+    t_k = np.asarray(temp_c, dtype=np.float64) + ZERO_C_K
+    if np.any(t_k <= 0):
+        raise ValueError(f"temperatures must be above absolute zero, got min {np.min(temp_c)} C")
+    lam = np.linspace(lo, hi, n_wavelengths) * 1e-6  # (L,) m
+    x = H_PLANCK * C_LIGHT / (lam * K_BOLTZMANN * t_k[..., None])  # (..., L)
+    spectral = 2 * H_PLANCK * C_LIGHT ** 2 / lam ** 5 / np.expm1(x)  # (..., L) W m^-2 sr^-1 m^-1
+    w = np.ones(n_wavelengths)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    return spectral @ w * (lam[1] - lam[0]) / 3
+
+
+class RadianceLUT:
+    """Monotonic T <-> in-band radiance table over ``range_c`` (deg C), linear interpolation both ways.
+
+    Values outside the range saturate at its ends (a real camera clips at its measurement range; the
+    T2S+ measures -20..120 C, inside the default -30..150 C table).
+    """
+
+    def __init__(self, band_um: tuple[float, float] = (8.0, 14.0), range_c: tuple[float, float] = (-30.0, 150.0),
+                 step_c: float = 0.01) -> None:
+        lo, hi = range_c
+        if not lo < hi or not step_c > 0:
+            raise ValueError(f"RadianceLUT needs range_c lo < hi and step_c > 0, got {range_c}, {step_c}")
+        self.temp_c = np.arange(lo, hi + step_c / 2, step_c)  # (N,) deg C
+        self.radiance = planck_band_radiance(self.temp_c, band_um)  # (N,) W m^-2 sr^-1, increasing
+        if not np.all(np.diff(self.radiance) > 0):
+            raise ValueError("band radiance is not strictly increasing over the LUT range; narrow range_c")
+        self._temp32 = self.temp_c.astype(np.float32)
+        self._rad32 = self.radiance.astype(np.float32)
+
+    def to_radiance(self, temp_c: np.ndarray) -> np.ndarray:
+        """deg C (any shape) -> radiance, float64."""
+        return np.interp(temp_c, self.temp_c, self.radiance)
+
+    def to_temperature(self, radiance: np.ndarray) -> np.ndarray:
+        """radiance (any shape) -> deg C; float32 in gives float32 out (the per-pixel path)."""
+        r = np.asarray(radiance)
+        if r.dtype == np.float32:
+            return np.interp(r, self._rad32, self._temp32).astype(np.float32, copy=False)
+        return np.interp(r, self.radiance, self.temp_c)
+
+
+# --------------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------------
+
+@dataclass
+class ThermalConfig:
+    """Thermal camera and heat-exchange settings (defaults from shared/specs/sensors.md).
+
+    The field of view follows the MuJoCo camera: ``fovy_deg`` is the scene's ``thermal_cam`` fovy
+    (38 deg) and the horizontal FOV comes from the 4:3 aspect, 2 atan(tan(19 deg) 4/3) = 49.3 deg
+    (spec DEFAULT 50 x 38 deg).
+    """
+
+    width: int = _THERMAL_RES[0]  # infiRay T2S+: 256 x 192 pixels
+    height: int = _THERMAL_RES[1]
+    fovy_deg: float = _THERMAL_FOVY_DEG
+    camera: str = "thermal_cam"  # MuJoCo camera the segmentation is rendered from
+    band_um: tuple[float, float] = (8.0, 14.0)  # spec: 8-14 um
+    lut_range_c: tuple[float, float] = (-30.0, 150.0)  # covers the T2S+ -20..120 C range with margin
+    emissivity_setting: float = 0.95  # spec: the camera's emissivity set to 0.95
+    temporal_noise_c: float = 0.3  # spec: temporal sigma about 0.3 C (iid per pixel and frame)
+    fixed_pattern_c: float = 0.2  # spec: fixed-pattern sigma 0.2 C (per pixel, fixed per camera)
+    fixed_pattern_seed: int = 7  # the camera's pattern: fixed for the env's lifetime
+    vignetting_c: float = 0.7  # spec: edges read warm, +0.7 C at the corners; quadratic in the radius
+    global_offset_c: float = 2.0  # spec: per-episode global offset up to +-2 C, drawn uniform in [-2, 2]
+    blur_sigma_px: float = 0.7  # spec: Gaussian optics blur, sigma about 0.7 px
+    # Robot hand surface temperature. DEFAULT 30 C: the XHand's finger motors sit inside its plastic shells,
+    # which run several degrees above a 20-25 C room after a few minutes of work (skin is ~33 C; the
+    # shells are cooler than skin but clearly warmer than the room). A hot drink (50-60 C) stays far warmer
+    # and a cold one (4-8 C) far colder, so the hand never looks like a target.
+    hand_temp_c: float = 30.0
+    # Conduction between hand and object while they touch. DEFAULT 20 min time constant toward the hand
+    # temperature: a fingertip contact patch of a few cm^2 through plastic shells moves a 355 ml drink
+    # (heat capacity ~1.5 kJ/K) by a fraction of a degree over the few seconds of a grasp (spec: "contact
+    # with the hand conducts slowly"); 20 min is ~5x faster than room cooling per unit difference.
+    contact_tau_s: float = 20 * 60.0
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if int(v) != v or not 8 <= v <= 2048:
+                raise ValueError(f"ThermalConfig.{name} must be an integer in 8..2048 px, got {v!r}")
+        if not 1.0 < self.fovy_deg < 170.0:
+            raise ValueError(f"ThermalConfig.fovy_deg must be in (1, 170) deg, got {self.fovy_deg!r}")
+        if not 0.0 < self.emissivity_setting <= 1.0:
+            raise ValueError(f"ThermalConfig.emissivity_setting must be in (0, 1], got {self.emissivity_setting!r}")
+        lo, hi = self.band_um
+        if not 0 < lo < hi:
+            raise ValueError(f"ThermalConfig.band_um must be (lo, hi) with 0 < lo < hi um, got {self.band_um!r}")
+        lo, hi = self.lut_range_c
+        if not -273.0 < lo < hi:
+            raise ValueError(f"ThermalConfig.lut_range_c must be (lo, hi) deg C with -273 < lo < hi, "
+                             f"got {self.lut_range_c!r}")
+        for name in ("temporal_noise_c", "fixed_pattern_c", "vignetting_c", "global_offset_c", "blur_sigma_px"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"ThermalConfig.{name} must be a finite value >= 0, got {v!r}")
+        if not self.lut_range_c[0] < self.hand_temp_c < self.lut_range_c[1]:
+            raise ValueError(f"ThermalConfig.hand_temp_c must lie inside lut_range_c {self.lut_range_c}, "
+                             f"got {self.hand_temp_c!r}")
+        if not self.contact_tau_s > 0:
+            raise ValueError(f"ThermalConfig.contact_tau_s must be > 0 s, got {self.contact_tau_s!r}")
+
+    @property
+    def fovx_deg(self) -> float:
+        """Horizontal FOV of the MuJoCo camera at this aspect (square pixels)."""
+        return float(np.degrees(2 * np.arctan(np.tan(np.radians(self.fovy_deg) / 2) * self.width / self.height)))
+
+    @property
+    def grid(self) -> SensorGrid:
+        """The camera's pixel grid as a pinhole SensorGrid (same convention as the other heatmaps)."""
+        return SensorGrid(int(self.width), int(self.height), self.fovx_deg, self.fovy_deg)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(height, width) of a frame."""
+        return int(self.height), int(self.width)
+
+
+# --------------------------------------------------------------------------------------------------
+# Heat exchange
+# --------------------------------------------------------------------------------------------------
+
+class ThermalModel:
+    """Surface temperatures of the active instances over an episode.
+
+    Per instance with temperature T (lumped: the drink and its container change together)::
+
+        dT/dt = -(T - T_room) / tau  -  [touching] (T - T_hand) / tau_contact
+
+    ``tau`` is the catalog's ``ObjectSpec.tau_s`` (can 97 min, bottle 85 min); ``None`` means the object
+    is in equilibrium with the room and does not relax (only hand contact changes it). Each step solves
+    the linear ODE exactly over ``dt`` (constant coefficients within a step), so the result does not
+    depend on the step size. The liquid temperature of a drink follows the same equation, so the
+    wall-to-liquid offset decays with the difference to room, as it should.
+    """
+
+    def __init__(self, scene, config: ThermalConfig | None = None) -> None:
+        self.config = config or ThermalConfig()
+        self._tau: dict[str, float | None] = {name: spec.tau_s for name, spec in scene.slots.items()}
+        self.hidden = None
+        self.time_s = 0.0
+
+    def reset(self, hidden) -> None:
+        """Start an episode from ``hidden`` (HiddenState); its temperature dicts are updated in place."""
+        if not np.isfinite(hidden.room_temp_c):
+            raise ValueError(f"hidden.room_temp_c must be finite, got {hidden.room_temp_c!r}")
+        bad = {k: v for k, v in hidden.temperature_c.items() if not np.isfinite(v)}
+        if bad:
+            raise ValueError(f"hidden.temperature_c has non-finite values: {bad}")
+        self.hidden = hidden
+        self.time_s = 0.0
+
+    def _relax(self, temp: float, room: float, tau: float | None, touching: bool, dt: float) -> float:
+        rate, target = 0.0, 0.0  # rate 1/s; target * rate = sum of (T_k / tau_k)
+        if tau is not None:
+            rate += 1.0 / tau
+            target += room / tau
+        if touching:
+            rate += 1.0 / self.config.contact_tau_s
+            target += self.config.hand_temp_c / self.config.contact_tau_s
+        if rate == 0.0:
+            return temp
+        t_eq = target / rate
+        return t_eq + (temp - t_eq) * float(np.exp(-rate * dt))
+
+    def step(self, dt: float, touching: set[str] | frozenset[str] = frozenset()) -> None:
+        """Advance ``dt`` seconds; ``touching`` are the instances the hand touches (env.hand_contacts())."""
+        if self.hidden is None:
+            raise RuntimeError("ThermalModel.step() before reset(hidden)")
+        if not (np.isfinite(dt) and dt >= 0):
+            raise ValueError(f"dt must be a finite number of seconds >= 0, got {dt!r}")
+        h = self.hidden
+        room = h.room_temp_c
+        for table in (h.temperature_c, h.liquid_temp_c):
+            for name, temp in table.items():
+                table[name] = self._relax(temp, room, self._tau.get(name), name in touching, dt)
+        self.time_s += dt
+
+    def temperature_of(self, instance: str) -> float:
+        """Current surface temperature (deg C) of ``instance``; room temperature for one without an entry."""
+        if self.hidden is None:
+            raise RuntimeError("ThermalModel.temperature_of() before reset(hidden)")
+        return float(self.hidden.temperature_c.get(instance, self.hidden.room_temp_c))
+
+
+# --------------------------------------------------------------------------------------------------
+# Per-geom inputs of the renderer
+# --------------------------------------------------------------------------------------------------
+
+def geom_temperatures(scene, hidden, hand_temp_c: float) -> np.ndarray:
+    """(ngeom,) float64 deg C: instance geoms take their instance's temperature, hand geoms (material
+    "robot") ``hand_temp_c``, everything else (table, basket, floor) the room."""
+    out = np.full(scene.model.ngeom, float(hidden.room_temp_c))
+    for inst, geoms in scene.instance_geoms.items():
+        if inst in hidden.temperature_c:
+            out[geoms] = hidden.temperature_c[inst]
+    out[scene.geom_material == "robot"] = hand_temp_c
+    return out
+
+
+def geom_emissivities(scene) -> np.ndarray:
+    """(ngeom,) float64 long-wave emissivity of each geom's material (muse_envs.sensors.materials)."""
+    cache: dict[str, float] = {}
+    out = np.empty(len(scene.geom_material))
+    for g, name in enumerate(scene.geom_material):
+        if name not in cache:
+            cache[name] = material(name).emissivity
+        out[g] = cache[name]
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Segmentation render
+# --------------------------------------------------------------------------------------------------
+
+def _under_table_geoms(model: mujoco.MjModel, table_z: float = 0.0) -> np.ndarray:
+    """World-body geoms lying entirely at or below the table top (table plane, its slab, floor, shelf).
+
+    From a camera above the table these can only be seen where nothing above the table is, and at room
+    temperature they read exactly like the background (e L + (1 - e) L = L at T = T_room), so the renderer
+    leaves them out of the segmentation pass: on the CPU rasteriser (llvmpipe) their large, finely
+    subdivided quads cost more than half of a 256 x 192 segmentation frame.
+    """
+    out = []
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != 0:
+            continue
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        rot = rot.reshape(3, 3)
+        size = model.geom_size[g]
+        gtype = model.geom_type[g]
+        if gtype == mujoco.mjtGeom.mjGEOM_PLANE:
+            if np.allclose(rot[:, 2], [0.0, 0.0, 1.0]):  # horizontal plane facing up
+                top = model.geom_pos[g][2]
+            else:
+                continue
+        elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
+            top = model.geom_pos[g][2] + np.abs(rot[2]) @ size
+        else:
+            continue
+        if top <= table_z + 1e-6:
+            out.append(g)
+    return np.asarray(out, dtype=int)
+
+
+class _SegmentationRenderer:
+    """Geom-id images from a fixed camera, with its own GL context and a framebuffer of exactly its size.
+
+    ``mujoco.Renderer``'s segmentation mode decodes ids with per-geom Python and float copies (~1.5 ms at
+    256 x 192 here); this one returns the raw colour codes (segid + 1, 0 = nothing) and the segid -> geom
+    table, and the caller looks up per-geom values directly.
+    """
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, camera: str) -> None:
+        from mujoco import gl_context  # imported late: picks the backend from MUJOCO_GL
+
+        self._gl = None
+        self._ctx = None
+        try:
+            cam_id = model.camera(camera).id
+        except KeyError:
+            names = [model.camera(i).name for i in range(model.ncam)]
+            raise ValueError(f"thermal camera {camera!r} not in the model; cameras: {names}") from None
+        self.width, self.height = int(width), int(height)
+        self._model = model
+        self._gl = gl_context.GLContext(self.width, self.height)
+        self._gl.make_current()
+        # The offscreen framebuffer takes the model's offwidth/offheight when the context is made; a
+        # buffer of exactly the frame size renders faster than the scene's 640 x 480 one. Restored at once.
+        vis = model.vis.global_
+        saved = (vis.offwidth, vis.offheight)
+        vis.offwidth, vis.offheight = self.width, self.height
+        try:
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        finally:
+            vis.offwidth, vis.offheight = saved
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
+        self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        self._option = mujoco.MjvOption()
+        self._pert = mujoco.MjvPerturb()
+        self._cam = mujoco.MjvCamera()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = cam_id
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._buf = np.empty((self.height, self.width, 3), dtype=np.uint8)
+
+    def render(self, data: mujoco.MjData, hidden_geoms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Codes (H, W) uint8 (int32 past 254 scene geoms; row 0 = top; 0 = no geom, k = scene geom k - 1)
+        and (nscene,) geom ids (-1 = not a geom). ``hidden_geoms`` are left out of this frame (alpha 0
+        while the scene is built)."""
+        if self._ctx is None:
+            raise RuntimeError("render() after close()")
+        m = self._model
+        alpha = m.geom_rgba[hidden_geoms, 3].copy()
+        m.geom_rgba[hidden_geoms, 3] = 0.0  # mjv_updateScene skips fully transparent geoms
+        try:
+            mujoco.mjv_updateScene(m, data, self._option, self._pert, self._cam,
+                                   mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        finally:
+            m.geom_rgba[hidden_geoms, 3] = alpha
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(self._buf, None, self._rect, self._ctx)
+        n = self._scene.ngeom
+        geom_of = np.full(n, -1, dtype=np.int64)
+        for g in self._scene.geoms[:n]:
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.segid >= 0:
+                geom_of[g.segid] = g.objid
+        if n < 255:  # one byte holds every code: (H, W) uint8, flipped (OpenGL rows run bottom-up)
+            return cv2.flip(cv2.extractChannel(self._buf, 0), 0), geom_of
+        flipped = self._buf[::-1].astype(np.int32)
+        return flipped[..., 0] | (flipped[..., 1] << 8) | (flipped[..., 2] << 16), geom_of
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            with self._gl.as_current():
+                self._ctx.free()
+            self._ctx = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
+
+
+# --------------------------------------------------------------------------------------------------
+# The camera
+# --------------------------------------------------------------------------------------------------
+
+def _vignetting_map(height: int, width: int, corner_c: float) -> np.ndarray:
+    """(H, W) float32 deg C added at each pixel: corner_c (r / r_corner)^2, 0 at the centre (radial)."""
+    v = np.arange(height) - (height - 1) / 2
+    u = np.arange(width) - (width - 1) / 2
+    r2 = u[None, :] ** 2 + v[:, None] ** 2
+    return (corner_c * r2 / r2.max()).astype(np.float32)
+
+
+@lru_cache(maxsize=1)
+def _gaussian_quantiles() -> np.ndarray:
+    """(65536,) float32 standard-normal quantiles at (k + 1/2) / 65536, rescaled to unit variance."""
+    q = ndtri((np.arange(65536) + 0.5) / 65536)
+    return (q / q.std()).astype(np.float32)
+
+
+class ThermalCamera:
+    """Radiometric thermal frames of a MuJoCo scene from its ``thermal_cam`` camera.
+
+    ``reset(rng)`` draws the episode's global offset; ``render(...)`` returns one frame (H, W) float32
+    deg C on the camera's own grid (``config.grid``). The fixed pattern is drawn once from
+    ``config.fixed_pattern_seed``. ``background_geoms``: geoms skipped in the segmentation pass because
+    they read as the room background (default: world geoms at or below the table top; see
+    ``_under_table_geoms``); if one of them is given a non-room reading the frame includes them after all.
+    """
+
+    def __init__(self, model: mujoco.MjModel, config: ThermalConfig | None = None,
+                 background_geoms: np.ndarray | None = None) -> None:
+        self.config = c = config or ThermalConfig()
+        self.model = model
+        self.lut = RadianceLUT(c.band_um, c.lut_range_c)
+        self.background_geoms = (_under_table_geoms(model) if background_geoms is None
+                                 else np.asarray(background_geoms, dtype=int))
+        self._none = np.zeros(0, dtype=int)
+        # Static per-pixel terms (deg C): vignetting + the camera's fixed pattern.
+        fpn = np.random.default_rng(c.fixed_pattern_seed).standard_normal(c.shape) * c.fixed_pattern_c
+        self.fixed_pattern = fpn.astype(np.float32)  # (H, W) deg C
+        self.static_c = _vignetting_map(*c.shape, c.vignetting_c) + self.fixed_pattern  # (H, W) deg C
+        self.global_offset = 0.0  # deg C; drawn per episode by reset(rng)
+        self._noise = np.empty(c.shape, dtype=np.float32)
+        self._noise_table = (_gaussian_quantiles() * np.float32(c.temporal_noise_c)).astype(np.float32)
+        self._seg = _SegmentationRenderer(model, c.width, c.height, c.camera)
+
+    @property
+    def grid(self) -> SensorGrid:
+        return self.config.grid
+
+    def reset(self, rng: np.random.Generator) -> float:
+        """New episode: draw the global offset uniform in +-config.global_offset_c (deg C); returns it."""
+        a = self.config.global_offset_c
+        self.global_offset = float(rng.uniform(-a, a)) if a > 0 else 0.0
+        return self.global_offset
+
+    def apparent_radiance(self, temp_c: np.ndarray, emissivity: np.ndarray, room_c: float) -> np.ndarray:
+        """In-band radiance reaching the camera from a surface: e L(T) + (1 - e) L(T_room)."""
+        e = np.asarray(emissivity, dtype=np.float64)
+        return e * self.lut.to_radiance(temp_c) + (1 - e) * self.lut.to_radiance(room_c)
+
+    def radiance_to_reading(self, radiance: np.ndarray, room_c: float) -> np.ndarray:
+        """The camera's conversion: T with e_set L(T) + (1 - e_set) L(T_room) = radiance (deg C)."""
+        e = self.config.emissivity_setting
+        l_obj = (radiance - (1 - e) * self.lut.to_radiance(room_c)) / e
+        return self.lut.to_temperature(l_obj.astype(np.asarray(radiance).dtype, copy=False))
+
+    def render(self, data: mujoco.MjData, geom_temp_c: np.ndarray, geom_emissivity: np.ndarray,
+               room_c: float, rng: np.random.Generator | None, noise: bool = True) -> np.ndarray:
+        """One frame (H, W) = (192, 256) float32 deg C.
+
+        ``geom_temp_c`` (ngeom,) deg C and ``geom_emissivity`` (ngeom,) per geom (see
+        ``geom_temperatures`` / ``geom_emissivities``); ``room_c`` the room (= reflected) temperature;
+        ``rng`` draws the temporal noise (may be None when ``noise`` is False). ``noise=False`` gives the
+        ideal reading: blur only, no vignetting, fixed pattern, temporal noise or global offset.
+        """
+        ngeom = self.model.ngeom
+        temp = np.asarray(geom_temp_c, dtype=np.float64)
+        emis = np.asarray(geom_emissivity, dtype=np.float64)
+        if temp.shape != (ngeom,) or emis.shape != (ngeom,):
+            raise ValueError(f"geom_temp_c and geom_emissivity must have shape ({ngeom},), got "
+                             f"{temp.shape} and {emis.shape}")
+        if not (np.all(np.isfinite(temp)) and np.all((emis >= 0) & (emis <= 1))):
+            raise ValueError("geom_temp_c must be finite and geom_emissivity within [0, 1]")
+        if noise and rng is None:
+            raise ValueError("render(noise=True) needs an rng for the temporal noise; pass noise=False for "
+                             "an ideal frame")
+        seen = self.apparent_radiance(temp, emis, room_c)  # (ngeom,) in-band radiance at the camera
+        reading = self.radiance_to_reading(seen, room_c)  # (ngeom,) deg C the camera infers per surface
+        skip = self.background_geoms
+        if len(skip) and not np.allclose(reading[skip], room_c, rtol=0.0, atol=1e-6):
+            skip = self._none  # a background geom reads warmer or cooler than the room: render it
+        codes, geom_of = self._seg.render(data, skip)
+        # Per colour code: 0 = no geom (room background: walls and floor at room temperature read room),
+        # k = scene geom k - 1.
+        code_temp = np.full(max(256, len(geom_of) + 1), room_c, dtype=np.float32)
+        is_geom = geom_of >= 0
+        code_temp[1:len(geom_of) + 1][is_geom] = reading[geom_of[is_geom]]
+        if codes.dtype == np.uint8:
+            frame = cv2.LUT(codes, code_temp)  # (H, W) float32 deg C
+        else:
+            frame = code_temp[codes]
+        sigma = self.config.blur_sigma_px
+        if sigma > 0:
+            # Blur of the reading (spec order: radiometry, then optics blur). Blurring the radiance instead
+            # differs only on edge pixels, by < 0.3 C at a 55 / 22 C edge (the 8-14 um radiance is
+            # nearly linear in T over 0-60 C), and costs a per-pixel inversion (~0.5 ms).
+            frame = cv2.GaussianBlur(frame, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        if not noise:
+            return frame
+        frame += self.static_c
+        frame += np.float32(self.global_offset)
+        if self.config.temporal_noise_c > 0:
+            frame += self._temporal_noise(rng)
+        return frame
+
+    def _temporal_noise(self, rng: np.random.Generator) -> np.ndarray:
+        """(H, W) float32 iid N(0, sigma^2) deg C, by inverse-CDF lookup of uniform 16-bit draws.
+
+        numpy's float32 ziggurat costs ~0.8 ms for 49k samples on this CPU, a quarter of the frame budget;
+        65536 equiprobable Gaussian quantiles indexed by random bytes cost ~0.2 ms. The draw is an exact
+        discretisation of the normal distribution (quantile spacing <= 4e-5 sigma near the centre),
+        truncated at +-4.3 sigma (probability 2e-5 per pixel), rescaled to the exact sigma.
+        """
+        idx = np.frombuffer(rng.bytes(2 * self._noise.size), dtype=np.uint16).reshape(self._noise.shape)
+        np.take(self._noise_table, idx, out=self._noise)
+        return self._noise
+
+    def close(self) -> None:
+        self._seg.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown may have torn down GL already
+            pass

@@ -1,0 +1,303 @@
+"""Thermal camera: band radiance LUT, radiometric readings, noise terms, heat exchange, speed."""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+import pytest
+
+from muse_envs.objects import CATALOG
+from muse_envs.scene.builder import THERMAL_FOVY, THERMAL_RES, SceneConfig, build_scene
+from muse_envs.sensors.calibration import scene_rig
+from muse_envs.sensors.materials import material
+from muse_envs.sensors.thermal import (
+    RadianceLUT,
+    ThermalCamera,
+    ThermalConfig,
+    ThermalModel,
+    geom_emissivities,
+    geom_temperatures,
+    planck_band_radiance,
+)
+from muse_envs.tasks.base import HiddenState
+
+ROOM = 22.0
+CAN_XY = (0.02, 0.12)  # table point near the thermal camera's image centre
+CAN_R, CAN_HALF = 0.033, 0.061
+QUIET = dict(temporal_noise_c=0.0, fixed_pattern_c=0.0, vignetting_c=0.0, global_offset_c=0.0)
+
+
+def _cam_xml(name: str, pose, fovy: float) -> str:
+    pos = " ".join(f"{v:.12g}" for v in pose.origin)
+    xy = " ".join(f"{v:.12g}" for v in (*pose.rotation[:, 0], *pose.rotation[:, 1]))
+    return f'<camera name="{name}" pos="{pos}" xyaxes="{xy}" fovy="{fovy:.12g}"/>'
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return scene_rig()
+
+
+@pytest.fixture(scope="module")
+def can_scene(rig):
+    """A table, the rig's thermal camera and one can-sized cylinder ("can") standing at CAN_XY."""
+    xml = f"""
+<mujoco><visual><global offwidth="640" offheight="480"/></visual><worldbody>
+  <geom name="table" type="plane" size="0.55 0.45 0.05" pos="0 0.05 0"/>
+  {_cam_xml("thermal_cam", rig.thermal_pose, rig.thermal_fovy_deg)}
+  <body name="can" pos="{CAN_XY[0]} {CAN_XY[1]} {CAN_HALF}">
+    <geom name="can" type="cylinder" size="{CAN_R} {CAN_HALF}"/>
+  </body>
+</worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _centre_px(rig, cfg: ThermalConfig) -> tuple[int, int]:
+    u, v = cfg.grid.project(rig.thermal_pose.to_sensor(np.array([[*CAN_XY, CAN_HALF]])))[0]
+    return int(round(v)), int(round(u))
+
+
+def _read_can(can_scene, rig, cfg, temp_c, emissivity, rng=None, noise=False):
+    model, data = can_scene
+    cam = ThermalCamera(model, cfg)
+    try:
+        off = cam.reset(rng) if rng is not None else 0.0
+        temps = np.full(model.ngeom, ROOM)
+        emis = np.full(model.ngeom, 0.9)
+        g = model.geom("can").id
+        temps[g], emis[g] = temp_c, emissivity
+        frame = cam.render(data, temps, emis, ROOM, rng, noise=noise)
+    finally:
+        cam.close()
+    v, u = _centre_px(rig, cfg)
+    return frame, float(np.median(frame[v - 2:v + 3, u - 2:u + 3])), off
+
+
+# --- band radiance --------------------------------------------------------------------------------
+
+def test_band_lut_monotonic_and_invertible():
+    lut = RadianceLUT()
+    assert np.all(np.diff(lut.radiance) > 0)
+    t = np.random.default_rng(0).uniform(-29.0, 149.0, 1000)
+    assert np.max(np.abs(lut.to_temperature(lut.to_radiance(t)) - t)) < 1e-3
+    t32 = t.astype(np.float32)
+    back = lut.to_temperature(lut.to_radiance(t32).astype(np.float32))
+    assert back.dtype == np.float32 and np.max(np.abs(back - t32)) < 0.01
+
+
+def test_planck_integral_matches_stefan_boltzmann():
+    # Over (nearly) all wavelengths, Planck integrates to sigma T^4 / pi: checks constants and quadrature.
+    sigma = 5.670374419e-8
+    for t_c in (0.0, 50.0):
+        total = planck_band_radiance(np.array(t_c), (0.5, 2000.0), n_wavelengths=400_001)
+        assert total == pytest.approx(sigma * (t_c + 273.15) ** 4 / np.pi, rel=2e-3)
+    # The 8-14 um band is not a fixed fraction of T^4 (why a LUT, not a T^4 shortcut).
+    l0, l50 = planck_band_radiance(np.array([0.0, 50.0]))
+    assert abs(l50 / l0 - (323.15 / 273.15) ** 4) > 0.1
+
+
+# --- radiometry -----------------------------------------------------------------------------------
+
+def test_blackbody_reads_true_temperature_noise_free(can_scene, rig):
+    # A blackbody with the camera set to e = 1, and an e = 0.95 body with the default setting, both read true.
+    cfg1 = ThermalConfig(emissivity_setting=1.0, **QUIET)
+    _, centre, _ = _read_can(can_scene, rig, cfg1, 50.0, 1.0)
+    assert centre == pytest.approx(50.0, abs=0.1)
+    _, centre, _ = _read_can(can_scene, rig, ThermalConfig(**QUIET), 50.0, 0.95)
+    assert centre == pytest.approx(50.0, abs=0.1)
+
+
+def test_printed_can_reads_close_to_truth_with_default_noise(can_scene, rig):
+    e = material("printed_can").emissivity
+    frame, centre, offset = _read_can(can_scene, rig, ThermalConfig(), 55.0, e, np.random.default_rng(3), True)
+    assert frame.shape == (192, 256) and frame.dtype == np.float32
+    assert abs(centre - offset - 55.0) < 1.0
+
+
+def test_bare_aluminium_reads_near_room(can_scene, rig):
+    e = material("bare_metal").emissivity
+    _, centre, offset = _read_can(can_scene, rig, ThermalConfig(), 55.0, e, np.random.default_rng(4), True)
+    assert abs(centre - offset - ROOM) < 5.0
+
+
+def test_noise_terms_match_config(can_scene):
+    model, data = can_scene
+    cam = ThermalCamera(model, ThermalConfig(vignetting_c=0.0, global_offset_c=0.0, fixed_pattern_c=0.0))
+    cam_fpn = ThermalCamera(model, ThermalConfig(temporal_noise_c=0.0, vignetting_c=0.0, global_offset_c=0.0))
+    try:
+        temps, emis = np.full(model.ngeom, ROOM), np.full(model.ngeom, 0.9)
+        rng = np.random.default_rng(0)
+        a, b = (cam.render(data, temps, emis, ROOM, rng) for _ in range(2))
+        assert np.std(a - b) / np.sqrt(2) == pytest.approx(0.3, rel=0.05)  # temporal sigma
+        f1, f2 = (cam_fpn.render(data, temps, emis, ROOM, rng) for _ in range(2))
+        assert np.array_equal(f1, f2)  # the fixed pattern is fixed
+        assert np.std(f1 - ROOM) == pytest.approx(0.2, rel=0.05)  # every geom at room: only the pattern
+    finally:
+        cam.close()
+        cam_fpn.close()
+    cam_v = ThermalCamera(model, ThermalConfig(temporal_noise_c=0.0, fixed_pattern_c=0.0))
+    try:
+        offs = [cam_v.reset(rng) for _ in range(400)]
+        assert max(map(abs, offs)) <= 2.0 and np.std(offs) == pytest.approx(4 / np.sqrt(12), rel=0.1)
+        f = cam_v.render(data, temps, emis, ROOM, rng) - offs[-1]
+        assert f[0, 0] - ROOM == pytest.approx(0.7, abs=1e-3) and abs(f[96, 128] - ROOM) < 1e-3
+    finally:
+        cam_v.close()
+
+
+def test_image_orientation_matches_grid(rig):
+    """A warm disc's centroid lands where the thermal grid projects it (MuJoCo render vs SensorGrid)."""
+    from muse_envs.sensors.calibration import thermal_calibration_model, warm_blob_centroid
+
+    model = thermal_calibration_model(rig)
+    data = mujoco.MjData(model)
+    cam = ThermalCamera(model, ThermalConfig(**QUIET))
+    disc = model.geom("marker_disc").id
+    temps, emis = np.full(model.ngeom, ROOM), np.full(model.ngeom, 0.95)
+    temps[disc] = 45.0
+    try:
+        for p in ([-0.2, 0.05, 0.0], [0.22, 0.25, 0.0]):
+            data.mocap_pos[0] = p
+            mujoco.mj_forward(model, data)
+            c = warm_blob_centroid(cam.render(data, temps, emis, ROOM, None, noise=False))
+            top = np.array(p) + [0, 0, 0.001]
+            assert np.linalg.norm(c - cam.grid.project(rig.thermal_pose.to_sensor(top[None]))[0]) < 0.5
+    finally:
+        cam.close()
+
+
+def test_background_geom_with_non_room_reading_is_rendered(can_scene, rig):
+    model, data = can_scene
+    cam = ThermalCamera(model, ThermalConfig(**QUIET))
+    try:
+        assert list(cam.background_geoms) == [model.geom("table").id]
+        temps, emis = np.full(model.ngeom, ROOM), np.full(model.ngeom, 0.9)
+        temps[model.geom("table").id] = 40.0  # a heated table is no longer background
+        f = cam.render(data, temps, emis, ROOM, None, noise=False)
+        assert f[185, 10] > 37.0
+    finally:
+        cam.close()
+
+
+def test_read_is_fast(can_scene):
+    # Budget is 3 ms per read on the 2-core CPU (measured ~2.5 ms with the full env scene); this guards
+    # against regressions by an order of magnitude without flaking on a loaded machine.
+    model, data = can_scene
+    cam = ThermalCamera(model)
+    try:
+        cam.reset(np.random.default_rng(0))
+        temps, emis, rng = np.full(model.ngeom, ROOM), np.full(model.ngeom, 0.9), np.random.default_rng(1)
+        for _ in range(3):
+            cam.render(data, temps, emis, ROOM, rng)
+        times = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            cam.render(data, temps, emis, ROOM, rng)
+            times.append(time.perf_counter() - t0)
+        assert np.median(times) < 0.010
+    finally:
+        cam.close()
+
+
+# --- config ----------------------------------------------------------------------------------------
+
+def test_config_defaults_follow_scene_and_spec():
+    cfg = ThermalConfig()
+    assert (cfg.width, cfg.height) == THERMAL_RES and cfg.fovy_deg == THERMAL_FOVY
+    assert cfg.fovx_deg == pytest.approx(49.3, abs=0.1)  # spec DEFAULT 50 x 38 deg
+    assert cfg.shape == (192, 256) and cfg.grid.width == 256
+
+
+@pytest.mark.parametrize("kw, word", [({"temporal_noise_c": -0.1}, "temporal_noise_c"),
+                                      ({"emissivity_setting": 1.5}, "emissivity_setting"),
+                                      ({"width": 0}, "width"), ({"contact_tau_s": 0.0}, "contact_tau_s")])
+def test_config_validation_names_the_field(kw, word):
+    with pytest.raises(ValueError, match=word):
+        ThermalConfig(**kw)
+
+
+def test_render_input_validation(can_scene):
+    model, data = can_scene
+    cam = ThermalCamera(model)
+    try:
+        with pytest.raises(ValueError, match="shape"):
+            cam.render(data, np.zeros(model.ngeom + 1), np.zeros(model.ngeom), ROOM, None, noise=False)
+        with pytest.raises(ValueError, match="rng"):
+            cam.render(data, np.full(model.ngeom, ROOM), np.full(model.ngeom, 0.9), ROOM, None)
+    finally:
+        cam.close()
+
+
+# --- per-geom inputs --------------------------------------------------------------------------------
+
+def test_geom_temperatures_and_emissivities_on_the_scene():
+    scene = build_scene({"can_0": "can", "box_0": "box"}, SceneConfig())
+    hidden = HiddenState(room_temp_c=21.0, temperature_c={"can_0": 55.0})
+    t = geom_temperatures(scene, hidden, 30.0)
+    e = geom_emissivities(scene)
+    assert t.shape == e.shape == (scene.model.ngeom,)
+    assert np.all(t[scene.instance_geoms["can_0"]] == 55.0)
+    assert np.all(t[scene.instance_geoms["box_0"]] == 21.0)  # no entry: room
+    robot = scene.geom_material == "robot"
+    assert robot.sum() > 5 and np.all(t[robot] == 30.0)
+    assert t[scene.model.geom("table").id] == 21.0
+    can_mats = set(scene.geom_material[scene.instance_geoms["can_0"]])
+    assert {"printed_can", "bare_metal"} <= can_mats
+    for g in scene.instance_geoms["can_0"]:
+        assert e[g] == material(scene.geom_material[g]).emissivity
+
+
+# --- heat exchange ---------------------------------------------------------------------------------
+
+def _model(names: dict[str, str]):
+    return ThermalModel(SimpleNamespace(slots={k: CATALOG[v] for k, v in names.items()}))
+
+
+def test_newton_cooling_matches_exponential():
+    tm = _model({"can_0": "can", "bottle_0": "bottle", "block_0": "block"})
+    hidden = HiddenState(room_temp_c=ROOM, temperature_c={"can_0": 6.0, "bottle_0": 58.0, "block_0": 25.0},
+                         liquid_temp_c={"bottle_0": 59.0})
+    tm.reset(hidden)
+    for _ in range(6000):  # 5 simulated minutes at the 20 Hz control step
+        tm.step(0.05, set())
+    for name, t0 in (("can_0", 6.0), ("bottle_0", 58.0)):
+        tau = CATALOG[name.split("_")[0]].tau_s
+        expect = ROOM + (t0 - ROOM) * np.exp(-300.0 / tau)
+        assert tm.temperature_of(name) == pytest.approx(expect, abs=0.05)
+        assert hidden.temperature_c[name] == tm.temperature_of(name)  # written back: one truth
+    assert hidden.liquid_temp_c["bottle_0"] == pytest.approx(ROOM + 37.0 * np.exp(-300.0 / (85 * 60)), abs=0.05)
+    assert hidden.temperature_c["block_0"] == 25.0  # tau None: stays
+    assert 6.0 + 0.8 < hidden.temperature_c["can_0"] < 6.0 + 1.3  # spec: a 6 C can gains ~1 C in 5 min
+    assert tm.time_s == pytest.approx(300.0)
+
+
+def test_hand_contact_moves_temperature_toward_hand():
+    tm = _model({"hot": "can", "cold": "can", "free": "can"})
+    hand = ThermalConfig().hand_temp_c
+    hidden = HiddenState(room_temp_c=ROOM, temperature_c={"hot": 55.0, "cold": 5.0, "free": 55.0})
+    tm.reset(hidden)
+    for _ in range(600):  # 30 s held
+        tm.step(0.05, {"hot", "cold"})
+    assert tm.temperature_of("hot") < tm.temperature_of("free") - 0.3  # pulled toward 30 C
+    assert tm.temperature_of("cold") > 5.0 + 0.4
+    # Exact: rate 1/tau + 1/tau_c toward the weighted equilibrium.
+    tau, tau_c = CATALOG["can"].tau_s, ThermalConfig().contact_tau_s
+    k = 1 / tau + 1 / tau_c
+    t_eq = (ROOM / tau + hand / tau_c) / k
+    assert tm.temperature_of("hot") == pytest.approx(t_eq + (55.0 - t_eq) * np.exp(-k * 30.0), abs=1e-6)
+
+
+def test_model_errors():
+    tm = _model({"can_0": "can"})
+    with pytest.raises(RuntimeError, match="reset"):
+        tm.step(0.05, set())
+    tm.reset(HiddenState(temperature_c={"can_0": 50.0}))
+    with pytest.raises(ValueError, match="dt"):
+        tm.step(-1.0, set())
+    assert tm.temperature_of("unknown") == HiddenState().room_temp_c
