@@ -29,6 +29,7 @@ _SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-
 # Cached radar profiles are reused while every relevant geom stays within this of its cached pose
 # (metres for positions, unitless for rotation-matrix entries): 2e-5 m of path is 1.4 deg of 60 GHz phase.
 POSE_TOL = 1e-5
+TILE_M = 0.1  # table tiles (10 x 10 cm, 25 cells) whose shadow losses are cached separately
 
 # Surface sampling of object geoms: 2 cm. Every point is a diffuse random-phase scatterer carrying its
 # cell's area, so the echo POWER of a surface is its area whatever the spacing; 2 cm is still finer than
@@ -216,7 +217,15 @@ class RadarSceneModel:
         self._table = self._table_patch(names.index(TABLE_GEOM), table_spacing_m)
         tp = self.pose.to_sensor(self._table.positions)
         tu, tv = tp[:, 0] / tp[:, 2], tp[:, 1] / tp[:, 2]
-        self._table_rect = np.array([tu.min(), tu.max(), tv.min(), tv.max()])
+        # Tiles of the table for the shadow cache: (T, 5) u/v rectangle and farthest depth of each tile's cells.
+        xy = self._table.positions[:, :2]
+        cell = np.floor((xy - xy.min(axis=0)) / TILE_M).astype(int)
+        _, self._tile_of = np.unique(cell[:, 0] * 10_000 + cell[:, 1], return_inverse=True)
+        n_tiles = int(self._tile_of.max()) + 1
+        self._tile_rects = np.array([[tu[self._tile_of == t].min(), tu[self._tile_of == t].max(),
+                                      tv[self._tile_of == t].min(), tv[self._tile_of == t].max(),
+                                      tp[self._tile_of == t, 2].max()] for t in range(n_tiles)])
+        self._table_loss: np.ndarray | None = None
         self._groups: list[np.ndarray] = []
         self._cache: dict[int, tuple] = {}
         self._geoms: np.ndarray = np.zeros(0, dtype=int)
@@ -266,6 +275,7 @@ class RadarSceneModel:
         for g in self._geoms:
             self._geom_samples(int(g))
         self._cache: dict[int, tuple] = {}
+        self._table_loss, self._table_ref, self._table_ov, self._table_prof = None, None, None, None
 
     # -- occlusion --------------------------------------------------------------------------------
     def _occluders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -381,15 +391,36 @@ class RadarSceneModel:
                 prof = radar.range_profiles(sc, self.pose, None, noise=False)
                 self._cache[gi] = (key_idx, poses[key_idx].copy(), prof)
             total += prof
-        # The table's shadow: the occluders over the table's angular extent.
-        occ = np.flatnonzero((rects[:, 0] <= self._table_rect[1]) & (self._table_rect[0] <= rects[:, 1])
-                             & (rects[:, 2] <= self._table_rect[3]) & (self._table_rect[2] <= rects[:, 3]))
-        prof = self._cached(-1, occ, poses)
-        if prof is None:
-            sc = self._table_residual(self._losses(self._table.positions, occ))
-            prof = radar.range_profiles(sc, self.pose, None, noise=False)
-            self._cache[-1] = (occ, poses[occ].copy(), prof)
-        return total + prof
+        return total + self._table_shadow_profile(radar, poses, rects)
+
+    def _table_shadow_profile(self, radar: MmWaveRadar, poses: np.ndarray, rects: np.ndarray) -> np.ndarray:
+        """(B, 16) profile of the table cells a wall or an item shadows now.
+
+        The cells' losses are kept per TILE_M tile: a tile is recomputed only when an occluder that
+        overlaps it (at its new or its previous pose) moved by more than POSE_TOL since its losses were
+        computed, so a hand moving above the table costs the tiles under it, not the whole table.
+        """
+        tr = self._tile_rects  # (T, 5)
+        ov = ((rects[None, :, 0] <= tr[:, None, 1]) & (tr[:, None, 0] <= rects[None, :, 1])
+              & (rects[None, :, 2] <= tr[:, None, 3]) & (tr[:, None, 2] <= rects[None, :, 3])
+              & (rects[None, :, 4] < tr[:, None, 4]))  # (T, M): occluder m may shadow tile t
+        if self._table_loss is None:
+            self._table_loss = self._losses(self._table.positions)
+        else:
+            moved = np.abs(poses - self._table_ref).max(axis=1) > POSE_TOL  # (M,)
+            if not moved.any():
+                return self._table_prof
+            dirty = np.flatnonzero((ov[:, moved] | self._table_ov[:, moved]).any(axis=1))
+            cells = np.flatnonzero(np.isin(self._tile_of, dirty))
+            if len(cells):
+                self._table_loss[cells] = self._losses(self._table.positions[cells])
+            self._table_ref[moved] = poses[moved]
+        self._table_ov = ov
+        if self._table_ref is None:
+            self._table_ref = poses.copy()
+        self._table_prof = radar.range_profiles(self._table_residual(self._table_loss), self.pose, None,
+                                                noise=False)
+        return self._table_prof
 
     def _cached(self, key: int, idx: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
         hit = self._cache.get(key)
