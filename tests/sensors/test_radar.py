@@ -51,7 +51,8 @@ def test_waveform_defaults():
     c = RADAR.config
     assert c.range_resolution_m == pytest.approx(0.0375, abs=1e-4)
     assert c.wavelength_m == pytest.approx(0.005, abs=1e-5)
-    assert RADAR.bin_ranges_m.min() >= 0.3 and RADAR.bin_ranges_m.max() <= 0.9
+    lo, hi = c.range_gate_m
+    assert RADAR.bin_ranges_m.min() >= lo and RADAR.bin_ranges_m.max() <= hi
 
 
 def test_config_validation_names_the_bad_value():
@@ -73,7 +74,7 @@ def test_fast_profiles_match_brute_force_synthesis():
     assert np.abs(fast - slow).max() / np.abs(slow).max() < 0.01
 
 
-@pytest.mark.parametrize("r", [0.35, 0.52, 0.71, 0.86])
+@pytest.mark.parametrize("r", [0.56, 0.71, 0.86, 1.12])  # inside the default 0.5-1.2 m gate
 def test_range_profile_peaks_at_the_target_range(r):
     prof = RADAR.range_profiles(_points([0.0, 0.0, r]), POSE, None, noise=False)
     peak = RADAR.bin_ranges_m[np.argmax(np.abs(prof).sum(axis=1))]
@@ -82,7 +83,9 @@ def test_range_profile_peaks_at_the_target_range(r):
 
 def test_unit_point_at_reference_range_is_0_db_and_spreads_as_r4():
     ref = RADAR.config.ref_range_m
-    for r, want in ((ref, 0.0), (2 * ref * 0.8, -40 * np.log10(1.6))):
+    # Both test ranges inside the gate; the level falls as R^-4 from the 0 dB reference at ref_range_m.
+    for r in (1.2 * ref, 2 * ref * 0.9):
+        want = -40 * np.log10(r / ref)
         bin_r = np.round(r / RADAR.config.range_resolution_m) * RADAR.config.range_resolution_m  # on a bin
         heat = RADAR.heatmap_db(RADAR.range_profiles(_points([0.0, 0.0, bin_r]), POSE, None, noise=False))
         assert heat.max() == pytest.approx(want - 40 * np.log10(bin_r / r), abs=0.3)
