@@ -9,6 +9,10 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The sensor renderers are many small matrix products: on a 2-core machine OpenBLAS's thread pool makes
+# them up to 100x slower under load (one acoustic beamform 125 ms vs 0.8 ms). One thread unless the user
+# chose otherwise; this only takes effect if numpy was not imported before muse_envs.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from gymnasium.envs.registration import register, registry  # noqa: E402
 

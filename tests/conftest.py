@@ -3,6 +3,7 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: see muse_envs/__init__.py
 
 import gymnasium as gym  # noqa: E402
 import pytest  # noqa: E402

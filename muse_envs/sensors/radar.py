@@ -63,10 +63,10 @@ class RadarConfig:
     n_samples: int = 256
     sample_rate_hz: float = 4e6
     # Spec: keep the table's working range (~0.3-0.9 m for its rig). Our rig (scene/builder.py RIG_POS) sits
-    # higher and further back so the RGB camera sees the whole workspace: the calibration markers on the
-    # table lie 0.80-1.06 m from radar_site, box tops ~0.75 m. The gate 0.5-1.2 m keeps all of the table
-    # workspace and drops the hand while it is parked near the rig.
-    range_gate_m: tuple[float, float] = (0.5, 1.2)
+    # higher and further back so the RGB camera sees the whole workspace: the basket's front is ~0.45 m
+    # from radar_site, the calibration markers on the table 0.80-1.06 m, the boxes' back walls ~0.95 m and
+    # the table's back edge 1.2 m. The gate therefore runs 0.3-1.2 m.
+    range_gate_m: tuple[float, float] = (0.3, 1.2)
     # Thermal-noise SNR (dB) of a unit-amplitude point echo (the reference metal can, 0 dB) at
     # ref_range_m on boresight, on ONE virtual channel in its peak range bin. Spec: the numpy model used
     # 30 dB. After beamforming the 16-channel array gain adds 12 dB.

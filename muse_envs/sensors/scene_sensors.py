@@ -462,9 +462,8 @@ PLANE_Z_M = 0.07
 # +-0.1 m of range (about +-3 bins of 3.75 cm): a ray crosses a 14 cm box's lid and floor within
 # ~0.07 / sin(35 deg) = 0.12 m of the mid plane, while the basket in front of a box is ~0.15 m closer.
 PLANE_WINDOW_M = 0.1
-# The range gate: this rig sees the workspace from 0.45 m (the basket's front) to 1.2 m (the table's back
-# edge), farther than the spec's "about 0.3-0.9 m"; the boxes' back walls sit at ~0.95 m.
-RANGE_GATE_M = (0.3, 1.2)
+# The range gate is RadarConfig's default (0.3-1.2 m for this rig; the reasons are written there).
+RANGE_GATE_M = RadarConfig().range_gate_m
 
 
 def scene_radar_config() -> RadarConfig:

@@ -74,7 +74,7 @@ def test_fast_profiles_match_brute_force_synthesis():
     assert np.abs(fast - slow).max() / np.abs(slow).max() < 0.01
 
 
-@pytest.mark.parametrize("r", [0.56, 0.71, 0.86, 1.12])  # inside the default 0.5-1.2 m gate
+@pytest.mark.parametrize("r", [0.35, 0.56, 0.86, 1.12])  # inside the default 0.3-1.2 m gate
 def test_range_profile_peaks_at_the_target_range(r):
     prof = RADAR.range_profiles(_points([0.0, 0.0, r]), POSE, None, noise=False)
     peak = RADAR.bin_ranges_m[np.argmax(np.abs(prof).sum(axis=1))]
