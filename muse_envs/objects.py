@@ -227,9 +227,10 @@ def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]
           **wall)
     lid = body.add("body", name=f"{inst}_lid", pos=[0, hy, 2 * hz])
     # Rotation about -x lifts the front edge (at -y) upward. frictionloss keeps the lid where it is left,
-    # as a creased cardboard hinge does; the limit stops it lying flat behind the box.
+    # as a creased cardboard hinge does: 0.03 N m holds the 40 g lid (gravity torque 0.043 cos(angle) N m)
+    # from ~45 deg open upward, while a closed lid still lifts at a touch. The limit stops it lying flat.
     lid.add("joint", name=f"{inst}_{LID_HINGE}", type="hinge", axis=[-1, 0, 0], range=[0, 2.1],
-            damping=0.02, frictionloss=0.015, armature=0.0005)
+            damping=0.02, frictionloss=0.03, armature=0.0005)
     _geom(lid, f"{inst}_lid_top", mats, "cardboard", size=[hx + 0.002, hy, w], pos=[0, -hy, w], mass=0.035,
           **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
     _geom(lid, f"{inst}_lid_tab", mats, "cardboard", size=[0.04, LID_TAB / 2, w], pos=[0, -2 * hy - LID_TAB / 2, w],

@@ -35,8 +35,10 @@ CLOSED_LOW = np.array([1.83, 0.75, 0.6, 0.0, 1.75, 1.7, 1.75, 1.7, 1.75, 1.7, 1.
 LOW_PITCH = 0.7  # fingers tilted down: brings the fingertips level with the long thumb's tip
 LOW_GAP = 0.015  # thumb tip this far from the object's near side before closing
 LOW_DZ = 0.02  # thumb tip height above the support
-LID_ARC_END = 1.6  # rad: just past vertical; the creased hinge's friction holds the lid there
+LID_ARC_END = 1.9  # rad: well past vertical, so gravity holds the lid open against its hinge limit
 LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
+IN_BOX_OPEN = OPEN.copy()
+IN_BOX_OPEN[1:3] = (0.05, 0.0)
 IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
 RELAXED = np.array([0.6, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
 SAFE_Z = 0.26  # wrist height (world) for transfers: clears boxes (14 cm) with a held object below
@@ -65,6 +67,7 @@ class ScriptedExpert:
         self.queue: list[Waypoint] = []
         self._step_in_wp = 0
         self._stage_planned = -1
+        self._plan_done = False
 
     # --- forward kinematics helpers (privileged, on a private MjData) --------------------------------
     def _offset(self, rot: np.ndarray, fingers: np.ndarray, sites: list[str]) -> np.ndarray:
@@ -88,6 +91,7 @@ class ScriptedExpert:
         self.queue = []
         self._step_in_wp = 0
         self._stage_planned = -1
+        self._plan_done = False
 
     def _plan_stage(self) -> None:
         env = self.env
@@ -157,11 +161,13 @@ class ScriptedExpert:
             shape = OPEN_LOW
             closed = CLOSED_LOW
         else:
-            open_shape, sites = OPEN, ["thumb_tip", "middle_tip", "index_tip"]
+            # In a box the thumb opens less (IN_BOX_OPEN): swung fully back it would land on the box wall.
+            open_shape = IN_BOX_OPEN if box is not None else OPEN
+            sites = ["thumb_tip", "middle_tip", "index_tip"]
             # In a box the pinch height shifts by IN_BOX_RAISE (a little lower: a higher pinch lets the can slip).
             raise_z = IN_BOX_RAISE if box is not None else 0.0
             grasp_pt = centre + np.array([0.0, 0.0, hint.height + raise_z]) + jit
-            shape = 0.55 * OPEN + 0.45 * CLOSED
+            shape = 0.55 * open_shape + 0.45 * CLOSED
             closed = CLOSED
         w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
         w_above = w_grasp.copy()
@@ -213,18 +219,27 @@ class ScriptedExpert:
         # The hook point stays under the tab in the lid's frame while the lid swings about its hinge.
         for ang in np.linspace(0.1, LID_ARC_END, 10):
             wps.append(Waypoint(self._wrist_for(under_tab(float(ang)), rot, HOOK, sites), HOOK, 3, tol=0.01))
+        # Leave the open lid without touching it: the hand ends behind the hinge, so it first slides
+        # sideways past the lid's edge, then comes forward over the front of the box.
         last = wps[-1].wrist.copy()
-        up = last.copy()
-        up[1] -= 0.08
-        up[2] = max(up[2], SAFE_Z - WRIST_BASE[2] + 0.05)
-        wps += [Waypoint(last, RELAXED, 4), Waypoint(up, RELAXED, 10)]
+        side = last.copy()
+        toward_centre = 1.0 if p[0] < 0 else -1.0  # slide toward the table's middle, where there is room
+        side[:3] += R @ np.array([toward_centre * 0.17, 0.0, 0.04])
+        front = side.copy()
+        front[:3] += R @ np.array([0.0, -0.3, 0.0])
+        front[2] = max(front[2], SAFE_Z - WRIST_BASE[2] + 0.05)
+        wps += [Waypoint(last, RELAXED, 4), Waypoint(side, RELAXED, 8), Waypoint(front, RELAXED, 10)]
         return wps
 
     # --- acting --------------------------------------------------------------------------------------
     def act(self, obs: dict | None = None) -> np.ndarray:
         env = self.env
-        if self._stage_planned != env.scorer.stage or (not self.queue and not env.scorer.finished):
+        # A plan runs to its end even when the stage completes midway (the lid must be swung fully open and
+        # released before the hand leaves it); then the next stage is planned, or the same stage again if
+        # the attempt failed (a retry).
+        if self._stage_planned == -1 or self._plan_done:
             self._plan_stage()
+            self._plan_done = False
         wp = self.queue[0]
         scale = np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3)
         delta = (wp.wrist - env.wrist_target) / scale
@@ -235,6 +250,8 @@ class ScriptedExpert:
         if self._step_in_wp >= wp.steps and (reached or self._step_in_wp >= wp.steps + 20):
             if len(self.queue) > 1:
                 self.queue.pop(0)
+            else:
+                self._plan_done = True
             self._step_in_wp = 0
         if self.noise > 0:
             a = a + self.rng.normal(0.0, self.noise, a.shape)
