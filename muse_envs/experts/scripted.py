@@ -35,6 +35,7 @@ CLOSED_LOW = np.array([1.83, 0.75, 0.6, 0.0, 1.75, 1.7, 1.75, 1.7, 1.75, 1.7, 1.
 LOW_PITCH = 0.7  # fingers tilted down: brings the fingertips level with the long thumb's tip
 LOW_GAP = 0.015  # thumb tip this far from the object's near side before closing
 LOW_DZ = 0.02  # thumb tip height above the support
+LID_HOOK_DEPTH = 0.3  # measured over 20 RadarBoxOpen seeds: 0.3 -> 20/20, 0.5 -> 19/20, 0.7 -> 17/20; hook point at this fraction of the tab's overhang (0 = at the wall, 1 = tab edge)
 LID_ARC_END = 1.9  # rad: well past vertical, so gravity holds the lid open against its hinge limit
 LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
 IN_BOX_OPEN = OPEN.copy()
@@ -200,7 +201,7 @@ class ScriptedExpert:
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
         hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2]
         hinge = p + R @ np.array([0.0, hy, hz])
-        d_tab = 2 * hy + LID_TAB / 2  # hinge to the middle of the lid's front tab
+        d_tab = 2 * hy + LID_TAB * LID_HOOK_DEPTH  # hinge to the hook point under the lid's front tab
 
         def under_tab(angle: float, below: float = LID_HOOK_BELOW) -> np.ndarray:
             """World point ``below`` under the tab's middle when the lid is open by ``angle``."""
