@@ -38,6 +38,7 @@ LOW_DZ = 0.02  # thumb tip height above the support
 LID_HOOK_DEPTH = 0.3  # measured over 20 RadarBoxOpen seeds: 0.3 -> 20/20, 0.5 -> 19/20, 0.7 -> 17/20; hook point at this fraction of the tab's overhang (0 = at the wall, 1 = tab edge)
 LID_ARC_END = 1.9  # rad: well past vertical, so gravity holds the lid open against its hinge limit
 LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
+IN_BOX_LOW_PITCH = 1.1
 IN_BOX_OPEN = OPEN.copy()
 IN_BOX_OPEN[1:3] = (0.05, 0.0)
 IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
@@ -139,17 +140,23 @@ class ScriptedExpert:
                 hand_yaw += np.pi
         jit = self.rng.normal(0, 0.004 * (self.noise > 0), 3)
         box = next((b for b, items in env.episode.hidden.box_contents.items() if inst in items), None)
-        if box is not None and spec.name in ("can", "bottle", "tape"):
-            # Inside a box, round items are squeezed across the box's short (local x) side, where the
-            # thumb and fingers have room beside the item.
-            hand_yaw = _wrap(self._body_pose(box)[1] + np.pi / 2)
-            if hand_yaw > np.pi / 2:
-                hand_yaw -= np.pi
-            if hand_yaw < -np.pi / 2:
-                hand_yaw += np.pi
-        fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
         low = hint.height < 0.05
-        rot = np.array([hand_yaw, LOW_PITCH if low else 0.0, 0.0])
+        if box is not None:
+            box_yaw = self._body_pose(box)[1]
+            if low:
+                # Low items on a box floor: squeeze along the box's long side, towards the hinge, with the
+                # fingers pitched steeply so the palm and wrist stay above the walls.
+                hand_yaw = _wrap(box_yaw)
+            else:
+                # Standing items: squeeze across the box's short side, where thumb and fingers have room.
+                hand_yaw = _wrap(box_yaw + np.pi / 2)
+                if hand_yaw > np.pi / 2:
+                    hand_yaw -= np.pi
+                if hand_yaw < -np.pi / 2:
+                    hand_yaw += np.pi
+        fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
+        pitch = (IN_BOX_LOW_PITCH if box is not None else LOW_PITCH) if low else 0.0
+        rot = np.array([hand_yaw, pitch, 0.0])
         if low:
             # Low objects: the long thumb is set first beside the object's near side, its tip just above
             # the support, and the fingers curl over the far side pushing the object against it.
