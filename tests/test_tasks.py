@@ -89,3 +89,18 @@ def test_pickplace_target_named_in_instruction():
     for ep in _episodes("PickPlace"):
         t = ep.stages[0].targets[0].rsplit("_", 1)[0]
         assert CATALOG[t].name.split("_")[0] in ep.instruction or "tape" in ep.instruction
+
+
+def test_boxes_clear_the_basket():
+    """Closed boxes never overlap the basket (their front walls stay behind its back wall)."""
+    from muse_envs.objects import BOX_OUTER
+    from muse_envs.scene.builder import BASKET_INNER_HALF, BASKET_WALL
+
+    for name in ("RadarBoxOpen", "RadarThenPick", "RadarThenThermal"):
+        for ep in _episodes(name):
+            basket_back = ep.basket_xy[1] + BASKET_INNER_HALF + BASKET_WALL
+            for b in ep.stages[0].candidates:
+                pl = ep.placements[b]
+                corners_y = [pl.pos[1] + sx * np.sin(pl.yaw) * BOX_OUTER[0] / 2 + sy * np.cos(pl.yaw) * BOX_OUTER[1] / 2
+                             for sx in (-1, 1) for sy in (-1, 1)]
+                assert min(corners_y) > basket_back, (name, b, pl)

@@ -47,7 +47,11 @@ def sample_positions(rng: np.random.Generator, radii: list[float], min_gap: floa
 
 
 def sample_row(rng: np.random.Generator, n: int, pitch: float, jitter: float = 0.008,
-               y_range: tuple[float, float] = (0.07, 0.13)) -> list[np.ndarray]:
-    """n objects side by side along x, ``pitch`` apart (boxes: a row across the radar's azimuth)."""
+               y_range: tuple[float, float] = (0.14, 0.18)) -> list[np.ndarray]:
+    """n objects side by side along x, ``pitch`` apart (boxes: a row across the radar's azimuth).
+
+    The default y range keeps a 22 cm deep box's front wall (centre - 0.11 m) behind the basket's back
+    wall (y = +0.007 m), with the box yaw of up to +-0.12 rad.
+    """
     x0 = -(n - 1) * pitch / 2 + rng.uniform(-0.015, 0.015)
     return [np.array([x0 + i * pitch + rng.uniform(-jitter, jitter), rng.uniform(*y_range)]) for i in range(n)]
