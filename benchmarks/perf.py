@@ -34,19 +34,23 @@ from tqdm import tqdm  # noqa: E402
 import muse_envs  # noqa: E402
 
 
+def _steps_per_s(u, actions: np.ndarray, seed: int) -> float:
+    """Env steps/s of ``u.step`` over ``actions`` (resetting with ``seed`` when an episode ends)."""
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, _, _ = u.step(a)
+        if term:
+            u.reset(seed=seed)
+    return len(actions) / (time.perf_counter() - t0)
+
+
 def measure(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
     env = gym.make(env_id)
     u = env.unwrapped
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (steps, 18)).astype(np.float32)
-    # env steps/s, full observation
     env.reset(seed=seed)
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, term, trunc, _ = u.step(a)
-        if term:
-            u.reset(seed=seed)
-    env_rate = steps / (time.perf_counter() - t0)
+    env_rate = _steps_per_s(u, actions, seed)  # full observation
     # physics only, same model and the same kind of actions
     env.reset(seed=seed)
     t0 = time.perf_counter()
@@ -92,12 +96,7 @@ def measure_sensors(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
         ue.reset(seed=seed)
         ue.step(actions[0])
         ue.reset(seed=seed)
-        t0 = time.perf_counter()
-        for a in actions:
-            _, _, term, _, _ = ue.step(a)
-            if term:
-                ue.reset(seed=seed)
-        out[key] = steps / (time.perf_counter() - t0)
+        out[key] = _steps_per_s(ue, actions, seed)
         e.close()
     env.close()
     return out
