@@ -38,7 +38,11 @@ LOW_DZ = 0.02  # thumb tip height above the support
 LID_HOOK_DEPTH = 0.3  # measured over 20 RadarBoxOpen seeds: 0.3 -> 20/20, 0.5 -> 19/20, 0.7 -> 17/20; hook point at this fraction of the tab's overhang (0 = at the wall, 1 = tab edge)
 LID_ARC_END = 1.9  # rad: well past vertical, so gravity holds the lid open against its hinge limit
 LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
+ROUND = ("can", "bottle", "tape", "apple")  # yaw-symmetric objects: any squeeze direction works
+# Fingers pitch for low items on a box floor (steep, so palm and wrist clear the 14 cm walls). Measured on
+# RadarThenPick seeds: trowel 2/8 at 1.1, 4/8 at 1.3, 3/8 at 1.45; tape rolls are lifted at 1.1 but slip.
 IN_BOX_LOW_PITCH = 1.1
+IN_BOX_LONG_PITCH = 1.3
 IN_BOX_OPEN = OPEN.copy()
 IN_BOX_OPEN[1:3] = (0.05, 0.0)
 IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
@@ -129,7 +133,7 @@ class ScriptedExpert:
         c, s = np.cos(yaw_obj), np.sin(yaw_obj)
         centre = p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
         # Squeeze axis (world y at hand yaw 0) onto the object's narrow local axis; round objects: yaw 0.
-        if spec.name in ("can", "bottle", "tape", "apple"):
+        if spec.name in ROUND:
             hand_yaw = 0.0
         else:
             axis_yaw = yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2
@@ -143,10 +147,12 @@ class ScriptedExpert:
         low = hint.height < 0.05
         if box is not None:
             box_yaw = self._body_pose(box)[1]
-            if low:
-                # Low items on a box floor: squeeze along the box's long side, towards the hinge, with the
-                # fingers pitched steeply so the palm and wrist stay above the walls.
+            if low and spec.name in ROUND:
+                # Low round items on a box floor: squeeze along the box's long side, towards the hinge, with
+                # the fingers pitched steeply so the palm and wrist stay above the walls.
                 hand_yaw = _wrap(box_yaw)
+            elif low:
+                pass  # elongated items (the trowel) keep the squeeze across their own narrow axis
             else:
                 # Standing items: squeeze across the box's short side, where thumb and fingers have room.
                 hand_yaw = _wrap(box_yaw + np.pi / 2)
@@ -155,7 +161,12 @@ class ScriptedExpert:
                 if hand_yaw < -np.pi / 2:
                     hand_yaw += np.pi
         fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
-        pitch = (IN_BOX_LOW_PITCH if box is not None else LOW_PITCH) if low else 0.0
+        if not low:
+            pitch = 0.0
+        elif box is None:
+            pitch = LOW_PITCH
+        else:
+            pitch = IN_BOX_LOW_PITCH if spec.name in ROUND else IN_BOX_LONG_PITCH
         rot = np.array([hand_yaw, pitch, 0.0])
         if low:
             # Low objects: the long thumb is set first beside the object's near side, its tip just above
@@ -180,7 +191,9 @@ class ScriptedExpert:
         w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
         w_above = w_grasp.copy()
         w_above[2] = max(w_grasp[2] + 0.12, SAFE_Z - WRIST_BASE[2])
-        close = open_shape + hint.close * (closed - open_shape)
+        # Low items in a box are pinched at full closure: the steep hand holds them by the fingertips only.
+        frac = 1.0 if (low and box is not None) else hint.close
+        close = open_shape + frac * (closed - open_shape)
         w_lift = w_grasp.copy()
         # Raise the object 22 cm: a held can then clears standing drinks (17.5 cm) and box walls (14 cm).
         w_lift[2] = min(w_grasp[2] + 0.22, 0.24)
