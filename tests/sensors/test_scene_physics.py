@@ -15,57 +15,14 @@ import numpy as np
 import pytest
 
 from muse_envs.perception import SimSegmenter
+from muse_envs.sensors.evaluation import MODALITY, box_contrast, count_right
 from muse_envs.sensors.acoustic import insertion_loss_db
 from muse_envs.sensors.radar import MmWaveRadar
 from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, covering_layers, mic_pose,
                                              scene_radar_config)
 
-MODALITY = {"MuseEnvs/ThermalPickPlace-v0": "thermal", "MuseEnvs/AcousticSearch-v0": "acoustic",
-            "MuseEnvs/RadarBoxOpen-v0": "mmwave"}
-
-
-def candidate_means(env, sensor: str) -> tuple[dict[str, float], str]:
-    """({candidate: mean heatmap inside its own mask}, target) for the first stage of the episode."""
-    seg = SimSegmenter(env)
-    stage = env.episode.stages[0]
-    heat = env.tools.read(sensor)
-    means = {}
-    for c in stage.candidates:
-        m = seg.mask_of([c])
-        assert m.sum() >= 10, f"candidate {c} is barely visible ({m.sum()} px)"
-        means[c] = float(heat[m].mean())
-    return means, stage.targets[0]
-
-
-def ranked_right(env, means: dict[str, float], target: str) -> bool:
-    """Hot: the strongest; cold: the weakest; room: between every cold and every hot one; acoustic and
-    occupied box: the strongest; empty box: the weakest."""
-    others = [c for c in means if c != target]
-    if env.task.name == "ThermalPickPlace":
-        cls = env.episode.hidden.temperature_class
-        ok = True
-        for o in others:
-            warmer = cls[o] == "hot" or (cls[o] == "room" and cls[target] == "cold")
-            ok &= means[target] < means[o] if warmer else means[target] > means[o]
-        return bool(ok)
-    if env.task.name == "RadarBoxOpen" and env.episode.subtask == "empty":
-        return all(means[target] < means[o] for o in others)
-    return all(means[target] > means[o] for o in others)
-
-
-def count_right(env_id: str, seeds: range) -> int:
-    env = gym.make(env_id)
-    u = env.unwrapped
-    right = 0
-    for s in seeds:
-        u.reset(seed=s)
-        means, target = candidate_means(u, MODALITY[env_id])
-        right += ranked_right(u, means, target)
-    env.close()
-    return right
-
-
-# Measured over seeds 0-49: thermal 50/50, acoustic 50/50, radar 42/50 (the misses are mostly "open the
+# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 40/50
+# (the misses are mostly "open the
 # empty box" scenes where the weakest item, a tape roll at -12 dB behind a 2 dB lid, reads no stronger
 # than an empty box at another azimuth and range).
 REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 38}
@@ -192,33 +149,21 @@ def test_opaque_items_hide_and_walls_attenuate():
     env.close()
 
 
-def _contrast(item: str, seeds: range) -> np.ndarray:
-    env = gym.make("MuseEnvs/RadarThenPick-v0", subtask=item)
-    u = env.unwrapped
-    out = []
-    for s in seeds:
-        u.reset(seed=s)
-        means, target = candidate_means(u, "mmwave")
-        out.append(means[target] - max(v for c, v in means.items() if c != target))
-    env.close()
-    return np.array(out)
-
-
 # Occupied box minus the best empty one (dB) in RadarThenPick scenes (one occupied box of 2-3), seeds 0-49,
-# as median / 10th percentile / right box: can 5.7 / 2.1 / 49 of 50, shovel 4.6 / 0.6 / 46, tape roll
-# 0.4 / -2.7 / 30. The issue asked for >= 6 dB; the core's synthetic scene gave 5.6 (can), 8.8 (shovel),
+# as median / 10th percentile / right box (python -m benchmarks.scene_sensors): can 5.9 / 1.7 / 48 of 50,
+# shovel 4.8 / 1.6 / 49, tape roll 0.7 / -2.0 / 31. The issue asked for >= 6 dB; the core's synthetic scene gave 5.6 (can), 8.8 (shovel),
 # -0.4 (tape). A tape roll (-12 dB) behind a 2 dB lid is within the spread of empty boxes at other ranges
 # and azimuths, so only its median is asserted to be positive.
 
 
 @pytest.mark.parametrize("item", ["can", "shovel"])
 def test_occupied_box_outshines_empty_10_seeds(item):
-    c = _contrast(item, range(10))
+    c = box_contrast(item, range(10))
     assert np.median(c) > 1.0 and (c > 0).sum() >= 7
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("item", ["can", "tape", "shovel"])
 def test_occupied_box_contrast_50_seeds(item):
-    c = _contrast(item, range(50))
+    c = box_contrast(item, range(50))
     assert np.median(c) > 0.0

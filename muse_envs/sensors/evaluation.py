@@ -1,0 +1,72 @@
+"""How well each modality singles out the target in the real scenes, measured the way a policy sees it:
+the mean of the RGB-grid heatmap inside each candidate's SimSegmenter mask.
+
+Shared by ``tests/sensors/test_scene_physics.py`` and ``benchmarks/scene_sensors.py``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from muse_envs.perception import SimSegmenter
+
+MODALITY = {"MuseEnvs/ThermalPickPlace-v0": "thermal", "MuseEnvs/AcousticSearch-v0": "acoustic",
+            "MuseEnvs/RadarBoxOpen-v0": "mmwave"}
+MIN_MASK_PX = 10
+
+
+def candidate_means(env, sensor: str) -> tuple[dict[str, float], str]:
+    """({candidate: mean heatmap inside its own mask}, target) for the first stage of the episode."""
+    seg = SimSegmenter(env)
+    stage = env.episode.stages[0]
+    heat = env.tools.read(sensor)
+    means = {}
+    for c in stage.candidates:
+        m = seg.mask_of([c])
+        if m.sum() < MIN_MASK_PX:
+            raise ValueError(f"candidate {c} is barely visible ({int(m.sum())} px < {MIN_MASK_PX})")
+        means[c] = float(heat[m].mean())
+    return means, stage.targets[0]
+
+
+def ranked_right(env, means: dict[str, float], target: str) -> bool:
+    """Hot: the strongest; cold: the weakest; room: between every cold and every hot one; acoustic and
+    occupied box: the strongest; empty box: the weakest."""
+    others = [c for c in means if c != target]
+    if env.task.name == "ThermalPickPlace":
+        cls = env.episode.hidden.temperature_class
+        ok = True
+        for o in others:
+            warmer = cls[o] == "hot" or (cls[o] == "room" and cls[target] == "cold")
+            ok &= means[target] < means[o] if warmer else means[target] > means[o]
+        return bool(ok)
+    if env.task.name == "RadarBoxOpen" and env.episode.subtask == "empty":
+        return all(means[target] < means[o] for o in others)
+    return all(means[target] > means[o] for o in others)
+
+
+def count_right(env_id: str, seeds: range) -> int:
+    """Seeds on which the target ranks right in its task's modality."""
+    env = gym.make(env_id)
+    u = env.unwrapped
+    right = 0
+    for s in seeds:
+        u.reset(seed=s)
+        means, target = candidate_means(u, MODALITY[env_id])
+        right += ranked_right(u, means, target)
+    env.close()
+    return right
+
+
+def box_contrast(item: str, seeds: range) -> np.ndarray:
+    """Occupied box minus the best empty one (dB, mmWave) in RadarThenPick scenes holding ``item``."""
+    env = gym.make("MuseEnvs/RadarThenPick-v0", subtask=item)
+    u = env.unwrapped
+    out = []
+    for s in seeds:
+        u.reset(seed=s)
+        means, target = candidate_means(u, "mmwave")
+        out.append(means[target] - max(v for c, v in means.items() if c != target))
+    env.close()
+    return np.array(out)
