@@ -3,6 +3,7 @@
     muse-bench experts --episodes 50 --out runs/experts.jsonl
     muse-bench perf --steps 300
     muse-bench physics
+    muse-bench scene-sensors --seeds 50
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import sys
 
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics"}
+    commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics",
+                "scene-sensors": "benchmarks.scene_sensors"}
     if not argv or argv[0] not in commands:
         print(__doc__)
         raise SystemExit(f"muse-bench: choose a command from {sorted(commands)}")
