@@ -38,6 +38,8 @@ LOW_DZ = 0.02  # thumb tip height above the support
 LID_HOOK_DEPTH = 0.3  # measured over 20 RadarBoxOpen seeds: 0.3 -> 20/20, 0.5 -> 19/20, 0.7 -> 17/20; hook point at this fraction of the tab's overhang (0 = at the wall, 1 = tab edge)
 LID_ARC_END = 1.9  # rad: well past vertical, so gravity holds the lid open against its hinge limit
 LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
+EASE_DZ = 0.03
+EASE_STEPS = 8
 ROUND = ("can", "bottle", "tape", "apple")  # yaw-symmetric objects: any squeeze direction works
 # Fingers pitch for low items on a box floor (steep, so palm and wrist clear the 14 cm walls). Measured on
 # RadarThenPick seeds: trowel 2/8 at 1.1, 4/8 at 1.3, 3/8 at 1.45; tape rolls are lifted at 1.1 but slip.
@@ -194,6 +196,10 @@ class ScriptedExpert:
         # Low items in a box are pinched at full closure: the steep hand holds them by the fingertips only.
         frac = 1.0 if (low and box is not None) else hint.close
         close = open_shape + frac * (closed - open_shape)
+        # Ease the object off its support (3 cm, then a pause) before the fast lift: fingertip pinches
+        # settle under load instead of slipping.
+        w_ease = w_grasp.copy()
+        w_ease[2] += EASE_DZ
         w_lift = w_grasp.copy()
         # Raise the object 22 cm: a held can then clears standing drinks (17.5 cm) and box walls (14 cm).
         w_lift[2] = min(w_grasp[2] + 0.22, 0.24)
@@ -208,6 +214,7 @@ class ScriptedExpert:
             Waypoint(w_above, open_shape, 14),
             Waypoint(w_grasp, open_shape, 10),
             Waypoint(w_grasp, close, 10),
+            Waypoint(w_ease, close, EASE_STEPS),
             Waypoint(w_lift, close, 12),
             Waypoint(w_over, close, 16),
             Waypoint(w_drop, close, 6),
