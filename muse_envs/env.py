@@ -149,21 +149,15 @@ class MuseEnv(gym.Env):
         self.wrist_target = HOME_WRIST.copy()
         self.finger_target = self.hand.finger_targets(-np.ones(12))
         self.elapsed_steps = 0
-        self.tools = None  # set by the sensor layer (muse_envs.sensors.tools) when available
+        self.tools = None  # the SensorTools, built just below
         self._init_sensor_layer()
 
     # ------------------------------------------------------------------------------------------------
     def _init_sensor_layer(self) -> None:
-        try:
-            from muse_envs.sensors.tools import SensorTools
-        except ImportError:
-            # The heatmap renderers exist as physics cores (muse_envs.sensors.acoustic / radar) but are not
-            # wired into the env yet; say so instead of returning painted or empty heatmaps.
-            if self.sensors:
-                raise NotImplementedError(
-                    f"sensors={self.sensors!r}: the env does not render sensor heatmaps yet; use sensors='none'. "
-                    "The acoustic and radar physics cores are in muse_envs.sensors.acoustic / .radar.") from None
-            return
+        # Imported here: the sensor layer imports the scene/perception modules, which import nothing of the
+        # env, but keeping it out of module import keeps `import muse_envs.env` light.
+        from muse_envs.sensors.tools import SensorTools
+
         self.tools = SensorTools(self)
 
     def _find_colour_geoms(self) -> dict[str, np.ndarray]:
