@@ -24,7 +24,7 @@ import numpy as np
 
 from muse_envs.objects import BOX_OUTER, LID_TAB
 from muse_envs.robot.hand import MAX_DPOS, MAX_DROT
-from muse_envs.scene.builder import BASKET_HEIGHT, WRIST_BASE
+from muse_envs.scene.builder import BASKET_HEIGHT, BASKET_INNER_HALF, BASKET_WALL, WRIST_BASE
 
 # Finger shapes (12 joint targets, rad) in FINGER_JOINTS order.
 OPEN = np.array([1.83, -0.6, 0.0, 0.0, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2, 0.25, 0.2])
@@ -124,6 +124,33 @@ class ScriptedExpert:
         R = env.data.xmat[b].reshape(3, 3)
         return p, float(np.arctan2(R[1, 0], R[0, 0]))
 
+    def _clear_yaw(self, inst: str, centre: np.ndarray) -> float:
+        """Hand yaw for a round object: of the four squeeze directions, the one whose thumb (behind the
+        object) and fingertips (beyond it) stay farthest from the basket walls and the other objects."""
+        env = self.env
+        bx, by = env.episode.basket_xy
+        half = BASKET_INNER_HALF + BASKET_WALL
+        others = [env.data.xpos[env.scene.instance_body[o]][:2] for o in env.episode.placements if o != inst]
+        radii = [0.5 * float(np.hypot(*env.scene.slots[o].size[:2])) for o in env.episode.placements if o != inst]
+
+        def clearance(pt: np.ndarray) -> float:
+            # Distance to the basket's wall band (inside or outside it), and to other objects' footprints.
+            dx, dy = abs(pt[0] - bx), abs(pt[1] - by)
+            outside = np.hypot(max(dx - half, 0.0), max(dy - half, 0.0))
+            inside = half - max(dx, dy)
+            d = outside if outside > 0 else abs(inside)
+            for q, r in zip(others, radii):
+                d = min(d, float(np.linalg.norm(pt - q)) - r)
+            return d
+
+        best, best_score = 0.0, -np.inf
+        for yaw in (0.0, np.pi / 2, -np.pi / 2, np.pi):
+            fwd = np.array([-np.sin(yaw), np.cos(yaw)])
+            score = min(clearance(centre[:2] - fwd * 0.08), clearance(centre[:2] + fwd * 0.07))
+            if score > best_score + 1e-3:  # prefer the earlier (default) yaw on ties
+                best, best_score = yaw, score
+        return float(best)
+
     def _plan_pick_place(self, inst: str) -> list[Waypoint]:
         env = self.env
         spec = env.scene.slots[inst]
@@ -136,7 +163,7 @@ class ScriptedExpert:
         centre = p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
         # Squeeze axis (world y at hand yaw 0) onto the object's narrow local axis; round objects: yaw 0.
         if spec.name in ROUND:
-            hand_yaw = 0.0
+            hand_yaw = self._clear_yaw(inst, centre)
         else:
             axis_yaw = yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2
             hand_yaw = _wrap(axis_yaw)
