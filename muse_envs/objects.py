@@ -212,19 +212,40 @@ LID_HINGE = "lid_hinge"
 LID_TAB = 0.03  # the lid's front tab overhangs the front wall by 3 cm
 
 
+def _boxes_mesh(boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (8 per box) and outward-wound triangles (12 per box) of axis-aligned boxes (half, centre)."""
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    # Corner index = 4*(sx>0) + 2*(sy>0) + (sz>0); two triangles per face, counter-clockwise from outside.
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tri = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    verts = np.concatenate([centre + corners * half for half, centre in boxes])
+    faces = np.concatenate([tri + 8 * k for k in range(len(boxes))])
+    return verts, faces
+
+
 def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
     mats: dict[str, str] = {}
     hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2] / 2
     w = BOX_WALL / 2
     wall = dict(type="box", rgba=rgba, condim=3, friction=[0.8, 0.01, 0.001])
     m = (spec.mass - 0.05) / 5
-    _geom(body, f"{inst}_bottom", mats, "cardboard", size=[hx, hy, w], pos=[0, 0, w], mass=m, **wall)
-    _geom(body, f"{inst}_front", mats, "cardboard", size=[hx, w, hz], pos=[0, -hy + w, hz], mass=m, **wall)
-    _geom(body, f"{inst}_back", mats, "cardboard", size=[hx, w, hz], pos=[0, hy - w, hz], mass=m, **wall)
-    _geom(body, f"{inst}_left", mats, "cardboard", size=[w, hy - 2 * w, hz], pos=[-hx + w, 0, hz], mass=m,
-          **wall)
-    _geom(body, f"{inst}_right", mats, "cardboard", size=[w, hy - 2 * w, hz], pos=[hx - w, 0, hz], mass=m,
-          **wall)
+    # The five walls collide as boxes but are drawn as ONE mesh: on a CPU rasteriser each drawn geom costs
+    # ~50 us per frame, and three boxes' 15 walls were a third of the head camera's render time. The walls
+    # sit in geom group 3 (never rendered); the shell mesh is visual only (no contacts, no mass).
+    walls = {
+        "bottom": ([hx, hy, w], [0, 0, w]),
+        "front": ([hx, w, hz], [0, -hy + w, hz]),
+        "back": ([hx, w, hz], [0, hy - w, hz]),
+        "left": ([w, hy - 2 * w, hz], [-hx + w, 0, hz]),
+        "right": ([w, hy - 2 * w, hz], [hx - w, 0, hz]),
+    }
+    for part, (size, pos) in walls.items():
+        _geom(body, f"{inst}_{part}", mats, "cardboard", size=size, pos=pos, mass=m, group=3, **wall)
+    verts, faces = _boxes_mesh([(np.array(sz), np.array(ps)) for sz, ps in walls.values()])
+    mesh = body.root.asset.add("mesh", name=f"{inst}_shell_mesh", vertex=verts.ravel().tolist(),
+                               face=faces.ravel().tolist())
+    _geom(body, f"{inst}_shell", mats, "cardboard", type="mesh", mesh=mesh, rgba=rgba, contype=0,
+          conaffinity=0, density=0, group=0)
     lid = body.add("body", name=f"{inst}_lid", pos=[0, hy, 2 * hz])
     # Rotation about -x lifts the front edge (at -y) upward. frictionloss keeps the lid where it is left,
     # as a creased cardboard hinge does: 0.03 N m holds the 40 g lid (gravity torque 0.043 cos(angle) N m)

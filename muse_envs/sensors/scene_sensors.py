@@ -265,8 +265,11 @@ class RadarSceneModel:
         env = self.env
         self._episode = env.episode
         groups: list[np.ndarray] = []
+        model = env.model
         for inst in env.episode.placements:
-            groups.append(np.asarray(env.scene.instance_geoms[inst], dtype=int))
+            # Visual-only meshes (a box's drawn shell) duplicate the collision primitives the radar samples.
+            gs = [g for g in env.scene.instance_geoms[inst] if model.geom_type[g] != G.mjGEOM_MESH]
+            groups.append(np.asarray(gs, dtype=int))
         groups += [np.asarray(self._basket, dtype=int), np.asarray(self._hand, dtype=int)]
         groups = [gr for gr in groups if len(gr)]
         self._geoms = np.array(sorted({int(g) for gr in groups for g in gr}), dtype=int)
