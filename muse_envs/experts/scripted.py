@@ -44,6 +44,9 @@ ROUND = ("can", "bottle", "tape", "apple")  # yaw-symmetric objects: any squeeze
 # Fingers pitch for low items on a box floor (steep, so palm and wrist clear the 14 cm walls). Measured on
 # RadarThenPick seeds: trowel 2/8 at 1.1, 4/8 at 1.3, 3/8 at 1.45; tape rolls are lifted at 1.1 but slip.
 IN_BOX_LOW_PITCH = 1.1
+# Low round items (tape rolls) on a box floor: thumb 3 cm off, 1 cm up (grid over 6 seeds: 4/6 vs 2/6).
+IN_BOX_ROUND_GAP = 0.03
+IN_BOX_ROUND_DZ = 0.01
 IN_BOX_LONG_PITCH = 1.3
 IN_BOX_OPEN = OPEN.copy()
 IN_BOX_OPEN[1:3] = (0.05, 0.0)
@@ -203,8 +206,11 @@ class ScriptedExpert:
             open_shape, sites = OPEN_LOW, ["thumb_tip"]
             support = p[2]  # the body origin is at the object's base
             gap = hint.pinch_gap if hint.pinch_gap is not None else LOW_GAP
+            dz = hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ
+            if box is not None and spec.name in ROUND:
+                gap, dz = IN_BOX_ROUND_GAP, IN_BOX_ROUND_DZ
             grasp_pt = centre - fwd * (hint.width / 2 + gap)
-            grasp_pt[2] = support + (hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ)
+            grasp_pt[2] = support + dz
             grasp_pt += jit
             shape = OPEN_LOW
             closed = CLOSED_LOW
