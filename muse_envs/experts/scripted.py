@@ -67,6 +67,16 @@ def _wrap(a: float) -> float:
     return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
+def _squeeze_yaw(a: float) -> float:
+    """A squeeze axis is the same turned by pi: fold its yaw into [-pi/2, pi/2] (least wrist turning)."""
+    a = _wrap(a)
+    if a > np.pi / 2:
+        a -= np.pi
+    if a < -np.pi / 2:
+        a += np.pi
+    return a
+
+
 class ScriptedExpert:
     """A privileged expert for any MuseEnvs task (reads ``env.unwrapped``)."""
 
@@ -164,34 +174,23 @@ class ScriptedExpert:
             local = np.array([-0.05, 0.0, 0.0])  # the handle's centre
         c, s = np.cos(yaw_obj), np.sin(yaw_obj)
         centre = p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
-        # Squeeze axis (world y at hand yaw 0) onto the object's narrow local axis; round objects: yaw 0.
+        # Squeeze axis (world y at hand yaw 0) onto the object's narrow local axis; round objects: the
+        # squeeze direction with the most clearance.
         if spec.name in ROUND:
             hand_yaw = self._clear_yaw(inst, centre)
         else:
-            axis_yaw = yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2
-            hand_yaw = _wrap(axis_yaw)
-            if hand_yaw > np.pi / 2:
-                hand_yaw -= np.pi
-            if hand_yaw < -np.pi / 2:
-                hand_yaw += np.pi
+            hand_yaw = _squeeze_yaw(yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2)
         jit = self.rng.normal(0, 0.004 * (self.noise > 0), 3)
         box = next((b for b, items in env.episode.hidden.box_contents.items() if inst in items), None)
         low = hint.height < 0.05
-        if box is not None:
+        # In a box: low round items (tape) are squeezed along the box's long side, towards the hinge, with the
+        # fingers pitched steeply so palm and wrist stay above the walls; standing items across its short
+        # side, where thumb and fingers have room; elongated low items (the trowel) keep their own axis.
+        if box is not None and spec.name in ROUND:
             box_yaw = self._body_pose(box)[1]
-            if low and spec.name in ROUND:
-                # Low round items on a box floor: squeeze along the box's long side, towards the hinge, with
-                # the fingers pitched steeply so the palm and wrist stay above the walls.
-                hand_yaw = _wrap(box_yaw)
-            elif low:
-                pass  # elongated items (the trowel) keep the squeeze across their own narrow axis
-            else:
-                # Standing items: squeeze across the box's short side, where thumb and fingers have room.
-                hand_yaw = _wrap(box_yaw + np.pi / 2)
-                if hand_yaw > np.pi / 2:
-                    hand_yaw -= np.pi
-                if hand_yaw < -np.pi / 2:
-                    hand_yaw += np.pi
+            hand_yaw = _wrap(box_yaw) if low else _squeeze_yaw(box_yaw + np.pi / 2)
+        elif box is not None and not low:
+            hand_yaw = _squeeze_yaw(self._body_pose(box)[1] + np.pi / 2)
         fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
         if not low:
             pitch = 0.0
@@ -203,7 +202,8 @@ class ScriptedExpert:
         if low:
             # Low objects: the long thumb is set first beside the object's near side, its tip just above
             # the support, and the fingers curl over the far side pushing the object against it.
-            open_shape, sites = OPEN_LOW, ["thumb_tip"]
+            open_shape = shape = OPEN_LOW
+            sites = ["thumb_tip"]
             support = p[2]  # the body origin is at the object's base
             gap = hint.pinch_gap if hint.pinch_gap is not None else LOW_GAP
             dz = hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ
@@ -212,7 +212,6 @@ class ScriptedExpert:
             grasp_pt = centre - fwd * (hint.width / 2 + gap)
             grasp_pt[2] = support + dz
             grasp_pt += jit
-            shape = OPEN_LOW
             closed = CLOSED_LOW
         else:
             # In a box the thumb opens less (IN_BOX_OPEN): swung fully back it would land on the box wall.
@@ -242,7 +241,6 @@ class ScriptedExpert:
         w_drop[2] = w_grasp[2] + BASKET_HEIGHT + 0.03
         w_over = w_drop.copy()
         w_over[2] = w_lift[2]
-        w_drop[2] = max(w_drop[2], w_grasp[2] + 0.02)
         return [
             Waypoint(w_above, open_shape, 14),
             Waypoint(w_grasp, open_shape, 10),
