@@ -19,25 +19,32 @@ import muse_envs
 from muse_envs.experts.scripted import ScriptedExpert, rollout
 
 
-def _done(path: Path | None) -> set[tuple[str, int]]:
+def _load(path: Path | None) -> list[dict]:
+    """Episodes already in the results file. A final line cut short by a crash mid-write is the trial
+    that did not finish: it is dropped (and the file truncated before it) so the trial runs again."""
     if path is None or not path.exists():
-        return set()
-    out = set()
-    for line in path.read_text().splitlines():
-        if line.strip():
-            rec = json.loads(line)
-            out.add((rec["env_id"], rec["seed"]))
-    return out
+        return []
+    lines = path.read_text().splitlines(keepends=True)
+    recs: list[dict] = []
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            recs.append(json.loads(line))
+        except json.JSONDecodeError:
+            if i == len(lines) - 1 and not line.endswith("\n"):
+                path.write_text("".join(lines[:i]))
+                break
+            raise ValueError(f"{path}:{i + 1}: not a JSON record; refusing to resume from a corrupt file")
+    return recs
 
 
 def run(ids: list[str], episodes: int, out: Path | None, noise: float = 0.0) -> dict[str, dict]:
-    done = _done(out)
     records: dict[str, list[dict]] = {i: [] for i in ids}
-    if out is not None and out.exists():
-        for line in out.read_text().splitlines():
-            rec = json.loads(line)
-            if rec["env_id"] in records and rec["seed"] < episodes:
-                records[rec["env_id"]].append(rec)
+    for rec in _load(out):
+        if rec["env_id"] in records and rec["seed"] < episodes:
+            records[rec["env_id"]].append(rec)
+    done = {(r["env_id"], r["seed"]) for recs in records.values() for r in recs}
     for env_id in ids:
         env = gym.make(env_id)
         expert = ScriptedExpert(env, noise=noise)
