@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, rig_point
+from muse_envs.objects import BOX_OUTER
+from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import SensorPose, beam_powers, power_to_db
 from muse_envs.sensors.geometry import sample_geom_surface
@@ -457,14 +458,18 @@ def radar_scatterers(env) -> Scatterers:
 # The 2 x 8 virtual array resolves azimuth (~14 deg) but hardly elevation (2 rows: ~60 deg lobes), so a
 # plain max over the range gate paints every object at a given azimuth (the basket in front of a box, the
 # table behind it) into every elevation of that column. Looking down at a table, range does what the
-# elevation aperture cannot: each map direction meets the workspace at a known range. The plane-gated map
-# keeps, per pixel, only the range bins within PLANE_WINDOW_M of where that pixel's ray crosses the plane
-# PLANE_Z_M above the table (mid-height of the boxes and drinks), and takes their max: range-azimuth
-# back-projection onto the workspace (the spec's "range bins chosen just under the lids", per pixel).
-PLANE_Z_M = 0.07
-# +-0.1 m of range (about +-3 bins of 3.75 cm): a ray crosses a 14 cm box's lid and floor within
-# ~0.07 / sin(35 deg) = 0.12 m of the mid plane, while the basket in front of a box is ~0.15 m closer.
-PLANE_WINDOW_M = 0.1
+# elevation aperture cannot: each map direction crosses the workspace at a known span of ranges. The
+# volume-gated map keeps, per pixel, only the range bins where that pixel's ray is inside the slab
+# WORKSPACE_Z_M above the table, and takes their max: range-azimuth back-projection onto the workspace
+# (the spec's "range bins chosen just under the lids", per pixel).
+#
+# The slab runs from the table top to the top of a closed box (objects.BOX_OUTER: 14 cm): everything a
+# radar task asks about (the boxes and what they hold, the drinks) stands on the table below that height,
+# so a bin whose range puts the pixel's ray above the boxes or under the table top holds only things in
+# front of or behind the workspace along that look direction (the basket's rim, the table's far edge).
+# It is rig and catalog geometry, the same for every box and episode; no margin is added, because the
+# Hann range response already spreads a scatterer over +-1 bin (3.75 cm).
+WORKSPACE_Z_M = (TABLE_TOP_Z, TABLE_TOP_Z + BOX_OUTER[2])
 # The range gate is RadarConfig's default (0.3-1.2 m for this rig; the reasons are written there).
 RANGE_GATE_M = RadarConfig().range_gate_m
 
@@ -474,24 +479,46 @@ def scene_radar_config() -> RadarConfig:
     return RadarConfig(range_gate_m=RANGE_GATE_M)
 
 
-def plane_bin_mask(radar: MmWaveRadar, pose: SensorPose, plane_z_m: float = PLANE_Z_M,
-                   window_m: float = PLANE_WINDOW_M) -> np.ndarray:
-    """(B, H*W) bool: the range bins each map pixel keeps (rays that miss the plane keep every bin)."""
+def workspace_bin_mask(radar: MmWaveRadar, pose: SensorPose,
+                       z_range_m: tuple[float, float] = WORKSPACE_Z_M) -> np.ndarray:
+    """(B, H*W) bool: the range bins each map pixel keeps, those where its ray lies inside the slab
+    ``z_range_m`` (world z, m). Rays that never cross the slab inside the gate keep every bin."""
     grid = radar.config.grid
     d = grid.directions().reshape(-1, 3) @ pose.rotation.T  # (HW, 3) world directions
+    z_lo, z_hi = z_range_m
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (plane_z_m - pose.origin[2]) / d[:, 2]  # range to the plane along each ray
-    hits = np.isfinite(t) & (t > 0)
-    keep = np.abs(radar.bin_ranges_m[:, None] - t[None, :]) <= window_m
-    keep[:, ~hits] = True
-    keep[:, hits & ~keep.any(axis=0)] = True  # the plane lies outside the gate: fall back to every bin
+        t_lo = (z_lo - pose.origin[2]) / d[:, 2]  # range along each ray to the plane z = z_lo
+        t_hi = (z_hi - pose.origin[2]) / d[:, 2]
+    t_near, t_far = np.minimum(t_lo, t_hi), np.maximum(t_lo, t_hi)
+    down = np.isfinite(t_near) & (t_far > 0)
+    r = radar.bin_ranges_m[:, None]
+    keep = (r >= t_near[None, :]) & (r <= t_far[None, :]) & down[None, :]
+    keep[:, ~keep.any(axis=0)] = True  # the slab lies outside the gate for this ray: fall back to every bin
     return keep
 
 
-def plane_gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """(H, W) float32 dB: per pixel the max beam power over its kept bins (see PLANE_Z_M)."""
+def range_compensation(radar: MmWaveRadar) -> np.ndarray:
+    """(B,) float32 power gain (R_b / ref_range_m)^4 per kept bin.
+
+    A point echo's power falls as R^-4 (two-way spreading, the core's 1 / (d_tx d_rx) amplitude). The
+    scene map multiplies each range bin by R^4 / R_ref^4 (range normalisation, the usual step when a
+    radar image should show how strongly things scatter rather than how far they are), so a pixel reads
+    the echo relative to the reference can AT THE SAME RANGE: boxes 0.8 or 1.0 m away, or the lid and
+    the floor of one box, are compared by what they are, not by the few dB their range costs.
+    """
+    return ((radar.bin_ranges_m / radar.config.ref_range_m) ** 4).astype(np.float32)
+
+
+def gated_bin_weights(radar: MmWaveRadar, pose: SensorPose) -> np.ndarray:
+    """(B, H*W) float32: range compensation where :func:`workspace_bin_mask` keeps a bin, 0 elsewhere."""
+    return np.where(workspace_bin_mask(radar, pose), range_compensation(radar)[:, None], 0.0).astype(np.float32)
+
+
+def gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(H, W) float32 dB re the reference can at the same range: per pixel the max over its kept bins
+    of the range-compensated beam power (``weights`` from :func:`gated_bin_weights`)."""
     grid = radar.config.grid
     lam = np.full(len(profiles), radar.config.wavelength_m)
     powers = beam_powers(profiles, radar.virtual_xy, lam, grid)  # (B, HW) float32
-    combined = np.where(keep, powers, 0.0).max(axis=0)
+    combined = (powers * weights).max(axis=0)
     return power_to_db(combined.reshape(grid.height, grid.width))

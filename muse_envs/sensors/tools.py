@@ -3,7 +3,7 @@
 ``env.unwrapped.tools`` is a :class:`SensorTools`. A policy calls
 
     tools.read(sensor)                  -> (H, W) float32 heatmap on the RGB pixel grid, physical units
-                                           (thermal deg C, acoustic dB SPL, mmwave dB re the reference can)
+                                           (thermal deg C, acoustic dB SPL, mmwave dB re the reference can at the same range)
     tools.segment(text)                 -> (H, W) bool mask of the described objects
     tools.grounded_image(sensor, text)  -> (H, W, 3) uint8: colorized heatmap inside the mask, RGB elsewhere
     tools.colorize(sensor, heatmap)     -> (H, W, 3) uint8 with the sensor's fixed colormap and range
@@ -32,8 +32,8 @@ from muse_envs.sensors import colormap as colormap_mod
 from muse_envs.sensors import thermal as thermal_mod
 from muse_envs.sensors.acoustic import MicArrayConfig, MicrophoneArray
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
-from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, mic_pose, plane_bin_mask,
-                                             plane_gated_heatmap_db, scene_radar_config)
+from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, gated_bin_weights,
+                                             gated_heatmap_db, mic_pose, scene_radar_config)
 
 SENSORS = ("thermal", "acoustic", "mmwave")
 
@@ -182,7 +182,7 @@ class SensorTools:
             self._radar = MmWaveRadar(self._radar_config or scene_radar_config())
             self._radar_scene = RadarSceneModel(self.env, self._radar.config)
             self._radar_scene.reset()
-            self._radar_keep = plane_bin_mask(self._radar, self._radar_scene.pose)  # (B, HW)
+            self._radar_weights = gated_bin_weights(self._radar, self._radar_scene.pose)  # (B, HW)
         return self._radar, self._radar_scene
 
     def _render_radar(self) -> np.ndarray:
@@ -194,8 +194,8 @@ class SensorTools:
             # scene - empty table exactly), so what remains of it here is its noise (1/16 the power).
             self._radar_bg = radar.capture_background(Scatterers.concat(), scene.pose, rng)
         noise = radar.range_profiles(Scatterers.concat(), scene.pose, rng)  # this frame's thermal noise
-        return plane_gated_heatmap_db(radar, scene.residual_profile(radar) + noise - self._radar_bg,
-                                      self._radar_keep)
+        return gated_heatmap_db(radar, scene.residual_profile(radar) + noise - self._radar_bg,
+                                self._radar_weights)
 
     def _render_thermal(self) -> np.ndarray:
         env = self.env

@@ -22,9 +22,8 @@ from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, 
                                              scene_radar_config)
 
 # Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 40/50
-# (the misses are mostly "open the
-# empty box" scenes where the weakest item, a tape roll at -12 dB behind a 2 dB lid, reads no stronger
-# than an empty box at another azimuth and range).
+# (the misses are mostly "open the empty box" scenes where the weakest item, a tape roll at -12 dB behind a
+# 2 dB lid, reads no stronger than an empty box at another azimuth and range); seeds 0-9: radar 8/10.
 REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 38}
 REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 7}
 
@@ -149,21 +148,30 @@ def test_opaque_items_hide_and_walls_attenuate():
     env.close()
 
 
-# Occupied box minus the best empty one (dB) in RadarThenPick scenes (one occupied box of 2-3), seeds 0-49,
-# as median / 10th percentile / right box (python -m benchmarks.scene_sensors): can 5.9 / 1.7 / 48 of 50,
-# shovel 4.8 / 1.6 / 49, tape roll 0.7 / -2.0 / 31. The issue asked for >= 6 dB; the core's synthetic scene gave 5.6 (can), 8.8 (shovel),
-# -0.4 (tape). A tape roll (-12 dB) behind a 2 dB lid is within the spread of empty boxes at other ranges
-# and azimuths, so only its median is asserted to be positive.
+# Occupied box minus the best empty one (dB) in RadarThenPick scenes (one occupied box of 2-3), as median /
+# 10th percentile / right box (python -m benchmarks.scene_sensors), with the range-compensated map gated to
+# the box volume (scene_sensors.WORKSPACE_Z_M):
+#   seeds 0-49: can 7.2 / 4.3 / 50 of 50, shovel 5.1 / 2.0 / 48, tape roll 1.2 / -1.4 / 38
+#   seeds 0-9:  can 7.1 / 4.9 / 10 of 10, shovel 6.5 / 2.0 / 10, tape roll 1.4 / -1.2 / 7
+# (before range compensation and the volume gate: can 6.8 / 2.9 / 49, shovel 4.5 / 1.4 / 48, tape
+# 0.8 / -2.1 / 33 over 50 seeds). The issue asked for >= 6 dB: the can reaches it; the shovel (a wooden
+# handle at -13 dB and a small metal blade lying flat) and the tape roll (-12 dB behind a 2 dB lid, the
+# spec's own numpy model gives it 2.5 dB) do not, and are asserted at what they reach, with a margin for
+# the spread of a 10-seed sample.
+CONTRAST_10 = {"can": (5.5, 9), "shovel": (4.0, 9), "tape": (0.0, 6)}  # (median floor dB, right-box floor)
+CONTRAST_50 = {"can": (6.0, 47), "shovel": (4.0, 45), "tape": (0.5, 33)}
 
 
-@pytest.mark.parametrize("item", ["can", "shovel"])
+@pytest.mark.parametrize("item", list(CONTRAST_10))
 def test_occupied_box_outshines_empty_10_seeds(item):
     c = box_contrast(item, range(10))
-    assert np.median(c) > 1.0 and (c > 0).sum() >= 7
+    floor_db, right = CONTRAST_10[item]
+    assert np.median(c) >= floor_db and (c > 0).sum() >= right, (np.median(c), (c > 0).sum())
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("item", ["can", "tape", "shovel"])
+@pytest.mark.parametrize("item", list(CONTRAST_50))
 def test_occupied_box_contrast_50_seeds(item):
     c = box_contrast(item, range(50))
-    assert np.median(c) > 0.0
+    floor_db, right = CONTRAST_50[item]
+    assert np.median(c) >= floor_db and (c > 0).sum() >= right, (np.median(c), (c > 0).sum())
