@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from muse_envs.sensors.beamforming import SensorGrid, SensorPose, delay_and_sum_power, power_to_db
+from muse_envs.sensors.beamforming import (DB_FLOOR_POWER, PixelBeamformer, SensorGrid, SensorPose,
+                                           delay_and_sum_power, power_to_db)
 
 P_REF_PA = 20e-6  # reference sound pressure for dB SPL (rms), Pa
 MIC_SNR_REF_DB_SPL = 94.0  # microphone SNR is quoted for a 94 dB SPL (1 Pa) 1 kHz tone
@@ -197,6 +198,8 @@ class MicrophoneArray:
         self.wavenumbers = 2 * np.pi / self.wavelengths  # (F,) rad/m
         w = self.band_hz ** c.band_weight_exponent
         self.band_weights = w / w.mean()  # (F,), mean 1: a flat spectrum reads its band SPL
+        self._band_weights32 = self.band_weights.astype(np.float32)
+        self._beamformers: dict[tuple, PixelBeamformer] = {}  # per (grid, pixel subset), see heatmap_db
 
     def element_positions(self, pose: SensorPose) -> np.ndarray:
         """(K, 3) world positions of the microphones (the array plane is the sensor's right-up plane)."""
@@ -225,13 +228,25 @@ class MicrophoneArray:
         z += sigma * (rng.standard_normal(z.shape) + 1j * rng.standard_normal(z.shape))
         return z.astype(np.complex64)
 
-    def heatmap_db(self, z: np.ndarray, grid: SensorGrid | None = None) -> np.ndarray:
-        """(H, W) float32 dB SPL: band-weighted delay-and-sum power of ``z`` (F, K) over the grid."""
-        p = delay_and_sum_power(z, self.element_xy, self.wavelengths, grid or self.config.grid,
-                                self.band_weights)
-        return power_to_db(p / P_REF_PA ** 2)
+    def heatmap_db(self, z: np.ndarray, grid: SensorGrid | None = None,
+                   pixels: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) float32 dB SPL: band-weighted delay-and-sum power of ``z`` (F, K) over the grid.
+
+        ``pixels`` (flat indices): compute only those pixels (the ones an RGB warp reads,
+        ``calibration.warp_source_pixels``); the rest hold the -120 dB floor.
+        """
+        grid = grid or self.config.grid
+        if pixels is None:
+            p = delay_and_sum_power(z, self.element_xy, self.wavelengths, grid, self.band_weights)
+            return power_to_db(p / P_REF_PA ** 2)
+        key = (grid, np.asarray(pixels).tobytes())
+        bf = self._beamformers.get(key)
+        if bf is None:
+            bf = self._beamformers[key] = PixelBeamformer(self.element_xy, self.wavelengths, grid, pixels)
+        p = self._band_weights32 @ bf.powers(z)  # (P,) float32, the same weighted power sum
+        return bf.to_grid(power_to_db(p / np.float32(P_REF_PA ** 2)), fill=10 * np.log10(DB_FLOOR_POWER))
 
     def read(self, sources: list[AcousticSource], pose: SensorPose, t: float,
-             rng: np.random.Generator) -> np.ndarray:
-        """(H, W) float32 dB SPL heatmap of the sources at time t."""
-        return self.heatmap_db(self.measure(sources, pose, t, rng))
+             rng: np.random.Generator, pixels: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) float32 dB SPL heatmap of the sources at time t (``pixels``: see ``heatmap_db``)."""
+        return self.heatmap_db(self.measure(sources, pose, t, rng), pixels=pixels)

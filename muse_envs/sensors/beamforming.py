@@ -215,6 +215,46 @@ def beam_powers(z: np.ndarray, element_xy: np.ndarray, wavelengths: np.ndarray,
     return np.square(y.real) + np.square(y.imag)  # complex64 parts -> float32
 
 
+class PixelBeamformer:
+    """:func:`beam_powers` at a chosen subset of a grid's pixels, with the steering rows gathered once.
+
+    A heatmap that is only ever looked at through the RGB homography needs its value at the pixels the
+    warp reads (``calibration.warp_source_pixels``), not at every pixel of the sensor's wider grid; the
+    values there are the same numbers :func:`beam_powers` gives (same steering, same products).
+    ``pixels``: flat indices into the grid (default: all of them).
+    """
+
+    def __init__(self, element_xy: np.ndarray, wavelengths: np.ndarray, grid: SensorGrid,
+                 pixels: np.ndarray | None = None) -> None:
+        a = steering_matrix(element_xy, wavelengths, grid)  # (F', HW, K)
+        n_pix = grid.width * grid.height
+        self.grid = grid
+        self.pixels = np.arange(n_pix) if pixels is None else np.asarray(pixels, dtype=np.int64).reshape(-1)
+        if len(self.pixels) and (self.pixels.min() < 0 or self.pixels.max() >= n_pix):
+            raise ValueError(f"pixels must index the {grid.height} x {grid.width} grid")
+        self.n_elements = a.shape[2]
+        self._a_t = np.ascontiguousarray(a[:, self.pixels, :].transpose(0, 2, 1))  # (F', K, P) complex64
+
+    def powers(self, z: np.ndarray) -> np.ndarray:
+        """(F, K) complex -> (F, P) float32 Bartlett powers at the chosen pixels."""
+        z = np.asarray(z, dtype=np.complex64)
+        if z.ndim != 2 or z.shape[1] != self.n_elements:
+            raise ValueError(f"z must have shape (F, K={self.n_elements}), got {z.shape}")
+        if self._a_t.shape[0] == 1:
+            y = z @ self._a_t[0]  # (F, P): one steering matrix shared by every bin
+        else:
+            if self._a_t.shape[0] != z.shape[0]:
+                raise ValueError(f"z has {z.shape[0]} bins but {self._a_t.shape[0]} wavelengths were given")
+            y = np.matmul(z[:, None, :], self._a_t)[:, 0, :]  # (F, P)
+        return np.square(y.real) + np.square(y.imag)
+
+    def to_grid(self, values: np.ndarray, fill: float) -> np.ndarray:
+        """(P,) values -> (H, W) float32 map, ``fill`` at the pixels not computed."""
+        out = np.full(self.grid.width * self.grid.height, fill, dtype=np.float32)
+        out[self.pixels] = values
+        return out.reshape(self.grid.height, self.grid.width)
+
+
 def delay_and_sum_power(z: np.ndarray, element_xy: np.ndarray, wavelengths: np.ndarray, grid: SensorGrid,
                         band_weights: np.ndarray | None = None) -> np.ndarray:
     """Linear power map sum_f w_f |(1/K) sum_k z_fk e^{-j Delta_fk(theta, phi)}|^2, (H, W) float64.

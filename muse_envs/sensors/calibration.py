@@ -339,6 +339,31 @@ def warp_to_rgb(heatmap: np.ndarray, calib: Calibration, rgb_size: tuple[int, in
                                borderMode=cv2.BORDER_REPLICATE)
 
 
+def warp_source_pixels(calib: Calibration, rgb_size: tuple[int, int]) -> np.ndarray:
+    """(N,) sorted flat indices of the sensor-grid pixels :func:`warp_to_rgb` reads for ``rgb_size``.
+
+    Each RGB pixel samples the heatmap bilinearly at its source point H^-1 (u, v): the 2 x 2 pixels round
+    it, clamped to the edge (BORDER_REPLICATE). One more pixel on every side covers OpenCV's fixed-point
+    rounding of the source point (1/32 px). A sensor whose grid is wider than the RGB view (the radar's
+    120 x 90 deg against 42.5 deg) then computes only the part the policy can see.
+    """
+    hs, ws = calib.sensor_size
+    h, w = (int(s) for s in rgb_size)
+    inv = np.linalg.inv(calib.homography_for((h, w)))
+    vv, uu = np.mgrid[0:h, 0:w]
+    src = inv @ np.stack([uu.ravel(), vv.ravel(), np.ones(h * w)]).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sx, sy = src[0] / src[2], src[1] / src[2]
+    sx = np.nan_to_num(sx, nan=0.0, posinf=ws, neginf=-1.0).clip(-2, ws + 1)
+    sy = np.nan_to_num(sy, nan=0.0, posinf=hs, neginf=-1.0).clip(-2, hs + 1)
+    x0, y0 = np.floor(sx).astype(np.int64), np.floor(sy).astype(np.int64)
+    need = np.zeros((hs, ws), dtype=bool)
+    for dy in (-1, 0, 1, 2):
+        for dx in (-1, 0, 1, 2):
+            need[np.clip(y0 + dy, 0, hs - 1), np.clip(x0 + dx, 0, ws - 1)] = True
+    return np.flatnonzero(need)
+
+
 # --------------------------------------------------------------------------------------------------
 # Locating markers
 # --------------------------------------------------------------------------------------------------

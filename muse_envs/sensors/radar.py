@@ -333,6 +333,10 @@ class MmWaveRadar:
             out += self._noise(rng)
         return out
 
+    def noise_profile(self, rng: np.random.Generator) -> np.ndarray:
+        """(B, 16) complex64 thermal noise of one frame in the gated bins (what ``range_profiles`` adds)."""
+        return self._noise(rng)
+
     def _noise(self, rng: np.random.Generator) -> np.ndarray:
         """(B, 16) complex64 thermal noise of one frame in the gated bins."""
         w = rng.standard_normal((2, len(self.range_bins), 16)).astype(np.float32)

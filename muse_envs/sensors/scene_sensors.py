@@ -20,7 +20,7 @@ import numpy as np
 from muse_envs.objects import BOX_OUTER
 from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
-from muse_envs.sensors.beamforming import SensorPose, beam_powers, power_to_db
+from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
 from muse_envs.sensors.geometry import sample_geom_surface
 from muse_envs.sensors.materials import material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers
@@ -166,6 +166,12 @@ def _pair_crossings(origin: np.ndarray, points: np.ndarray, centres: np.ndarray,
     return hits & ~on_or_in
 
 
+def _gain(loss_db: np.ndarray) -> np.ndarray:
+    """Field amplitude factor 10^(-L/20) of a two-way loss (dB); 0 behind an opaque item (L = inf)."""
+    finite = np.isfinite(loss_db)
+    return np.where(finite, 10 ** (-np.where(finite, loss_db, 0.0) / 20), 0.0)
+
+
 @dataclass
 class _GeomSamples:
     """One geom's scatterers in its local frame, fixed for the life of the env."""
@@ -229,6 +235,7 @@ class RadarSceneModel:
         self._table_loss: np.ndarray | None = None
         self._groups: list[np.ndarray] = []
         self._cache: dict[int, tuple] = {}
+        self._stacks: dict[tuple, tuple] = {}  # stacked geom-frame samples per member set
         self._geoms: np.ndarray = np.zeros(0, dtype=int)
         self._episode = None  # the episode whose geoms are selected (radar_model re-selects on a new one)
 
@@ -279,7 +286,9 @@ class RadarSceneModel:
         for g in self._geoms:
             self._geom_samples(int(g))
         self._cache: dict[int, tuple] = {}
+        self._stacks: dict[tuple, tuple] = {}
         self._table_loss, self._table_ref, self._table_ov, self._table_prof = None, None, None, None
+        self._table_sum: np.ndarray | None = None
 
     # -- occlusion --------------------------------------------------------------------------------
     def _occluders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -322,23 +331,35 @@ class RadarSceneModel:
         return loss
 
     # -- scatterers -------------------------------------------------------------------------------
+    def _stacked_samples(self, members: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Geom-frame samples of the selected geoms ``members``, stacked: points (n, 3), normals (n, 3),
+        amplitude (n,) and the row of each point's geom in ``members`` (n,). Built once per member set."""
+        key = tuple(int(k) for k in members)
+        hit = self._stacks.get(key)
+        if hit is None:
+            parts = [self._samples[int(self._geoms[k])] for k in members]
+            rows = np.concatenate([np.full(len(sm.points), i) for i, sm in enumerate(parts)]) if parts else \
+                np.zeros(0, dtype=int)
+            hit = (np.concatenate([sm.points for sm in parts]) if parts else np.zeros((0, 3)),
+                   np.concatenate([sm.normals for sm in parts]) if parts else np.zeros((0, 3)),
+                   np.concatenate([sm.amplitude for sm in parts]) if parts else np.zeros(0, dtype=complex),
+                   rows)
+            self._stacks[key] = hit
+        return hit
+
     def _group_scatterers(self, members: np.ndarray, occluders: np.ndarray | None = None) -> Scatterers:
         """Lit scatterers of the selected geoms ``members`` (indices into the selected geoms), with losses."""
         d = self.env.data
-        pts, nrm, amp = [], [], []
-        for k in members:
-            g = self._geoms[k]
-            s = self._samples[int(g)]
-            rot = d.geom_xmat[g].reshape(3, 3)
-            pts.append(d.geom_xpos[g] + s.points @ rot.T)
-            nrm.append(s.normals @ rot.T)
-            amp.append(s.amplitude)
-        if not pts:
+        local, local_n, amp, rows = self._stacked_samples(members)
+        if len(local) == 0:
             return Scatterers.concat()
-        points, normals = np.concatenate(pts), np.concatenate(nrm)
+        g = self._geoms[np.asarray(members, dtype=int)]
+        rot = d.geom_xmat[g].reshape(-1, 3, 3)[rows]  # (n, 3, 3) each point's geom rotation
+        points = d.geom_xpos[g][rows] + np.einsum("nij,nj->ni", rot, local)
+        normals = np.einsum("nij,nj->ni", rot, local_n)
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
         front = np.einsum("ij,ij->i", normals, points - self.pose.origin) < 0
-        points, normals, amplitude = points[front], normals[front], np.concatenate(amp)[front]
+        points, normals, amplitude = points[front], normals[front], amp[front]
         return Scatterers(points, normals, amplitude, self._losses(points, occluders))
 
     def object_scatterers(self) -> Scatterers:
@@ -362,9 +383,8 @@ class RadarSceneModel:
         """Table cells whose path a wall or an item changed, with amplitude a (10^(-L/20) - 1)."""
         t = self._table
         changed = loss > 0
-        lc = loss[changed]
-        gain = np.where(np.isinf(lc), 0.0, 10 ** (-np.where(np.isinf(lc), 0.0, lc) / 20)) - 1.0
-        return Scatterers(t.positions[changed], t.normals[changed], t.amplitude[changed] * gain, 0.0)
+        amplitude = t.amplitude[changed] * (_gain(loss[changed]) - 1.0)
+        return Scatterers(t.positions[changed], t.normals[changed], amplitude, 0.0)
 
     def residual_scatterers(self) -> Scatterers:
         """Scatterers whose sum equals scene - empty table exactly (see the class docstring)."""
@@ -402,14 +422,22 @@ class RadarSceneModel:
 
         The cells' losses are kept per TILE_M tile: a tile is recomputed only when an occluder that
         overlaps it (at its new or its previous pose) moved by more than POSE_TOL since its losses were
-        computed, so a hand moving above the table costs the tiles under it, not the whole table.
+        computed, so a hand moving above the table costs the tiles under it, not the whole table. The
+        profile is linear in the cells' gains g = 10^(-L/20) (0 behind an opaque item), so it is updated by
+        the cells whose loss changed, with amplitude a (g_new - g_old), and kept in complex128 so the
+        updates of a long episode do not drift (tests/sensors/test_scene_physics.py compares it with the
+        full computation after the hand moved).
         """
         tr = self._tile_rects  # (T, 5)
         ov = ((rects[None, :, 0] <= tr[:, None, 1]) & (tr[:, None, 0] <= rects[None, :, 1])
               & (rects[None, :, 2] <= tr[:, None, 3]) & (tr[:, None, 2] <= rects[None, :, 3])
               & (rects[None, :, 4] < tr[:, None, 4]))  # (T, M): occluder m may shadow tile t
+        t = self._table
         if self._table_loss is None:
-            self._table_loss = self._losses(self._table.positions)
+            self._table_loss = self._losses(t.positions)
+            self._table_ref = poses.copy()
+            self._table_sum = radar.range_profiles(self._table_residual(self._table_loss), self.pose, None,
+                                                   noise=False).astype(np.complex128)
         else:
             moved = np.abs(poses - self._table_ref).max(axis=1) > POSE_TOL  # (M,)
             if not moved.any():
@@ -417,13 +445,17 @@ class RadarSceneModel:
             dirty = np.flatnonzero((ov[:, moved] | self._table_ov[:, moved]).any(axis=1))
             cells = np.flatnonzero(np.isin(self._tile_of, dirty))
             if len(cells):
-                self._table_loss[cells] = self._losses(self._table.positions[cells])
+                new = self._losses(t.positions[cells])
+                changed = new != self._table_loss[cells]
+                if changed.any():
+                    c = cells[changed]
+                    delta = _gain(new[changed]) - _gain(self._table_loss[c])
+                    step = Scatterers(t.positions[c], t.normals[c], t.amplitude[c] * delta, 0.0)
+                    self._table_sum += radar.range_profiles(step, self.pose, None, noise=False)
+                    self._table_loss[c] = new[changed]
             self._table_ref[moved] = poses[moved]
         self._table_ov = ov
-        if self._table_ref is None:
-            self._table_ref = poses.copy()
-        self._table_prof = radar.range_profiles(self._table_residual(self._table_loss), self.pose, None,
-                                                noise=False)
+        self._table_prof = self._table_sum.astype(np.complex64)
         return self._table_prof
 
     def _cached(self, key: int, idx: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
@@ -514,11 +546,28 @@ def gated_bin_weights(radar: MmWaveRadar, pose: SensorPose) -> np.ndarray:
     return np.where(workspace_bin_mask(radar, pose), range_compensation(radar)[:, None], 0.0).astype(np.float32)
 
 
-def gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """(H, W) float32 dB re the reference can at the same range: per pixel the max over its kept bins
-    of the range-compensated beam power (``weights`` from :func:`gated_bin_weights`)."""
-    grid = radar.config.grid
-    lam = np.full(len(profiles), radar.config.wavelength_m)
-    powers = beam_powers(profiles, radar.virtual_xy, lam, grid)  # (B, HW) float32
-    combined = (powers * weights).max(axis=0)
-    return power_to_db(combined.reshape(grid.height, grid.width))
+class GatedRadarImager:
+    """The env's radar map: range-compensated, volume-gated beam powers (see WORKSPACE_Z_M).
+
+    ``pixels``: flat indices of the map pixels to compute (``calibration.warp_source_pixels``: the part of
+    the 120 x 90 deg grid inside the RGB view); the others hold the -120 dB floor. Range bins that no
+    computed pixel keeps are not beamformed at all.
+    """
+
+    def __init__(self, radar: MmWaveRadar, pose: SensorPose, pixels: np.ndarray | None = None) -> None:
+        grid = radar.config.grid
+        self._bf = PixelBeamformer(radar.virtual_xy, np.array([radar.config.wavelength_m]), grid, pixels)
+        weights = gated_bin_weights(radar, pose)[:, self._bf.pixels]  # (B, P)
+        self._bins = np.flatnonzero(weights.any(axis=1))  # bins some computed pixel keeps
+        self._weights = np.ascontiguousarray(weights[self._bins])  # (B', P) float32
+
+    def heatmap_db(self, profiles: np.ndarray) -> np.ndarray:
+        """(H, W) float32 dB re the reference can at the same range, from (B, 16) range profiles."""
+        powers = self._bf.powers(profiles[self._bins])  # (B', P) float32
+        combined = (powers * self._weights).max(axis=0)
+        return self._bf.to_grid(power_to_db(combined), fill=10 * np.log10(DB_FLOOR_POWER))
+
+
+def gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, pose: SensorPose) -> np.ndarray:
+    """(H, W) float32 dB: the full-grid map of :class:`GatedRadarImager` (every pixel computed)."""
+    return GatedRadarImager(radar, pose).heatmap_db(profiles)

@@ -32,8 +32,8 @@ from muse_envs.sensors import colormap as colormap_mod
 from muse_envs.sensors import thermal as thermal_mod
 from muse_envs.sensors.acoustic import MicArrayConfig, MicrophoneArray
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
-from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, gated_bin_weights,
-                                             gated_heatmap_db, mic_pose, scene_radar_config)
+from muse_envs.sensors.scene_sensors import (GatedRadarImager, RadarSceneModel, acoustic_sources, mic_pose,
+                                             scene_radar_config)
 
 SENSORS = ("thermal", "acoustic", "mmwave")
 
@@ -70,6 +70,7 @@ class SensorTools:
         self._radar_bg: np.ndarray | None = None
         self._thermal_cam = None
         self._calib: dict[str, object] = {}
+        self._pixels: dict[str, np.ndarray] = {}
         self.counts: dict[str, int] = {s: 0 for s in (*SENSORS, "segment")}
         self.renders: dict[str, int] = {s: 0 for s in SENSORS}
         self._cache: dict[str, np.ndarray] = {}
@@ -123,16 +124,16 @@ class SensorTools:
             self.counts[sensor] += 1
         self._sync_step()
         if sensor not in self._cache:
-            native = self._render_native(sensor)
+            native = self._render_native(sensor, full=False)
             self.renders[sensor] += 1
             self._cache[sensor] = calib_mod.warp_to_rgb(native, self._calibration(sensor),
                                                         tuple(self.env.cfg.image_size)).astype(np.float32)
         return self._cache[sensor].copy()
 
     def read_native(self, sensor: str) -> np.ndarray:
-        """The heatmap on the sensor's own grid (thermal 192 x 256; acoustic / radar beamformer grids).
-        Not cached and not counted: for calibration and diagnostics."""
-        return self._render_native(_check_sensor(sensor))
+        """The heatmap on the sensor's own grid (thermal 192 x 256; acoustic / radar beamformer grids),
+        every pixel computed. Not cached and not counted: for calibration and diagnostics."""
+        return self._render_native(_check_sensor(sensor), full=True)
 
     def segment(self, text: str) -> np.ndarray:
         """(H, W) bool mask of the objects ``text`` describes (ValueError if it describes nothing)."""
@@ -167,25 +168,39 @@ class SensorTools:
             self._calib[sensor] = calib_mod.load_calibration(sensor)
         return self._calib[sensor]
 
-    def _render_native(self, sensor: str) -> np.ndarray:
-        render: dict[str, Callable[[], np.ndarray]] = {
-            "thermal": self._render_thermal, "acoustic": self._render_acoustic, "mmwave": self._render_radar}
-        return render[sensor]()
+    def _source_pixels(self, sensor: str) -> np.ndarray:
+        """Flat indices of the native pixels the RGB warp reads (calibration.warp_source_pixels)."""
+        if sensor not in self._pixels:
+            self._pixels[sensor] = calib_mod.warp_source_pixels(self._calibration(sensor),
+                                                                tuple(self.env.cfg.image_size))
+        return self._pixels[sensor]
 
-    def _render_acoustic(self) -> np.ndarray:
+    def _render_native(self, sensor: str, full: bool) -> np.ndarray:
+        """The native heatmap; ``full=False`` computes the beamformed maps only at the pixels the RGB warp
+        reads (the same values there; the rest hold the -120 dB floor). The thermal frame is always whole."""
+        render: dict[str, Callable[[bool], np.ndarray]] = {
+            "thermal": lambda _full: self._render_thermal(), "acoustic": self._render_acoustic,
+            "mmwave": self._render_radar}
+        return render[sensor](full)
+
+    def _render_acoustic(self, full: bool) -> np.ndarray:
         if self._mic is None:
             self._mic = MicrophoneArray(self._mic_config)
-        return self._mic.read(acoustic_sources(self.env), mic_pose(), self._time_s, self._rngs["acoustic"])
+        pixels = None if full else self._source_pixels("acoustic")
+        return self._mic.read(acoustic_sources(self.env), mic_pose(), self._time_s, self._rngs["acoustic"],
+                              pixels=pixels)
 
     def _radar_parts(self) -> tuple[MmWaveRadar, RadarSceneModel]:
         if self._radar is None:
             self._radar = MmWaveRadar(self._radar_config or scene_radar_config())
             self._radar_scene = RadarSceneModel(self.env, self._radar.config)
             self._radar_scene.reset()
-            self._radar_weights = gated_bin_weights(self._radar, self._radar_scene.pose)  # (B, HW)
+            pose = self._radar_scene.pose
+            self._radar_imagers = {True: GatedRadarImager(self._radar, pose),
+                                   False: GatedRadarImager(self._radar, pose, self._source_pixels("mmwave"))}
         return self._radar, self._radar_scene
 
-    def _render_radar(self) -> np.ndarray:
+    def _render_radar(self, full: bool) -> np.ndarray:
         radar, scene = self._radar_parts()
         rng = self._rngs["mmwave"]
         if self._radar_bg is None:
@@ -193,9 +208,8 @@ class SensorTools:
             # part is the table's echo, which RadarSceneModel.residual_profile already leaves out (it sums
             # scene - empty table exactly), so what remains of it here is its noise (1/16 the power).
             self._radar_bg = radar.capture_background(Scatterers.concat(), scene.pose, rng)
-        noise = radar.range_profiles(Scatterers.concat(), scene.pose, rng)  # this frame's thermal noise
-        return gated_heatmap_db(radar, scene.residual_profile(radar) + noise - self._radar_bg,
-                                self._radar_weights)
+        noise = radar.noise_profile(rng)  # this frame's thermal noise
+        return self._radar_imagers[full].heatmap_db(scene.residual_profile(radar) + noise - self._radar_bg)
 
     def _render_thermal(self) -> np.ndarray:
         env = self.env

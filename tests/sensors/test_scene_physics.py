@@ -120,12 +120,17 @@ def test_background_residual_is_exact():
     rm.reset()
     full = radar.range_profiles(rm.scatterers(), rm.pose, None, noise=False)
     empty = radar.range_profiles(rm.table_scatterers(), rm.pose, None, noise=False)
-    for step in range(3):  # also after the hand moved (the caches must notice)
+    # Also after the hand moved (the caches and the table's incremental updates must notice): forward and
+    # down over the boxes, then back, so cells enter and leave its shadow.
+    moves = [np.r_[0.5, 0.8, -0.8, np.zeros(15)]] * 3 + [np.r_[0.0, 1.0, -1.0, np.zeros(15)]] * 4 \
+        + [np.r_[-1.0, -1.0, 0.5, np.zeros(15)]] * 4
+    for step, a in enumerate([None] + moves):
+        if a is not None:
+            u.step(a)
+            full = radar.range_profiles(rm.scatterers(), rm.pose, None, noise=False)
         got = rm.residual_profile(radar)
         want = full - empty
-        assert np.abs(got - want).max() <= 1e-4 * np.abs(want).max()
-        u.step(np.r_[0.5, 0.8, -0.8, np.zeros(15)])
-        full = radar.range_profiles(rm.scatterers(), rm.pose, None, noise=False)
+        assert np.abs(got - want).max() <= 1e-4 * np.abs(want).max(), step
     env.close()
 
 

@@ -119,3 +119,69 @@ def test_check_env_with_all_sensors(env_id):
     for s in SENSORS:
         assert e.observation_space[s].contains(obs[s]), (s, float(obs[s].min()), float(obs[s].max()))
     e.close()
+
+
+@pytest.mark.parametrize("sensor", ["acoustic", "mmwave"])
+def test_read_computes_only_what_the_warp_reads_and_loses_nothing(env, sensor):
+    """read() beamforms only the native pixels the RGB warp samples: the RGB-grid map is exactly the warp
+    of the full native map made from the same noise draws."""
+    from muse_envs.sensors import calibration as calib_mod
+
+    tools = env.tools
+    tools.read(sensor)  # builds the sensor (and the radar's background capture) first
+    rng = tools._rngs[sensor]
+    state = rng.bit_generator.state
+    full = tools.read_native(sensor)
+    rng.bit_generator.state = state
+    tools._cache.clear()
+    got = tools.read(sensor)
+    want = calib_mod.warp_to_rgb(full, tools._calibration(sensor), tuple(env.cfg.image_size))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-4)
+    pixels = tools._source_pixels(sensor)
+    assert len(pixels) < full.size, "the native grid is wider than the RGB view"
+
+
+def _shift_body(u, instance: str, dx: float) -> None:
+    """Teleport an instance's free body dx metres along world x (a push between two env steps)."""
+    import mujoco
+
+    a = u._free_qpos[instance]
+    u.data.qpos[a] += dx
+    u.data.qvel[:] = 0.0
+    flags = u.model.opt.enableflags  # island sleeping would skip the sleeping body in mj_forward
+    u.model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    mujoco.mj_forward(u.model, u.data)
+    u.model.opt.enableflags = flags
+
+
+@pytest.mark.parametrize("env_id, sensor", [("MuseEnvs/ThermalPickPlace-v0", "thermal"),
+                                            ("MuseEnvs/RadarBoxOpen-v0", "mmwave")])
+def test_every_step_sees_the_current_state(env_id, sensor):
+    """The caches behind the reads never serve a stale scene: a hot drink or a box pushed 12 cm between two
+    steps is seen where it is now on the very next observation (its old place reads like the others)."""
+    from muse_envs.perception import SimSegmenter
+
+    e = gym.make(env_id, sensors="all")
+    u = e.unwrapped
+    u.reset(seed=1)
+    zero = np.zeros(18)
+    obs, *_ = u.step(zero)
+    if sensor == "thermal":
+        hidden = u.episode.hidden
+        target = max(u.episode.stages[0].candidates, key=lambda c: hidden.temperature_c[c])
+    else:
+        target = u.episode.stages[0].candidates[0]
+    old_mask = SimSegmenter(u).mask_of([target])
+    before = obs[sensor][old_mask].mean()
+    obs, *_ = u.step(zero)
+    still = obs[sensor][old_mask].mean()
+    _shift_body(u, target, 0.12 if u.data.xpos[u.scene.instance_body[target]][0] < 0 else -0.12)
+    obs, *_ = u.step(zero)
+    new_mask = SimSegmenter(u).mask_of([target])
+    gone = obs[sensor][old_mask & ~new_mask].mean()
+    there = obs[sensor][new_mask & ~old_mask].mean()
+    # thermal: a 50-60 C drink against a 20-25 C room; mmwave: a box against the table it left.
+    drop = {"thermal": 10.0, "mmwave": 3.0}[sensor]
+    assert abs(still - before) < drop / 3, "nothing moved: the map only jitters by its noise"
+    assert before - gone > drop and there - gone > drop, (before, still, gone, there)
+    e.close()
