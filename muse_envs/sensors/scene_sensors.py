@@ -307,12 +307,19 @@ class RadarSceneModel:
         cu, cv = cs[..., 0] / zc, cs[..., 1] / zc
         return np.stack([cu.min(1), cu.max(1), cv.min(1), cv.max(1), cs[..., 2].min(1), cs[..., 2].max(1)], 1)
 
-    def _losses(self, points: np.ndarray, occluders: np.ndarray | None = None) -> np.ndarray:
-        """(N,) two-way loss (dB) for world points, against all geoms or the given subset (indices into
-        the selected geoms). Pruned by each occluder's angular rectangle and depth before the exact test."""
+    def _frame(self) -> tuple[np.ndarray, ...]:
+        """The occluders now: :meth:`_occluders` plus their angular rectangles (M, 6), computed once per read."""
         centres, rots, halves, one_way = self._occluders()
+        return centres, rots, halves, one_way, self._angular_rects(centres, rots, halves)
+
+    def _losses(self, points: np.ndarray, occluders: np.ndarray | None = None,
+                frame: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
+        """(N,) two-way loss (dB) for world points, against all geoms or the given subset (indices into
+        the selected geoms). Pruned by each occluder's angular rectangle and depth before the exact test.
+        ``frame``: this read's :meth:`_frame` (computed here when not given)."""
+        centres, rots, halves, one_way, r = frame if frame is not None else self._frame()
         if occluders is not None:
-            centres, rots, halves, one_way = centres[occluders], rots[occluders], halves[occluders], one_way[occluders]
+            centres, rots, halves, one_way, r = (a[occluders] for a in (centres, rots, halves, one_way, r))
         n = len(points)
         loss = np.zeros(n)
         if n == 0 or len(centres) == 0:
@@ -321,7 +328,6 @@ class RadarSceneModel:
         p = pose.to_sensor(points)  # (N, 3)
         with np.errstate(divide="ignore", invalid="ignore"):
             pu, pv = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
-        r = self._angular_rects(centres, rots, halves)
         cand = ((pu[:, None] >= r[:, 0]) & (pu[:, None] <= r[:, 1]) & (pv[:, None] >= r[:, 2])
                 & (pv[:, None] <= r[:, 3]) & (p[:, 2:3] > r[:, 4]))  # (N, M) may cross
         ip, im = np.nonzero(cand)
@@ -347,7 +353,8 @@ class RadarSceneModel:
             self._stacks[key] = hit
         return hit
 
-    def _group_scatterers(self, members: np.ndarray, occluders: np.ndarray | None = None) -> Scatterers:
+    def _group_scatterers(self, members: np.ndarray, occluders: np.ndarray | None = None,
+                          frame: tuple[np.ndarray, ...] | None = None) -> Scatterers:
         """Lit scatterers of the selected geoms ``members`` (indices into the selected geoms), with losses."""
         d = self.env.data
         local, local_n, amp, rows = self._stacked_samples(members)
@@ -360,7 +367,7 @@ class RadarSceneModel:
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
         front = np.einsum("ij,ij->i", normals, points - self.pose.origin) < 0
         points, normals, amplitude = points[front], normals[front], amp[front]
-        return Scatterers(points, normals, amplitude, self._losses(points, occluders))
+        return Scatterers(points, normals, amplitude, self._losses(points, occluders, frame))
 
     def object_scatterers(self) -> Scatterers:
         """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses."""
@@ -399,25 +406,28 @@ class RadarSceneModel:
         phase); otherwise the cached profile is reused. Equal to ``radar.range_profiles(
         self.residual_scatterers(), pose, None, noise=False)`` up to that tolerance.
         """
-        centres, rots, halves, _ = self._occluders()
+        frame = self._frame()
+        centres, rots, _, _, rects = frame  # rects (M, 6)
         poses = np.concatenate([centres, rots.reshape(-1, 9)], axis=1)  # (M, 12)
-        rects = self._angular_rects(centres, rots, halves)  # (M, 6)
         total = np.zeros((len(radar.range_bins), 16), dtype=np.complex64)
         overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
                    & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
                    & (rects[None, :, 4] < rects[:, None, 5]))  # (M, M): column geom may occlude row geom
         for gi, members in enumerate(self._groups):
-            occ = np.flatnonzero(overlap[members].any(axis=0))
-            key_idx = np.union1d(members, occ)
+            near = overlap[members].any(axis=0)  # (M,) geoms that may occlude this group
+            occ = np.flatnonzero(near)
+            near[members] = True
+            key_idx = np.flatnonzero(near)  # the group and its occluders, sorted
             prof = self._cached(gi, key_idx, poses)
             if prof is None:
-                sc = self._group_scatterers(members, occ)
+                sc = self._group_scatterers(members, occ, frame)
                 prof = radar.range_profiles(sc, self.pose, None, noise=False)
                 self._cache[gi] = (key_idx, poses[key_idx].copy(), prof)
             total += prof
-        return total + self._table_shadow_profile(radar, poses, rects)
+        return total + self._table_shadow_profile(radar, poses, frame)
 
-    def _table_shadow_profile(self, radar: MmWaveRadar, poses: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    def _table_shadow_profile(self, radar: MmWaveRadar, poses: np.ndarray,
+                              frame: tuple[np.ndarray, ...]) -> np.ndarray:
         """(B, 16) profile of the table cells a wall or an item shadows now.
 
         The cells' losses are kept per TILE_M tile: a tile is recomputed only when an occluder that
@@ -428,13 +438,14 @@ class RadarSceneModel:
         updates of a long episode do not drift (tests/sensors/test_scene_physics.py compares it with the
         full computation after the hand moved).
         """
+        rects = frame[4]
         tr = self._tile_rects  # (T, 5)
         ov = ((rects[None, :, 0] <= tr[:, None, 1]) & (tr[:, None, 0] <= rects[None, :, 1])
               & (rects[None, :, 2] <= tr[:, None, 3]) & (tr[:, None, 2] <= rects[None, :, 3])
               & (rects[None, :, 4] < tr[:, None, 4]))  # (T, M): occluder m may shadow tile t
         t = self._table
         if self._table_loss is None:
-            self._table_loss = self._losses(t.positions)
+            self._table_loss = self._losses(t.positions, frame=frame)
             self._table_ref = poses.copy()
             self._table_sum = radar.range_profiles(self._table_residual(self._table_loss), self.pose, None,
                                                    noise=False).astype(np.complex128)
@@ -445,7 +456,7 @@ class RadarSceneModel:
             dirty = np.flatnonzero((ov[:, moved] | self._table_ov[:, moved]).any(axis=1))
             cells = np.flatnonzero(np.isin(self._tile_of, dirty))
             if len(cells):
-                new = self._losses(t.positions[cells])
+                new = self._losses(t.positions[cells], frame=frame)
                 changed = new != self._table_loss[cells]
                 if changed.any():
                     c = cells[changed]

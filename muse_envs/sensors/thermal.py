@@ -311,12 +311,22 @@ def _under_table_geoms(model: mujoco.MjModel, table_z: float = 0.0) -> np.ndarra
     return np.asarray(out, dtype=int)
 
 
+# Incremental segmentation (``_SegmentationRenderer.geom_ids``): an object counts as moved when its
+# position, rotation-matrix entries or size changed by more than MOVE_TOL_M (1 um at 0.4-1 m is 1e-3 px
+# on this grid, far below any edge a rasteriser could flip); the window round the moved objects grows by
+# DIRTY_MARGIN_PX against rounding at its edge, and a window over MAX_DIRTY_FRACTION of the frame is drawn
+# as the whole frame (a sub-window costs the fixed part of a frame anyway).
+MOVE_TOL_M = 1e-6
+DIRTY_MARGIN_PX = 2
+MAX_DIRTY_FRACTION = 0.6
+
+
 class _SegmentationRenderer:
     """Geom-id images from a fixed camera, with its own GL context and a framebuffer of exactly its size.
 
     ``mujoco.Renderer``'s segmentation mode decodes ids with per-geom Python and float copies (~1.5 ms at
-    256 x 192 here); this one returns the raw colour codes (segid + 1, 0 = nothing) and the segid -> geom
-    table, and the caller looks up per-geom values directly.
+    256 x 192 here); this one turns the raw colour codes (segid + 1, 0 = nothing) into model geom ids by
+    one byte lookup, and redraws only what moved (``geom_ids``).
     """
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int, camera: str) -> None:
@@ -353,33 +363,130 @@ class _SegmentationRenderer:
         self._cam.fixedcamid = cam_id
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._buf = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        self._ids: np.ndarray | None = None  # the last geom-id image (geom_ids)
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # its scene signature and object states
 
-    def render(self, data: mujoco.MjData, hidden_geoms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Codes (H, W) uint8 (int32 past 254 scene geoms; row 0 = top; 0 = no geom, k = scene geom k - 1)
-        and (nscene,) geom ids (-1 = not a geom). ``hidden_geoms`` are left out of this frame (alpha 0
-        while the scene is built)."""
+    def geom_ids(self, data: mujoco.MjData, hidden_geoms: np.ndarray) -> np.ndarray:
+        """(H, W) image of model geom id + 1 (0 = no geom), row 0 = top; uint8 below 255 model geoms.
+
+        Incremental: the camera is fixed, so a pixel can only change where a drawn object moved (or
+        changed size). The frame keeps the last image and re-rasterises only the window covering every
+        object that moved, at its previous and its new pose (bounding spheres projected conservatively,
+        plus DIRTY_MARGIN_PX); nothing moved, nothing is drawn. The window is drawn with the camera's
+        own frustum cut to those pixels, which rasterises the same pixel centres with the same geometry
+        (tests/sensors/test_thermal.py compares it with full frames). A change in what is drawn at all (a
+        geom hidden or shown, a new object) or a window over MAX_DIRTY_FRACTION of the frame redraws the
+        whole frame.
+        """
         if self._ctx is None:
-            raise RuntimeError("render() after close()")
+            raise RuntimeError("geom_ids() after close()")
         m = self._model
         alpha = m.geom_rgba[hidden_geoms, 3].copy()
-        m.geom_rgba[hidden_geoms, 3] = 0.0  # mjv_updateScene skips fully transparent geoms
+        m.geom_rgba[hidden_geoms, 3] = 0.0
         try:
             mujoco.mjv_updateScene(m, data, self._option, self._pert, self._cam,
                                    mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
         finally:
             m.geom_rgba[hidden_geoms, 3] = alpha
-        self._gl.make_current()
-        mujoco.mjr_render(self._rect, self._scene, self._ctx)
-        mujoco.mjr_readPixels(self._buf, None, self._rect, self._ctx)
         n = self._scene.ngeom
-        geom_of = np.full(n, -1, dtype=np.int64)
-        for g in self._scene.geoms[:n]:
-            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.segid >= 0:
-                geom_of[g.segid] = g.objid
-        if n < 255:  # one byte holds every code: (H, W) uint8, flipped (OpenGL rows run bottom-up)
-            return cv2.flip(cv2.extractChannel(self._buf, 0), 0), geom_of
-        flipped = self._buf[::-1].astype(np.int32)
-        return flipped[..., 0] | (flipped[..., 1] << 8) | (flipped[..., 2] << 16), geom_of
+        geoms = self._scene.geoms[:n]
+        sig = np.array([(g.objtype, g.objid, g.segid, g.type, g.dataid) for g in geoms], dtype=np.int64).reshape(n, 5)
+        state = np.array([(*g.pos, *g.mat.reshape(-1), *g.size) for g in geoms], dtype=np.float64).reshape(n, 15)
+        last = self._last
+        if last is not None and np.array_equal(last[0], sig):
+            moved = np.abs(state - last[1]).max(axis=1) > MOVE_TOL_M
+            if not moved.any():
+                return self._ids
+            window = self._dirty_window(sig[moved], state[moved], last[1][moved])
+        else:
+            window = None
+        if window is None:
+            window = (0, self.width, 0, self.height)
+        x0, x1, y0, y1 = window
+        lut = self._id_lut(sig)
+        codes = self._draw(window)
+        ids = cv2.LUT(codes, lut) if codes.dtype == np.uint8 and lut.dtype == np.uint8 and len(lut) == 256 \
+            else lut[codes]
+        if self._ids is None or (x1 - x0, y1 - y0) == (self.width, self.height):
+            self._ids = ids.copy()
+        else:
+            self._ids[y0:y1, x0:x1] = ids
+        self._last = (sig, state)
+        return self._ids
+
+    def _id_lut(self, sig: np.ndarray) -> np.ndarray:
+        """Colour code (segid + 1) -> model geom id + 1 for this scene (0: nothing or not a geom)."""
+        small = self._model.ngeom < 255  # ids fit a byte: the image stays uint8 for cv2.LUT
+        lut = np.zeros(max(256, len(sig) + 1), dtype=np.uint8 if small else np.int32)
+        is_geom = (sig[:, 0] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (sig[:, 2] >= 0)
+        lut[sig[is_geom, 2] + 1] = sig[is_geom, 1] + 1
+        return lut
+
+    def _draw(self, window: tuple[int, int, int, int]) -> np.ndarray:
+        """Colour codes (h, w) of the pixel window (x0, x1, y0, y1) (row 0 = top), uint8 below 255 scene geoms."""
+        x0, x1, y0, y1 = window
+        w, h = x1 - x0, y1 - y0
+        cams = self._scene.camera
+        saved = [(c.frustum_center, c.frustum_width, c.frustum_bottom, c.frustum_top) for c in cams]
+        if (w, h) != (self.width, self.height):
+            for c in cams:
+                # Frustum in near-plane units: pixel size s; the window's edges are pixel edges.
+                s = (c.frustum_top - c.frustum_bottom) / self.height
+                half = c.frustum_width if c.frustum_width else 0.5 * self.width * s
+                left = c.frustum_center - half
+                c.frustum_center = left + (x0 + x1) / 2 * s
+                c.frustum_width = 0.5 * w * s if c.frustum_width else 0.0
+                c.frustum_top, c.frustum_bottom = c.frustum_top - y0 * s, c.frustum_top - y1 * s
+        rect = mujoco.MjrRect(0, 0, w, h)
+        buf = self._buf[:h, :w] if (w, h) == (self.width, self.height) else np.empty((h, w, 3), dtype=np.uint8)
+        try:
+            self._gl.make_current()
+            mujoco.mjr_render(rect, self._scene, self._ctx)
+            mujoco.mjr_readPixels(buf, None, rect, self._ctx)
+        finally:
+            for c, sv in zip(cams, saved):
+                c.frustum_center, c.frustum_width, c.frustum_bottom, c.frustum_top = sv
+        if self._scene.ngeom < 255:
+            return cv2.flip(cv2.extractChannel(buf, 0), 0)
+        flipped = buf[::-1].astype(np.int32)
+        return flipped[..., 0] | (flipped[..., 1] << 8) | (flipped[..., 2] << 16)
+
+    def _dirty_window(self, sig: np.ndarray, new: np.ndarray, old: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Pixel window (x0, x1, y0, y1) covering the moved objects at both poses, or None for a full frame."""
+        m = self._model
+        if not np.all(sig[:, 0] == int(mujoco.mjtObj.mjOBJ_GEOM)):
+            return None  # a site, tendon or decoration moved: no bounding radius at hand, redraw it all
+        radius = m.geom_rbound[sig[:, 1]]
+        if not np.all(np.isfinite(radius) & (radius > 0)):
+            return None  # planes (rbound 0 = infinite)
+        c, c1 = self._scene.camera[0], self._scene.camera[1]
+        fwd, up = np.asarray(c.forward, dtype=np.float64), np.asarray(c.up, dtype=np.float64)
+        right = np.cross(fwd, up)
+        # The two eye cameras sit +-ipd/2 either side; a mono frame is drawn from their mean position.
+        eye = (np.asarray(c.pos, dtype=np.float64) + np.asarray(c1.pos, dtype=np.float64)) / 2
+        centres = np.concatenate([new[:, :3], old[:, :3]]) - eye
+        r = np.concatenate([radius, radius])
+        z, x, y = centres @ fwd, centres @ right, centres @ up
+        if np.any(z - r <= c.frustum_near):
+            return None  # touches the near plane: the projection is unbounded
+        s = (c.frustum_top - c.frustum_bottom) / self.height
+        half = c.frustum_width if c.frustum_width else 0.5 * self.width * s
+        left = c.frustum_center - half
+        near = c.frustum_near
+        # Sphere bounds on the near plane: the extreme of (x +- r) / (z -+ r) over both depths.
+        xs = np.stack([(x - r) / (z - r), (x - r) / (z + r), (x + r) / (z - r), (x + r) / (z + r)]) * near
+        ys = np.stack([(y - r) / (z - r), (y - r) / (z + r), (y + r) / (z - r), (y + r) / (z + r)]) * near
+        u0 = int(np.floor((xs.min() - left) / s)) - DIRTY_MARGIN_PX
+        u1 = int(np.ceil((xs.max() - left) / s)) + DIRTY_MARGIN_PX
+        v0 = int(np.floor((c.frustum_top - ys.max()) / s)) - DIRTY_MARGIN_PX
+        v1 = int(np.ceil((c.frustum_top - ys.min()) / s)) + DIRTY_MARGIN_PX
+        x0, x1 = max(0, u0), min(self.width, u1)
+        y0, y1 = max(0, v0), min(self.height, v1)
+        if x1 <= x0 or y1 <= y0:
+            return (0, 1, 0, 1)  # moved entirely outside the frame: one pixel keeps the bookkeeping simple
+        if (x1 - x0) * (y1 - y0) > MAX_DIRTY_FRACTION * self.width * self.height:
+            return None
+        return x0, x1, y0, y1
 
     def close(self) -> None:
         if self._ctx is not None:
@@ -483,16 +590,15 @@ class ThermalCamera:
         skip = self.background_geoms
         if len(skip) and not np.allclose(reading[skip], room_c, rtol=0.0, atol=1e-6):
             skip = self._none  # a background geom reads warmer or cooler than the room: render it
-        codes, geom_of = self._seg.render(data, skip)
-        # Per colour code: 0 = no geom (room background: walls and floor at room temperature read room),
-        # k = scene geom k - 1.
-        code_temp = np.full(max(256, len(geom_of) + 1), room_c, dtype=np.float32)
-        is_geom = geom_of >= 0
-        code_temp[1:len(geom_of) + 1][is_geom] = reading[geom_of[is_geom]]
-        if codes.dtype == np.uint8:
-            frame = cv2.LUT(codes, code_temp)  # (H, W) float32 deg C
+        ids = self._seg.geom_ids(data, skip)
+        # Per pixel value: 0 = no geom (room background: walls and floor at room temperature read room),
+        # k = model geom k - 1.
+        id_temp = np.full(max(256, ngeom + 1), room_c, dtype=np.float32)
+        id_temp[1:ngeom + 1] = reading
+        if ids.dtype == np.uint8:
+            frame = cv2.LUT(ids, id_temp)  # (H, W) float32 deg C
         else:
-            frame = code_temp[codes]
+            frame = id_temp[ids]
         sigma = self.config.blur_sigma_px
         if sigma > 0:
             # Blur of the reading (spec order: radiometry, then optics blur). Blurring the radiance instead

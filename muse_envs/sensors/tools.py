@@ -3,7 +3,8 @@
 ``env.unwrapped.tools`` is a :class:`SensorTools`. A policy calls
 
     tools.read(sensor)                  -> (H, W) float32 heatmap on the RGB pixel grid, physical units
-                                           (thermal deg C, acoustic dB SPL, mmwave dB re the reference can at the same range)
+                                           (thermal deg C, acoustic dB SPL, mmwave dB re the reference
+                                           can at the same range)
     tools.segment(text)                 -> (H, W) bool mask of the described objects
     tools.grounded_image(sensor, text)  -> (H, W, 3) uint8: colorized heatmap inside the mask, RGB elsewhere
     tools.colorize(sensor, heatmap)     -> (H, W, 3) uint8 with the sensor's fixed colormap and range

@@ -301,3 +301,33 @@ def test_model_errors():
     with pytest.raises(ValueError, match="dt"):
         tm.step(-1.0, set())
     assert tm.temperature_of("unknown") == HiddenState().room_temp_c
+
+
+def test_incremental_segmentation_equals_full_frames():
+    """geom_ids redraws only the window round what moved; over a rollout that brings the hand down into
+    the view and moves it about (fingers too), every frame equals a from-scratch full frame pixel for pixel."""
+    import gymnasium as gym
+
+    e = gym.make("MuseEnvs/RadarBoxOpen-v0")
+    u = e.unwrapped
+    u.reset(seed=2)
+    inc, ref = ThermalCamera(u.model), ThermalCamera(u.model)
+    rng = np.random.default_rng(0)
+    hand = {g for g in range(u.model.ngeom) if u.scene.geom_material[g] == "robot"}
+    moves = [np.r_[0.0, 1.0, -1.0, np.zeros(15)]] * 20 + [rng.uniform(-0.5, 0.5, 18) for _ in range(16)] \
+        + [np.zeros(18)] * 3
+    try:
+        skip = inc.background_geoms
+        hand_px = []
+        for step, a in enumerate(moves):
+            u.step(a)
+            got = inc._seg.geom_ids(u.data, skip)
+            ref._seg._last = None  # forces a full frame
+            want = ref._seg.geom_ids(u.data, skip)
+            assert np.array_equal(got, want), (step, int((got != want).sum()))
+            hand_px.append(int(np.isin(want.astype(int) - 1, list(hand)).sum()))
+        assert max(hand_px) > 500, "the hand must be in view for this to test anything"
+    finally:
+        inc.close()
+        ref.close()
+        e.close()
