@@ -9,8 +9,14 @@ limit; finger actions are absolute.
 Two primitives cover every task:
   * ``pick_place``: a top-down pinch (palm down, thumb opposing the fingers), lift, carry over the basket,
     release. The squeeze axis is turned onto the object's narrow side.
+    Items in an open box are picked from candidate poses (squeeze direction, finger pitch, point along a
+    handle) checked against the walls with MuJoCo's collision detection on a private copy of the state;
+    low ones with a three-finger pinch that is eased up and carried slowly.
   * ``open_box``: fingers pointing down with the palm toward the box, curled under the lid's front tab,
     then the hook point follows the lid's circular arc about its hinge.
+
+Between stages the hand rises where it is, crosses at a height where its lowest point (from the exact
+extents of its geoms) clears every object on the table, and only then descends.
 
 ``noise`` adds Gaussian action noise (and small waypoint jitter) for demo diversity.
 """
@@ -40,19 +46,42 @@ LID_ARC_END = 1.9  # rad: well past vertical, so gravity holds the lid open agai
 LID_HOOK_BELOW = 0.008  # finger axis this far under the tab: touching (finger radius 8 mm), not digging in
 EASE_DZ = 0.03
 EASE_STEPS = 8
+EASE_SLOW = 0.004  # m per step (8 cm/s) off the floor for in-box fingertip pinches
+CARRY_SLOW = 0.008  # m per step (16 cm/s) for the lift and carry that follow
 ROUND = ("can", "bottle", "tape", "apple")  # yaw-symmetric objects: any squeeze direction works
-# Fingers pitch for low items on a box floor (steep, so palm and wrist clear the 14 cm walls). Measured on
-# RadarThenPick seeds: trowel 2/8 at 1.1, 4/8 at 1.3, 3/8 at 1.45; tape rolls are lifted at 1.1 but slip.
-IN_BOX_LOW_PITCH = 1.1
-# Low round items (tape rolls) on a box floor: thumb 3 cm off, 1 cm up (grid over 6 seeds: 4/6 vs 2/6).
-IN_BOX_ROUND_GAP = 0.03
-IN_BOX_ROUND_DZ = 0.01
-IN_BOX_LONG_PITCH = 1.3
+# Low items on a box floor (tape roll, trowel) are taken with a three-finger pinch (thumb, index, middle;
+# ring and little finger tucked in) chosen among candidate poses by a collision check against the walls.
+# Finger pitches, in order of preference: around 0.5-0.7 the fingertips and the thumb tip close at about
+# one height (at 0.9 the fingertips sit 5 cm under the thumb: over a 4.8 cm tape roll's top).
+IN_BOX_PITCHES = (0.6, 0.7, 0.5, 0.4, 0.8, 0.3, 0.2)
+# The tips meet below the item's middle (fractions of its height): a tip above a round handle's equator
+# wedges it down and rides over it when the hand lifts.
+PINCH_HEIGHT = 0.35
+PINCH_TIP_MAX = 0.55
+IN_BOX_PINCH_CLEAR = 0.015  # m: thumb and fingertips this far off each side of the item before closing
+# Closed to a spread this far under the item's width: the finger servos then press with a bounded force
+# (closed to a fist, the tips squeezed tape rolls up and out from between them).
+IN_BOX_SQUEEZE = 0.02
+# m along an elongated item's axis, in order of preference: the trowel's centre of mass lies at its neck,
+# 5.5 cm from the handle's centre; a pinch 3 cm toward it keeps the index fingertip on the handle's end (on
+# the thin neck it slips), a pinch at the handle's centre lets the blade pivot it out from between the tips.
+IN_BOX_ALONG = (0.03, 0.02, 0.035, 0.01, 0.0, -0.01, -0.02)
+SHOVEL_HANDLE_X = -0.05  # the trowel's handle centre in its body frame (objects._build_shovel)
+TUCKED = slice(8, 12)  # ring and little finger joints in FINGER_JOINTS order
+PINCH_SITES = ["thumb_tip", "thumb_tip", "index_tip", "middle_tip"]  # the thumb-fingers midpoint
+CLEARANCE = 0.004  # m: a candidate in-box grasp pose keeps the hand this far from the walls
+FLOOR_CLEAR = 0.004  # m: the open hand's lowest point above a box floor at an in-box grasp pose
+DESCENT_STEP = 0.025  # m between the poses checked on the descent onto an in-box grasp
+# A waypoint is reached once the wrist angles are this close too (a hand still turning sweeps through
+# whatever is beside it); once the wrist target is there, the hand gets SETTLE_STEPS to arrive.
+ROT_TOL = 0.05
+SETTLE_STEPS = 20
 IN_BOX_OPEN = OPEN.copy()
 IN_BOX_OPEN[1:3] = (0.05, 0.0)
 IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
 RELAXED = np.array([0.6, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
 SAFE_Z = 0.26  # wrist height (world) for transfers: clears boxes (14 cm) with a held object below
+TRANSIT_MARGIN = 0.03  # the hand's lowest point passes this far above the tallest object it might sweep over
 
 
 @dataclass
@@ -61,6 +90,7 @@ class Waypoint:
     fingers: np.ndarray  # (12,) rad
     steps: int  # control steps to spend on this waypoint (at least)
     tol: float = 0.004  # position tolerance (m) before moving on once steps have passed
+    speed: float | None = None  # m per control step for the wrist target (None: the interface's limit)
 
 
 def _wrap(a: float) -> float:
@@ -85,8 +115,11 @@ class ScriptedExpert:
         self.noise = float(noise)
         self.rng = np.random.default_rng(seed)
         self._fk = mujoco.MjData(self.env.model)
+        self._cd = mujoco.MjData(self.env.model)  # collision checks of candidate grasp poses
+        self._hand_set = set(self.env.hand.geom_ids.tolist())
         self.queue: list[Waypoint] = []
         self._step_in_wp = 0
+        self._settle = 0
         self._stage_planned = -1
         self._plan_done = False
 
@@ -102,6 +135,40 @@ class ScriptedExpert:
         pts = [d.site_xpos[env.model.site("xhand/" + s).id] for s in sites]
         return np.mean(pts, axis=0) - w
 
+    def _hand_bottom(self, rot: np.ndarray, fingers: np.ndarray) -> float:
+        """Height of the hand's lowest point below the wrist joint origin (m, > 0) for a rotation and shape,
+        from the exact extents of its geoms (a steep hand reaches 24 cm below the wrist, a flat one 13 cm)."""
+        env, d, m = self.env, self._fk, self.env.model
+        self._offset(rot, fingers, ["thumb_tip"])  # runs the kinematics
+        w = d.xpos[m.body("xhand/wrist").id][2]
+        low = np.inf
+        for g in env.hand.geom_ids:
+            R, sz, t, z = d.geom_xmat[g].reshape(3, 3), m.geom_size[g], m.geom_type[g], d.geom_xpos[g][2]
+            if t == mujoco.mjtGeom.mjGEOM_BOX:
+                z -= np.abs(R[2]) @ sz
+            elif t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                z -= abs(R[2, 2]) * sz[1] + sz[0]
+            elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+                z -= abs(R[2, 2]) * sz[1] + sz[0] * np.hypot(R[2, 0], R[2, 1])
+            elif t == mujoco.mjtGeom.mjGEOM_SPHERE:
+                z -= sz[0]
+            else:
+                z -= m.geom_rbound[g]
+            low = min(low, float(z))
+        return w - low
+
+    def _transit_z(self, rot: np.ndarray, fingers: np.ndarray, exclude: str | None = None) -> float:
+        """Wrist joint z (relative to the wrist base) at which the hand, so posed, passes over every
+        object on the table (boxes with closed walls, standing drinks, the basket) but ``exclude``."""
+        env = self.env
+        tops = [BASKET_HEIGHT]
+        for inst in env.episode.placements:
+            if inst != exclude:
+                spec = env.scene.slots[inst]
+                tops.append(env.data.xpos[env.scene.instance_body[inst]][2] +
+                            (BOX_OUTER[2] if spec.category == "box" else spec.size[2]))
+        return max(tops) + TRANSIT_MARGIN + self._hand_bottom(rot, fingers) - WRIST_BASE[2]
+
     def _wrist_for(self, point: np.ndarray, rot: np.ndarray, fingers: np.ndarray, sites: list[str]) -> np.ndarray:
         """Wrist joint target that puts the hand point (mean of sites) at world ``point``."""
         off = self._offset(rot, fingers, sites)
@@ -111,6 +178,7 @@ class ScriptedExpert:
     def reset(self) -> None:
         self.queue = []
         self._step_in_wp = 0
+        self._settle = 0
         self._stage_planned = -1
         self._plan_done = False
 
@@ -129,6 +197,7 @@ class ScriptedExpert:
             self.queue = self._plan_pick_place(target)
         self._stage_planned = k
         self._step_in_wp = 0
+        self._settle = 0
 
     def _body_pose(self, inst: str) -> tuple[np.ndarray, float]:
         env = self.env
@@ -164,70 +233,190 @@ class ScriptedExpert:
                 best, best_score = yaw, score
         return float(best)
 
+    def _hand_penetration(self, wrist: np.ndarray, fingers: np.ndarray, ignore: set[int]) -> float:
+        """How deep (m, summed over contacts) the hand, posed at ``wrist`` with ``fingers`` in the current
+        scene, would sit inside anything but the geoms in ``ignore``, counting a CLEARANCE skin."""
+        env, m, d = self.env, self.env.model, self._cd
+        d.qpos[:] = env.data.qpos
+        d.qpos[env.hand.qpos_adr[:6]] = wrist
+        d.qpos[env.hand.qpos_adr[6:]] = fingers
+        hand = env.hand.geom_ids
+        margin0 = m.geom_margin[hand].copy()
+        try:
+            m.geom_margin[hand] = CLEARANCE
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_collision(m, d)
+        finally:
+            m.geom_margin[hand] = margin0
+        hs = self._hand_set
+        pen = 0.0
+        for c in d.contact[:d.ncon]:
+            a, b = (c.geom1 in hs), (c.geom2 in hs)
+            if a != b and (c.geom2 if a else c.geom1) not in ignore:
+                pen += max(0.0, CLEARANCE - c.dist)
+        return pen
+
+    def _grasp(self, inst: str, hand_yaw: float, pitch: float, in_box: bool, along: float = 0.0) -> dict:
+        """Wrist poses and finger shapes of one pick of ``inst`` with the squeeze axis at ``hand_yaw``."""
+        env = self.env
+        spec = env.scene.slots[inst]
+        hint = spec.grasp
+        p, yaw_obj = self._body_pose(inst)
+        centre = self._grasp_centre(inst, along)
+        low = hint.height < 0.05
+        fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
+        rot = np.array([hand_yaw, pitch, 0.0])
+        if low and in_box:
+            # Low items on a box floor: a pinch centred on the item, the fingers opened only as far as the item
+            # needs (there are a few cm to the walls), thumb and fingertips meeting at mid-height.
+            shape = self._preshape(rot, hint.width + 2 * IN_BOX_PINCH_CLEAR)
+            open_shape = shape
+            sites = PINCH_SITES
+            grasp_pt = centre.copy()
+            grasp_pt[2] = p[2] + PINCH_HEIGHT * spec.size[2]
+            # Closed to a spread IN_BOX_SQUEEZE under the item's width: the servos then press with a bounded
+            # force; closing to a fist squeezed rolls up and out from between the tips.
+            closed = self._preshape(rot, max(hint.width - IN_BOX_SQUEEZE, 0.0))
+        elif low:
+            # Low objects: the long thumb is set first beside the object's near side, its tip just above
+            # the support, and the fingers curl over the far side pushing the object against it.
+            open_shape = OPEN_LOW
+            sites = ["thumb_tip"]
+            gap = hint.pinch_gap if hint.pinch_gap is not None else LOW_GAP
+            dz = hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ
+            grasp_pt = centre - fwd * (hint.width / 2 + gap)
+            grasp_pt[2] = p[2] + dz  # the body origin is at the object's base
+            closed = CLOSED_LOW
+            shape = OPEN_LOW
+        else:
+            # In a box the thumb opens less (IN_BOX_OPEN): swung fully back it would land on the box wall.
+            open_shape = IN_BOX_OPEN if in_box else OPEN
+            sites = ["thumb_tip", "middle_tip", "index_tip"]
+            # In a box the pinch height shifts by IN_BOX_RAISE (a little lower: a higher pinch lets the can slip).
+            raise_z = IN_BOX_RAISE if in_box else 0.0
+            grasp_pt = centre + np.array([0.0, 0.0, hint.height + raise_z])
+            shape = 0.55 * open_shape + 0.45 * CLOSED
+            closed = CLOSED
+        w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
+        if in_box:
+            # A steep hand's fingertips reach lower than its thumb: the lowest point of the open hand stays
+            # FLOOR_CLEAR above the box floor (the thumb then meets the item higher up its side).
+            floor_z = p[2] + FLOOR_CLEAR + self._hand_bottom(rot, open_shape) - WRIST_BASE[2]
+            w_grasp[2] = max(w_grasp[2], floor_z)
+        # Low items in a box are pinched at full closure: the steep hand holds them by the fingertips only.
+        frac = 1.0 if (low and in_box) else hint.close
+        close = open_shape + frac * (closed - open_shape)
+        base = w_grasp[:3] + np.asarray(WRIST_BASE)
+        tips = [base[2] + self._offset(rot, shape, [site])[2] - p[2] for site in ("thumb_tip", "index_tip")]
+        return {"w_grasp": w_grasp, "open": open_shape, "close": close, "rot": rot, "centre": centre,
+                "tip_height": max(tips)}
+
+    def _spread(self, rot: np.ndarray, fingers: np.ndarray) -> float:
+        """Thumb tip to the index/middle fingertips' midpoint along the squeeze direction (m)."""
+        t = self._offset(rot, fingers, ["thumb_tip"])
+        f = self._offset(rot, fingers, ["index_tip", "middle_tip"])
+        return float((f - t)[:2] @ np.array([-np.sin(rot[0]), np.cos(rot[0])]))
+
+    def _preshape(self, rot: np.ndarray, spread: float) -> np.ndarray:
+        """The most closed three-finger pinch shape (thumb, index and middle from OPEN_LOW toward
+        CLOSED_LOW; ring and little finger tucked in, out of the way of the walls) whose thumb-finger
+        spread is at least ``spread``."""
+        f = OPEN_LOW.copy()
+        for a in np.linspace(0.8, 0.0, 17):
+            f = OPEN_LOW + a * (CLOSED_LOW - OPEN_LOW)
+            f[TUCKED] = CLOSED[TUCKED]
+            if self._spread(rot, f) >= spread:
+                return f
+        return f
+
+    def _grasp_centre(self, inst: str, along: float = 0.0) -> np.ndarray:
+        """The point to pinch, ``along`` m from the default along the object's local x axis."""
+        p, yaw_obj = self._body_pose(inst)
+        local = np.array([along, 0.0, 0.0])
+        if self.env.scene.slots[inst].name == "shovel":
+            local[0] += SHOVEL_HANDLE_X  # the handle's centre
+        c, s = np.cos(yaw_obj), np.sin(yaw_obj)
+        return p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
+
+    def _grasp_cost(self, g: dict, inst: str, box: str) -> float:
+        """Penetration of the open hand into the box walls or the item along the final descent, and of the
+        hand, open and closed at the grasp pose, into the walls (the pose itself keeps it off the floor)."""
+        m = self.env.model
+        floor = {m.geom("table").id, m.geom(f"{box}_bottom").id}
+        item = {int(i) for i in np.flatnonzero(np.isin(m.geom_bodyid, self._item_bodies(inst)))}
+        # On the way down from the crossing height (an open lid stands up to 33 cm high behind its box) the
+        # open hand touches nothing; at the bottom it may touch the item.
+        top = self._above_z(g, inst) - g["w_grasp"][2]
+        cost = 0.0
+        for dz in np.arange(0.0, top + 1e-9, DESCENT_STEP):
+            w = g["w_grasp"].copy()
+            w[2] += dz
+            cost += self._hand_penetration(w, g["open"], floor | item if dz == 0 else floor)
+        return cost + self._hand_penetration(g["w_grasp"], g["close"], floor | item)
+
+    def _above_z(self, g: dict, inst: str) -> float:
+        """Wrist z of the waypoint above a grasp: 12 cm over it, and high enough to cross the table."""
+        return max(g["w_grasp"][2] + 0.12, SAFE_Z - WRIST_BASE[2], self._transit_z(g["rot"], g["open"], inst))
+
+    def _item_bodies(self, inst: str) -> np.ndarray:
+        m = self.env.model
+        root = self.env.scene.instance_body[inst]
+        return np.array([b for b in range(m.nbody) if b == root or m.body_parentid[b] == root])
+
     def _plan_pick_place(self, inst: str) -> list[Waypoint]:
         env = self.env
         spec = env.scene.slots[inst]
         hint = spec.grasp
         p, yaw_obj = self._body_pose(inst)
-        local = np.zeros(3)
-        if spec.name == "shovel":
-            local = np.array([-0.05, 0.0, 0.0])  # the handle's centre
-        c, s = np.cos(yaw_obj), np.sin(yaw_obj)
-        centre = p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
+        centre = self._grasp_centre(inst)
+        box = next((b for b, items in env.episode.hidden.box_contents.items() if inst in items), None)
+        low = hint.height < 0.05
         # Squeeze axis (world y at hand yaw 0) onto the object's narrow local axis; round objects: the
         # squeeze direction with the most clearance.
         if spec.name in ROUND:
             hand_yaw = self._clear_yaw(inst, centre)
         else:
             hand_yaw = _squeeze_yaw(yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2)
-        jit = self.rng.normal(0, 0.004 * (self.noise > 0), 3)
-        box = next((b for b, items in env.episode.hidden.box_contents.items() if inst in items), None)
-        low = hint.height < 0.05
-        # In a box: low round items (tape) are squeezed along the box's long side, towards the hinge, with the
-        # fingers pitched steeply so palm and wrist stay above the walls; standing items across its short
-        # side, where thumb and fingers have room; elongated low items (the trowel) keep their own axis.
-        if box is not None and spec.name in ROUND:
+        pitch = 0.0 if not low else LOW_PITCH
+        if box is None:
+            g = self._grasp(inst, hand_yaw, pitch, False)
+        else:
+            # In a box the hand has a few cm beside the item: of the squeeze directions the item allows and a
+            # few finger pitches (steep ones keep palm and wrist above the walls), take the first in order of
+            # preference whose hand stays clear of the walls on the way down and when closed.
             box_yaw = self._body_pose(box)[1]
-            hand_yaw = _wrap(box_yaw) if low else _squeeze_yaw(box_yaw + np.pi / 2)
-        elif box is not None and not low:
-            hand_yaw = _squeeze_yaw(self._body_pose(box)[1] + np.pi / 2)
-        fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
-        if not low:
-            pitch = 0.0
-        elif box is None:
-            pitch = LOW_PITCH
-        else:
-            pitch = IN_BOX_LOW_PITCH if spec.name in ROUND else IN_BOX_LONG_PITCH
-        rot = np.array([hand_yaw, pitch, 0.0])
-        if low:
-            # Low objects: the long thumb is set first beside the object's near side, its tip just above
-            # the support, and the fingers curl over the far side pushing the object against it.
-            open_shape = shape = OPEN_LOW
-            sites = ["thumb_tip"]
-            support = p[2]  # the body origin is at the object's base
-            gap = hint.pinch_gap if hint.pinch_gap is not None else LOW_GAP
-            dz = hint.pinch_dz if hint.pinch_dz is not None else LOW_DZ
-            if box is not None and spec.name in ROUND:
-                gap, dz = IN_BOX_ROUND_GAP, IN_BOX_ROUND_DZ
-            grasp_pt = centre - fwd * (hint.width / 2 + gap)
-            grasp_pt[2] = support + dz
-            grasp_pt += jit
-            closed = CLOSED_LOW
-        else:
-            # In a box the thumb opens less (IN_BOX_OPEN): swung fully back it would land on the box wall.
-            open_shape = IN_BOX_OPEN if box is not None else OPEN
-            sites = ["thumb_tip", "middle_tip", "index_tip"]
-            # In a box the pinch height shifts by IN_BOX_RAISE (a little lower: a higher pinch lets the can slip).
-            raise_z = IN_BOX_RAISE if box is not None else 0.0
-            grasp_pt = centre + np.array([0.0, 0.0, hint.height + raise_z]) + jit
-            shape = 0.55 * open_shape + 0.45 * CLOSED
-            closed = CLOSED
-        w_grasp = self._wrist_for(grasp_pt, rot, shape, sites)
+            if spec.name in ROUND:
+                across = _squeeze_yaw(box_yaw + np.pi / 2)  # standing items: across the box's short side first
+                yaws = [box_yaw + k * np.pi / 4 for k in range(8)] if low else \
+                    [across, across + np.pi, box_yaw, box_yaw + np.pi]
+            else:
+                yaws = [hand_yaw, hand_yaw + np.pi]
+            pitches = IN_BOX_PITCHES if low else (0.0,)
+            # Elongated items may be pinched anywhere along their handle (the trowel's is 9 cm long).
+            alongs = IN_BOX_ALONG if spec.name not in ROUND else (0.0,)
+            best, best_cost = None, np.inf
+            for pt in pitches:
+                for al in alongs:
+                    for yw in yaws:
+                        g = self._grasp(inst, _wrap(yw), pt, True, al)
+                        if low and g["tip_height"] > PINCH_TIP_MAX * spec.size[2]:
+                            continue  # a tip would ride over the item's top instead of pressing its side
+                        cost = self._grasp_cost(g, inst, box)
+                        if cost < best_cost - 1e-4:
+                            best, best_cost = g, cost
+                if best_cost < 1e-4:
+                    break
+            g = best
+            centre = g["centre"]
+        rot, open_shape, close = g["rot"], g["open"], g["close"]
+        w_grasp = g["w_grasp"].copy()
+        w_grasp[:3] += self.rng.normal(0, 0.004 * (self.noise > 0), 3)
+        # Rise where the hand is, then cross at a height where the posed hand clears every object but the
+        # target (a steep hand over a 14 cm box wall needs its wrist 40 cm up), then descend onto it.
+        w_up = env.wrist_target.copy()
+        w_up[2] = max(w_up[2], self._transit_z(w_up[3:], RELAXED, inst))
         w_above = w_grasp.copy()
-        w_above[2] = max(w_grasp[2] + 0.12, SAFE_Z - WRIST_BASE[2])
-        # Low items in a box are pinched at full closure: the steep hand holds them by the fingertips only.
-        frac = 1.0 if (low and box is not None) else hint.close
-        close = open_shape + frac * (closed - open_shape)
+        w_above[2] = self._above_z(g, inst)
         # Ease the object off its support (3 cm, then a pause) before the fast lift: fingertip pinches
         # settle under load instead of slipping.
         w_ease = w_grasp.copy()
@@ -241,14 +430,19 @@ class ScriptedExpert:
         w_drop[2] = w_grasp[2] + BASKET_HEIGHT + 0.03
         w_over = w_drop.copy()
         w_over[2] = w_lift[2]
+        # Low items in a box hang from a fingertip pinch that lets them pivot: they are lifted and carried
+        # slowly (a jerk swings the trowel's blade out of the pinch).
+        slow = low and box is not None
+        v_ease, v_move = (EASE_SLOW, CARRY_SLOW) if slow else (None, None)
         return [
+            Waypoint(w_up, RELAXED, 1),
             Waypoint(w_above, open_shape, 14),
             Waypoint(w_grasp, open_shape, 10),
             Waypoint(w_grasp, close, 10),
-            Waypoint(w_ease, close, EASE_STEPS),
-            Waypoint(w_lift, close, 12),
-            Waypoint(w_over, close, 16),
-            Waypoint(w_drop, close, 6),
+            Waypoint(w_ease, close, EASE_STEPS, speed=v_ease),
+            Waypoint(w_lift, close, 12, speed=v_move),
+            Waypoint(w_over, close, 16, speed=v_move),
+            Waypoint(w_drop, close, 6, speed=v_move),
             Waypoint(w_drop, open_shape, 8),
             Waypoint(w_over, RELAXED, 8),
         ]
@@ -302,16 +496,26 @@ class ScriptedExpert:
         wp = self.queue[0]
         scale = np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3)
         delta = (wp.wrist - env.wrist_target) / scale
+        if wp.speed is not None:
+            n = np.linalg.norm(delta[:3]) * MAX_DPOS / wp.speed
+            if n > 1:
+                delta[:3] /= n
         a = np.concatenate([np.clip(delta, -1, 1), env.hand.finger_actions(wp.fingers)])
         self._step_in_wp += 1
-        reached = np.linalg.norm(env.wrist_target[:3] - wp.wrist[:3]) < 1e-6 and \
-            np.linalg.norm(env.hand.wrist_qpos(env.data)[:3] - wp.wrist[:3]) < wp.tol
-        if self._step_in_wp >= wp.steps and (reached or self._step_in_wp >= wp.steps + 20):
+        q = env.hand.wrist_qpos(env.data)
+        # The wrist target travels at the interface's speed limit (a half turn of yaw takes 26 steps); once
+        # it is there, the hand gets SETTLE_STEPS to come within tolerance (it may be blocked by a contact).
+        target_there = np.linalg.norm(np.clip(wp.wrist, *env.hand.ranges[:6].T) - env.wrist_target) < 1e-6
+        self._settle = self._settle + 1 if target_there else 0
+        reached = target_there and np.linalg.norm(q[:3] - wp.wrist[:3]) < wp.tol and \
+            np.abs(q[3:] - wp.wrist[3:]).max() < ROT_TOL
+        if self._step_in_wp >= wp.steps and (reached or self._settle >= SETTLE_STEPS):
             if len(self.queue) > 1:
                 self.queue.pop(0)
             else:
                 self._plan_done = True
             self._step_in_wp = 0
+            self._settle = 0
         if self.noise > 0:
             a = a + self.rng.normal(0.0, self.noise, a.shape)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
