@@ -16,7 +16,7 @@ it was.
 | key          | space                                 | meaning                                             |
 |--------------|---------------------------------------|-----------------------------------------------------|
 | rgb          | Box(0, 255, (H, W, 3), uint8)         | head RGB camera (RealSense colour, 42.5 deg fovy)   |
-| proprio      | Box(-inf, inf, (36,), float32)        | wrist + finger joint positions, then velocities     |
+| proprio      | Box((36,), float32), finite bounds    | wrist + finger joint positions, then velocities     |
 | instruction  | Text(max_length=200)                  | the natural-language instruction                    |
 | thermal      | Box(-50, 200, (H, W), float32)        | deg C on the RGB grid (only with sensors)           |
 | acoustic     | Box(-100, 200, (H, W), float32)       | dB SPL on the RGB grid (only with sensors)          |
@@ -134,7 +134,7 @@ class MuseEnv(gym.Env):
         H, W = self.cfg.image_size
         obs_spaces: dict[str, spaces.Space] = {
             "rgb": spaces.Box(0, 255, (H, W, 3), np.uint8),
-            "proprio": spaces.Box(-np.inf, np.inf, (PROPRIO_DIM,), np.float32),
+            "proprio": spaces.Box(*self.hand.proprio_bounds(), (PROPRIO_DIM,), np.float32),
             "instruction": spaces.Text(max_length=200, charset=INSTRUCTION_CHARSET),
         }
         bounds = {"thermal": (-50.0, 200.0), "acoustic": (-100.0, 200.0), "mmwave": (-300.0, 100.0)}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -26,7 +28,9 @@ def test_every_id_registered_and_egl_default():
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_check_env(env_id, env_cache):
     env = env_cache(env_id)
-    check_env(env.unwrapped, skip_render_check=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # check_env's warnings (e.g. unbounded Box spaces) fail the test
+        check_env(env.unwrapped, skip_render_check=True)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -120,9 +124,25 @@ def test_random_actions_stay_stable(env_cache):
         _, _, term, trunc, _ = u.step(rng.uniform(-1, 1, 18).astype(np.float32))
         if term:
             u.reset(seed=100 + i)
-    warnings = {mujoco.mjtWarning(k).name: int(u.data.warning[k].number) for k in range(len(u.data.warning))}
-    assert all(v == 0 for v in warnings.values()), warnings
+    counts = {mujoco.mjtWarning(k).name: int(u.data.warning[k].number) for k in range(len(u.data.warning))}
+    assert all(v == 0 for v in counts.values()), counts
     assert np.all(np.isfinite(u.data.qpos)) and np.all(np.isfinite(u.data.qvel))
+
+
+def test_proprio_bounds_hold_real_readings(env_cache):
+    """The proprio Box is finite, and under random actions the readings stay strictly inside it: its clip
+    never alters a real reading."""
+    env = env_cache("MuseEnvs/AcousticSearch-v0")
+    u = env.unwrapped
+    space = u.observation_space["proprio"]
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    u.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        obs, *_ = u.step(rng.uniform(-1, 1, 18).astype(np.float32))
+        raw = np.concatenate([u.data.qpos[u.hand.qpos_adr], u.data.qvel[u.hand.qvel_adr]]).astype(np.float32)
+        assert np.array_equal(obs["proprio"], raw)
+        assert np.all(raw > space.low) and np.all(raw < space.high)
 
 
 def test_objects_not_welded_or_attached(env_cache):

@@ -31,6 +31,13 @@ MAX_DROT = 0.12
 # workspace (a hand hanging between camera and table would hide every object at the first frame).
 HOME_WRIST = np.array([0.42, -0.05, 0.12, 0.0, 0.0, 0.0])
 PROPRIO_DIM = 36
+# Bounds of the proprio observation (values are clipped to them). Positions: the joint ranges widened by
+# the few cm / hundredths of a rad that soft limits let a joint overshoot. Velocities: far above anything
+# the servos produce (1,000 random-action steps peak at 0.2 m/s, 1.5 rad/s on the wrist and 30 rad/s on a
+# finger hitting its limit), so the clip only bounds a blow-up, never a real reading.
+PROPRIO_POS_SLACK = 0.05
+PROPRIO_MAX_SLIDE_VEL = 5.0  # m/s
+PROPRIO_MAX_HINGE_VEL = 200.0  # rad/s
 
 
 class Hand:
@@ -52,6 +59,7 @@ class Hand:
         self.grasp_site = model.site(PREFIX + "grasp_site").id
         self.tip_sites = np.array([model.site(PREFIX + f"{f}_tip").id
                                    for f in ("thumb", "index", "middle", "ring", "pinky")])
+        self._proprio_bounds = self.proprio_bounds()
 
     # --- actions -------------------------------------------------------------------------------------
     def finger_targets(self, a: np.ndarray) -> np.ndarray:
@@ -84,6 +92,16 @@ class Hand:
     def finger_qpos(self, data: mujoco.MjData) -> np.ndarray:
         return data.qpos[self.qpos_adr[6:]].copy()
 
+    def proprio_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of :meth:`proprio`, float32 (36,)."""
+        vel = np.full(18, PROPRIO_MAX_HINGE_VEL)
+        vel[:3] = PROPRIO_MAX_SLIDE_VEL  # the three wrist slides
+        low = np.concatenate([self.ranges[:, 0] - PROPRIO_POS_SLACK, -vel]).astype(np.float32)
+        high = np.concatenate([self.ranges[:, 1] + PROPRIO_POS_SLACK, vel]).astype(np.float32)
+        return low, high
+
     def proprio(self, data: mujoco.MjData) -> np.ndarray:
-        """(36,) float32: wrist joint positions (6), finger joint positions (12), then their velocities."""
-        return np.concatenate([data.qpos[self.qpos_adr], data.qvel[self.qvel_adr]]).astype(np.float32)
+        """(36,) float32: wrist joint positions (6), finger joint positions (12), then their velocities,
+        clipped to :meth:`proprio_bounds`."""
+        x = np.concatenate([data.qpos[self.qpos_adr], data.qvel[self.qvel_adr]])
+        return np.clip(x, *self._proprio_bounds).astype(np.float32)
