@@ -321,11 +321,12 @@ def load_calibration(sensor: str) -> Calibration:
     return calib
 
 
-def warp_to_rgb(heatmap: np.ndarray, calib: Calibration, rgb_size: tuple[int, int]) -> np.ndarray:
+def warp_to_rgb(heatmap: np.ndarray, calib: Calibration, rgb_size: tuple[int, int],
+                inverse: np.ndarray | None = None) -> np.ndarray:
     """(h, w) sensor heatmap -> (H, W) float32 on the RGB pixel grid of ``rgb_size`` (H, W).
 
     Each RGB pixel looks its value up in the heatmap through H^-1 (bilinear); pixels mapping outside the
-    heatmap take the nearest edge value.
+    heatmap take the nearest edge value. ``inverse``: H^-1 for this size, if the caller keeps it.
     """
     hm = np.asarray(heatmap, dtype=np.float32)
     if hm.shape != calib.sensor_size:
@@ -334,7 +335,7 @@ def warp_to_rgb(heatmap: np.ndarray, calib: Calibration, rgb_size: tuple[int, in
     h, w = (int(s) for s in rgb_size)
     if h < 1 or w < 1:
         raise ValueError(f"rgb_size must be positive (H, W), got {rgb_size}")
-    inv = np.linalg.inv(calib.homography_for((h, w)))  # RGB px -> sensor px
+    inv = np.linalg.inv(calib.homography_for((h, w))) if inverse is None else inverse  # RGB px -> sensor px
     return cv2.warpPerspective(hm, inv, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                                borderMode=cv2.BORDER_REPLICATE)
 

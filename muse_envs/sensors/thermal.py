@@ -390,8 +390,15 @@ class _SegmentationRenderer:
             m.geom_rgba[hidden_geoms, 3] = alpha
         n = self._scene.ngeom
         geoms = self._scene.geoms[:n]
-        sig = np.array([(g.objtype, g.objid, g.segid, g.type, g.dataid) for g in geoms], dtype=np.int64).reshape(n, 5)
-        state = np.array([(*g.pos, *g.mat.reshape(-1), *g.size) for g in geoms], dtype=np.float64).reshape(n, 15)
+        # What is drawn: (object type, object id, segmentation id) per scene entry; and where: the pose and
+        # size of each (model geoms straight from data / model, anything else from its scene entry).
+        sig = np.array([(g.objtype, g.objid, g.segid) for g in geoms], dtype=np.int64).reshape(n, 3)
+        is_geom = sig[:, 0] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        ids = sig[:, 1]
+        if is_geom.all():
+            state = np.concatenate([data.geom_xpos[ids], data.geom_xmat[ids], m.geom_size[ids]], axis=1)
+        else:
+            state = np.array([(*g.pos, *g.mat.reshape(-1), *g.size) for g in geoms], dtype=np.float64).reshape(n, 15)
         last = self._last
         if last is not None and np.array_equal(last[0], sig):
             moved = np.abs(state - last[1]).max(axis=1) > MOVE_TOL_M

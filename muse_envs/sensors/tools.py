@@ -72,6 +72,7 @@ class SensorTools:
         self._thermal_cam = None
         self._calib: dict[str, object] = {}
         self._pixels: dict[str, np.ndarray] = {}
+        self._warp_inverse: dict[str, np.ndarray] = {}  # RGB px -> sensor px, per sensor
         self.counts: dict[str, int] = {s: 0 for s in (*SENSORS, "segment")}
         self.renders: dict[str, int] = {s: 0 for s in SENSORS}
         self._cache: dict[str, np.ndarray] = {}
@@ -127,8 +128,11 @@ class SensorTools:
         if sensor not in self._cache:
             native = self._render_native(sensor, full=False)
             self.renders[sensor] += 1
-            self._cache[sensor] = calib_mod.warp_to_rgb(native, self._calibration(sensor),
-                                                        tuple(self.env.cfg.image_size)).astype(np.float32)
+            size = tuple(self.env.cfg.image_size)
+            if sensor not in self._warp_inverse:
+                self._warp_inverse[sensor] = np.linalg.inv(self._calibration(sensor).homography_for(size))
+            self._cache[sensor] = calib_mod.warp_to_rgb(native, self._calibration(sensor), size,
+                                                        self._warp_inverse[sensor])
         return self._cache[sensor].copy()
 
     def read_native(self, sensor: str) -> np.ndarray:
