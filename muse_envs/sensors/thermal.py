@@ -410,6 +410,9 @@ class _SegmentationRenderer:
         if window is None:
             window = (0, self.width, 0, self.height)
         x0, x1, y0, y1 = window
+        if x1 <= x0 and self._ids is not None:
+            self._last = (sig, state)
+            return self._ids
         lut = self._id_lut(sig)
         codes = self._draw(window)
         ids = cv2.LUT(codes, lut) if codes.dtype == np.uint8 and lut.dtype == np.uint8 and len(lut) == 256 \
@@ -459,7 +462,8 @@ class _SegmentationRenderer:
         return flipped[..., 0] | (flipped[..., 1] << 8) | (flipped[..., 2] << 16)
 
     def _dirty_window(self, sig: np.ndarray, new: np.ndarray, old: np.ndarray) -> tuple[int, int, int, int] | None:
-        """Pixel window (x0, x1, y0, y1) covering the moved objects at both poses, or None for a full frame."""
+        """Pixel window (x0, x1, y0, y1) covering the moved objects at both poses (empty when they stay
+        outside the frame), or None for a full frame."""
         m = self._model
         if not np.all(sig[:, 0] == int(mujoco.mjtObj.mjOBJ_GEOM)):
             return None  # a site, tendon or decoration moved: no bounding radius at hand, redraw it all
@@ -490,7 +494,7 @@ class _SegmentationRenderer:
         x0, x1 = max(0, u0), min(self.width, u1)
         y0, y1 = max(0, v0), min(self.height, v1)
         if x1 <= x0 or y1 <= y0:
-            return (0, 1, 0, 1)  # moved entirely outside the frame: one pixel keeps the bookkeeping simple
+            return (0, 0, 0, 0)  # moved entirely outside the frame, before and after: no pixel changes
         if (x1 - x0) * (y1 - y0) > MAX_DIRTY_FRACTION * self.width * self.height:
             return None
         return x0, x1, y0, y1
