@@ -61,7 +61,7 @@ PINCH_TIP_MAX = 0.55
 IN_BOX_PINCH_CLEAR = 0.015  # m: thumb and fingertips this far off each side of the item before closing
 # Closed to a spread this far under the item's width: the finger servos then press with a bounded force
 # (closed to a fist, the tips squeezed tape rolls up and out from between them).
-IN_BOX_SQUEEZE = 0.02
+IN_BOX_SQUEEZE = 0.03
 # m along an elongated item's axis, in order of preference: the trowel's centre of mass lies at its neck,
 # 5.5 cm from the handle's centre; a pinch 3 cm toward it keeps the index fingertip on the handle's end (on
 # the thin neck it slips), a pinch at the handle's centre lets the blade pivot it out from between the tips.
@@ -411,10 +411,12 @@ class ScriptedExpert:
         rot, open_shape, close = g["rot"], g["open"], g["close"]
         w_grasp = g["w_grasp"].copy()
         w_grasp[:3] += self.rng.normal(0, 0.004 * (self.noise > 0), 3)
-        # Rise where the hand is, then cross at a height where the posed hand clears every object but the
-        # target (a steep hand over a 14 cm box wall needs its wrist 40 cm up), then descend onto it.
+        # Rise and turn where the hand is (turning over a box, the fingers sweep its open lid shut), cross at
+        # a height where the posed hand clears every object but the target (a steep hand over a 14 cm box wall
+        # needs its wrist 40 cm up), then descend onto it.
         w_up = env.wrist_target.copy()
-        w_up[2] = max(w_up[2], self._transit_z(w_up[3:], RELAXED, inst))
+        w_up[2] = max(w_up[2], self._transit_z(w_up[3:], RELAXED, inst), self._transit_z(rot, RELAXED, inst))
+        w_up[3:] = rot
         w_above = w_grasp.copy()
         w_above[2] = self._above_z(g, inst)
         # Ease the object off its support (3 cm, then a pause) before the fast lift: fingertip pinches
