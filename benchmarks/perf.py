@@ -8,8 +8,10 @@ observation assembly; "env" = the full env.step() with its RGB observation. Mesa
 one thread (LP_NUM_THREADS=1) so the figures are one-core figures.
 
 ``--sensors`` adds, per ID: ms per ``tools.read`` of each sensor at its default resolution (a fresh render
-each time: one read after every random-action step, so the radar's per-object caches see a moving hand),
-and env steps/s with ``sensors="all"`` beside the RGB-only env, in the same run. OpenBLAS is pinned to one
+each time: one read after every random-action step, so the radar's per-object caches and the thermal
+camera's incremental segmentation see a moving hand), and env steps/s with ``sensors="all"`` beside the
+RGB-only env, in the same run. The machine is shared: compare the two columns of one run (or runs
+alternated back to back), not figures from different runs. OpenBLAS is pinned to one
 thread too (OPENBLAS_NUM_THREADS=1): the beamformers' small matrix products run 10-100x SLOWER with
 OpenBLAS threads on a busy 2-core machine (measured: an acoustic beamform 0.8 ms on one thread, 125 ms
 with two threads while the other core was busy).

@@ -10,19 +10,28 @@ azimuth; the middle one 0.60 m away, the side ones 0.63 m), the brief's radar se
 
 from __future__ import annotations
 
-import argparse
-import time
-from dataclasses import dataclass
+import os
 
-import mujoco
-import numpy as np
-from tqdm import tqdm
+# One OpenBLAS thread, set before numpy loads it (as benchmarks/perf.py does): the beamformers' small
+# matrix products run many times slower with two threads on a busy 2-core machine, which made the
+# "ms per read" line measure thread contention.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from muse_envs.sensors.acoustic import AcousticSource, MicArrayConfig, MicrophoneArray, insertion_loss_db
-from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers
-from muse_envs.sensors.geometry import sample_geom_surface
-from muse_envs.sensors.materials import material
-from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers, two_way_wall_loss_db
+import argparse  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from muse_envs.sensors.acoustic import (AcousticSource, MicArrayConfig, MicrophoneArray,  # noqa: E402
+                                        insertion_loss_db)
+from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers  # noqa: E402
+from muse_envs.sensors.geometry import sample_geom_surface  # noqa: E402
+from muse_envs.sensors.materials import material  # noqa: E402
+from muse_envs.sensors.radar import (MmWaveRadar, RadarConfig, Scatterers, surface_scatterers,  # noqa: E402
+                                     two_way_wall_loss_db)
 
 G = mujoco.mjtGeom
 SPACING_M = 0.01  # spec: 1 cm scatterers

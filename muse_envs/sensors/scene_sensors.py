@@ -7,6 +7,8 @@
   table patch, the basket and the hand) as point scatterers, sampled once per geom in its local frame and
   moved with ``data.geom_xpos`` / ``geom_xmat`` at each read, with the two-way loss of the walls and cloth
   between the radar and each point (opaque items hide what lies behind them).
+- :class:`GatedRadarImager`: the env's radar map, range-compensated and gated per pixel to the box
+  volume above the table (WORKSPACE_Z_M), beamformed only at the pixels the RGB warp reads.
 - :func:`mic_pose`, :func:`radar_pose`: the sensors' poses on the rig (``muse_envs.scene.builder``).
 """
 
