@@ -32,9 +32,40 @@ def test_expert_lifts_and_carries_a_full_can():
     env.close()
 
 
+@pytest.mark.parametrize("item,seed", [("tape", 0), ("shovel", 1)])
+def test_expert_takes_a_low_item_out_of_a_box_without_moving_the_box(item, seed):
+    """The in-box pinch: the item ends in the basket, the open box stays where it stood (no wall caught
+    between the fingers, no box dragged), and its lid stays open (no lid swept shut by a turning hand)."""
+    env = gym.make("MuseEnvs/RadarThenPick-v0", subtask=item)
+    u = env.unwrapped
+    ex = ScriptedExpert(env)
+    obs, info = env.reset(seed=seed)
+    ex.reset()
+    box = u.episode.stages[0].targets[0]
+    b = u.scene.instance_body[box]
+    start = u.data.xpos[b].copy()
+    lid_open_at = None
+    for t in range(env.spec.max_episode_steps):
+        obs, r, term, trunc, info = env.step(ex.act(obs))
+        lid = float(u.data.qpos[u._lid_qpos[box]])
+        if lid_open_at is None and lid > 1.8:
+            lid_open_at = t
+        if lid_open_at is not None:
+            assert lid > 1.5, f"lid swept shut at step {t}"
+        assert np.linalg.norm(u.data.xpos[b] - start) < 0.02, f"box moved at step {t}"
+        if term or trunc:
+            break
+    assert info["task_success"]
+    env.close()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id,threshold", [("MuseEnvs/ThermalPickPlace-v0", 0.95),
-                                              ("MuseEnvs/AcousticSearch-v0", 0.95)])
+                                              ("MuseEnvs/AcousticSearch-v0", 0.95),
+                                              ("MuseEnvs/RadarBoxOpen-v0", 0.95),
+                                              ("MuseEnvs/PickPlace-v0", 0.95),
+                                              ("MuseEnvs/RadarThenPick-v0", 0.90),
+                                              ("MuseEnvs/RadarThenThermal-v0", 0.90)])
 def test_expert_success_rate(env_id, threshold):
     env = gym.make(env_id)
     ex = ScriptedExpert(env)
