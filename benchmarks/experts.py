@@ -2,7 +2,8 @@
 
     python -m benchmarks.experts --episodes 50 [--ids MuseEnvs/ThermalPickPlace-v0 ...] [--out runs/experts.jsonl]
 
-Prints sensing / manipulation / task success per ID. With --out, one JSON line per episode is appended
+Prints sensing / manipulation / task success per ID, then task successes per sub-task (which drink,
+covering, box item or temperature the seed drew). With --out, one JSON line per episode is appended
 and episodes already in the file are skipped, so an interrupted run resumes without repeating trials.
 """
 
@@ -67,6 +68,12 @@ def run(ids: list[str], episodes: int, out: Path | None, noise: float = 0.0) -> 
         n = max(len(recs), 1)
         summary[env_id] = {k: sum(r[k] for r in recs) / n for k in
                            ("sensing_success", "manipulation_success", "task_success")} | {"n": len(recs)}
+        by_sub: dict[str, list[int]] = {}
+        for r in recs:
+            by_sub.setdefault(r["subtask"], [0, 0])
+            by_sub[r["subtask"]][0] += bool(r["task_success"])
+            by_sub[r["subtask"]][1] += 1
+        summary[env_id]["by_subtask"] = dict(sorted(by_sub.items()))
     return summary
 
 
@@ -85,6 +92,9 @@ def main(argv: list[str] | None = None) -> None:
     for env_id, s in summary.items():
         print(f"{env_id:34s} {s['n']:4d} {s['sensing_success']:8.1%} {s['manipulation_success']:8.1%} "
               f"{s['task_success']:8.1%}")
+    print("task successes per sub-task:")
+    for env_id, s in summary.items():
+        print(f"  {env_id:32s} " + ", ".join(f"{k} {w}/{n}" for k, (w, n) in s["by_subtask"].items()))
 
 
 if __name__ == "__main__":
