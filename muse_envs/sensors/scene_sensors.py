@@ -90,34 +90,40 @@ def covering_layers(env, point: np.ndarray) -> int:
     whose xy footprint (its oriented bounding box, seen from above) contains the point's xy and that lies
     on it (the vertical through the point enters the geom at most COVER_GAP_M above the point). A towel's
     folded centre counts 2 (materials.py), a flap or sleeve 1."""
-    m, d = env.model, env.data
-    layers = 0
-    for g in _covering_geoms(env):
-        c = d.geom_xpos[g]
-        if c[2] <= point[2]:
-            continue
-        rot = d.geom_xmat[g].reshape(3, 3)
-        half = _geom_half_extent(m, g)
-        local = rot.T @ (np.asarray(point, dtype=float) - c)  # the point in the geom frame
-        # Footprint from above, exact for tilted (draped) flaps too: intersect the vertical line through
-        # the point with the geom's box (slab test in the geom frame); [lo, hi] = heights above the point.
-        dz = rot.T @ np.array([0.0, 0.0, 1.0])
-        lo, hi = -np.inf, np.inf
-        inside = True
-        for k in range(3):
-            if abs(dz[k]) < 1e-12:
-                if abs(local[k]) > half[k]:
-                    inside = False
-                    break
-                continue
-            t1, t2 = (-half[k] - local[k]) / dz[k], (half[k] - local[k]) / dz[k]
-            lo, hi = max(lo, min(t1, t2)), min(hi, max(t1, t2))
-        # The vertical through the point enters the geom at height lo above it: it lies over the source
-        # only if it is no more than COVER_GAP_M up (a towel held 10 cm above the phone no longer muffles
-        # it as a layer lying on it does; the spec's insertion loss is for fabric over the source).
-        if inside and lo <= hi and hi > 0 and lo <= COVER_GAP_M:
-            layers += material(env.scene.geom_material[g]).acoustic_layers
-    return layers
+    gs, half, layer_count = _covering_table(env)
+    if len(gs) == 0:
+        return 0
+    d = env.data
+    point = np.asarray(point, dtype=float)
+    c = d.geom_xpos[gs]  # (G, 3)
+    rot = d.geom_xmat[gs].reshape(-1, 3, 3)
+    local = np.einsum("gji,gj->gi", rot, point - c)  # the point in each geom frame
+    # Footprint from above, exact for tilted (draped) flaps too: intersect the vertical line through
+    # the point with each geom's box (slab test in the geom frame); [lo, hi] = heights above the point.
+    dz = rot[:, 2, :]  # world up in each geom frame
+    parallel = np.abs(dz) < 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (-half - local) / dz, (half - local) / dz
+    lo = np.where(parallel, -np.inf, np.minimum(t1, t2)).max(axis=1)
+    hi = np.where(parallel, np.inf, np.maximum(t1, t2)).min(axis=1)
+    inside = ~np.any(parallel & (np.abs(local) > half), axis=1)
+    # The vertical through the point enters the geom at height lo above it: it lies over the source
+    # only if it is no more than COVER_GAP_M up (a towel held 10 cm above the phone no longer muffles
+    # it as a layer lying on it does; the spec's insertion loss is for fabric over the source).
+    over = (c[:, 2] > point[2]) & inside & (lo <= hi) & (hi > 0) & (lo <= COVER_GAP_M)
+    return int(layer_count[over].sum())
+
+
+def _covering_table(env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(geoms (G,), half extents (G, 3), acoustic layers (G,)) of :func:`_covering_geoms`, kept per episode."""
+    cached = getattr(env.scene, "_covering_table_cache", None)
+    if cached is not None and cached[0] is env.episode:
+        return cached[1]
+    gs = np.asarray(_covering_geoms(env), dtype=int)
+    table = (gs, np.array([_geom_half_extent(env.model, int(g)) for g in gs]).reshape(-1, 3),
+             np.array([material(env.scene.geom_material[g]).acoustic_layers for g in gs], dtype=int))
+    env.scene._covering_table_cache = (env.episode, table)
+    return table
 
 
 def _covering_geoms(env) -> list[int]:
