@@ -76,6 +76,7 @@ DESCENT_STEP = 0.025  # m between the poses checked on the descent onto an in-bo
 # whatever is beside it); once the wrist target is there, the hand gets SETTLE_STEPS to arrive.
 ROT_TOL = 0.05
 SETTLE_STEPS = 20
+MAX_WAIT = 60  # steps past a waypoint's own count after which the hand moves on whatever happened
 IN_BOX_OPEN = OPEN.copy()
 IN_BOX_OPEN[1:3] = (0.05, 0.0)
 IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
@@ -507,11 +508,15 @@ class ScriptedExpert:
         q = env.hand.wrist_qpos(env.data)
         # The wrist target travels at the interface's speed limit (a half turn of yaw takes 26 steps); once
         # it is there, the hand gets SETTLE_STEPS to come within tolerance (it may be blocked by a contact).
-        target_there = np.linalg.norm(np.clip(wp.wrist, *env.hand.ranges[:6].T) - env.wrist_target) < 1e-6
+        # With action noise the target jitters about the waypoint by a few noise-sized steps.
+        off = np.abs(np.clip(wp.wrist, *env.hand.ranges[:6].T) - env.wrist_target)
+        slack = 3.0 * self.noise
+        target_there = off[:3].max() <= 1e-6 + slack * MAX_DPOS and off[3:].max() <= 1e-6 + slack * MAX_DROT
         self._settle = self._settle + 1 if target_there else 0
-        reached = target_there and np.linalg.norm(q[:3] - wp.wrist[:3]) < wp.tol and \
-            np.abs(q[3:] - wp.wrist[3:]).max() < ROT_TOL
-        if self._step_in_wp >= wp.steps and (reached or self._settle >= SETTLE_STEPS):
+        reached = target_there and np.linalg.norm(q[:3] - wp.wrist[:3]) < wp.tol + slack * MAX_DPOS and \
+            np.abs(q[3:] - wp.wrist[3:]).max() < ROT_TOL + slack * MAX_DROT
+        if self._step_in_wp >= wp.steps and (reached or self._settle >= SETTLE_STEPS or
+                                              self._step_in_wp >= wp.steps + MAX_WAIT):
             if len(self.queue) > 1:
                 self.queue.pop(0)
             else:
