@@ -71,3 +71,27 @@ def test_expert_success_rate(env_id, threshold):
     ex = ScriptedExpert(env)
     wins = [rollout(env, ex, s)["task_success"] for s in range(50)]
     assert np.mean(wins) >= threshold
+
+
+def test_noisy_expert_still_finishes_and_differs():
+    """Action noise (demo diversity) changes the trajectory but the expert still completes the task: a
+    waypoint counts as reached within the jitter the noise causes."""
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0")
+    u = env.unwrapped
+    trajs, infos = [], []
+    for noise in (0.0, 0.1):
+        ex = ScriptedExpert(env, noise=noise, seed=0)
+        obs, _ = env.reset(seed=2)
+        ex.reset()
+        wrist = []
+        for _ in range(env.spec.max_episode_steps):
+            obs, r, term, trunc, info = env.step(ex.act(obs))
+            wrist.append(u.hand.wrist_qpos(u.data)[:3].copy())
+            if term or trunc:
+                break
+        trajs.append(np.array(wrist))
+        infos.append(info)
+    assert all(i["task_success"] for i in infos)
+    n = min(len(t) for t in trajs)
+    assert np.abs(trajs[0][:n] - trajs[1][:n]).max() > 0.005  # the noisy demo is a different trajectory
+    env.close()
