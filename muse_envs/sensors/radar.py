@@ -184,13 +184,15 @@ def surface_scatterers(points: np.ndarray, normals: np.ndarray, areas: np.ndarra
                        geom_area_m2: float | None = None) -> Scatterers:
     """Diffuse-surface scatterers: amplitude 10^(rel_db/20) sqrt(area / A_norm) e^{j psi}.
 
-    ``rel_db`` is the material's ``radar_rel_db``. The spec's relative levels are OBJECT echoes ("metal can
-    = 0 dB, water-filled bottle -5, tape roll -12, cardboard wall -16"), so for a finite geom pass its
-    total surface area ``geom_area_m2``: A_norm = geom_area_m2 / 4, the geom's mean projected area
-    (Cauchy's formula for convex bodies), which makes the lit scatterers of the geom sum (over views, on
-    average) to exactly rel_db. For an extended surface (the table top) leave it None: A_norm =
-    REF_AREA_M2, i.e. a patch with the reference can's projected area echoes at rel_db. The two agree for
-    the reference can itself (its area / 4 = 0.0080 m^2 = REF_AREA_M2).
+    ``rel_db`` is the material's ``radar_rel_db``: the spec's relative levels (metal can 0 dB, water -5,
+    hand -6, tape -12, wood/plastic -13, cardboard -16, cloth -15) are its air-boundary power reflectivities
+    in dB (metal 1, water 0.28, skin 0.22, wood 0.05, textile 0.03), i.e. a property per unit AREA, with
+    the can as the area reference. So by default (``geom_area_m2`` None) A_norm = REF_AREA_M2 and a
+    surface's echo power grows with its area: a can-sized surface of the material echoes at rel_db (the
+    reference can's total area / 4, its mean projected area by Cauchy's formula, is 0.0080 m^2 =
+    REF_AREA_M2), a 1 cm^2 metal neck far below it, a whole hand (15 geoms of skin) at about the spec's
+    -6 dB. Passing ``geom_area_m2`` instead normalises one geom to echo at rel_db whatever its size
+    (A_norm = geom_area_m2 / 4): what the unit tests of a single reference object use.
 
     Each point gets a fixed random phase psi drawn from ``phase_seed`` (spec: random-phase clutter), so
     echo POWER adds up by area; modelling the coherent specular glint would need lambda/4 = 1.25 mm

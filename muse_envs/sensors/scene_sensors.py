@@ -271,7 +271,10 @@ class RadarSceneModel:
             model = self.env.model
             pts, nrm, area = sample_geom_surface(int(model.geom_type[g]), model.geom_size[g], self.object_spacing_m)
             rel = material(self.env.scene.geom_material[g]).radar_rel_db
-            sc = surface_scatterers(pts, nrm, area, rel, phase_seed=100_003 + g, geom_area_m2=float(area.sum()))
+            # Echo power by area x reflectivity (surface_scatterers): a geom is as loud as its surface, so an
+            # object of many geoms (the hand's 15, a box's 7) is not 10 log10(n) dB too loud, and the
+            # trowel's 1 cm^2 metal neck not as loud as a whole can.
+            sc = surface_scatterers(pts, nrm, area, rel, phase_seed=100_003 + g)
             s = _GeomSamples(sc.positions, sc.normals, sc.amplitude)
             self._samples[g] = s
         return s

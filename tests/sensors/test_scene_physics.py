@@ -21,11 +21,12 @@ from muse_envs.sensors.radar import MmWaveRadar
 from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, covering_layers, mic_pose,
                                              scene_radar_config)
 
-# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 40/50
-# (the misses are mostly "open the empty box" scenes where the weakest item, a tape roll at -12 dB behind a
-# 2 dB lid, reads no stronger than an empty box at another azimuth and range); seeds 0-9: radar 8/10.
-REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 38}
-REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 7}
+# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 34/50
+# (the misses are mostly scenes with a tape roll or a trowel: echo power goes by area x reflectivity, and a
+# -12 dB tape roll or a trowel's small flat blade behind a 2 dB lid reads about as strong as an empty box's
+# own walls); seeds 0-9: radar 7/10.
+REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 31}
+REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 6}
 
 
 @pytest.mark.parametrize("env_id", list(MODALITY))
@@ -155,16 +156,17 @@ def test_opaque_items_hide_and_walls_attenuate():
 
 # Occupied box minus the best empty one (dB) in RadarThenPick scenes (one occupied box of 2-3), as median /
 # 10th percentile / right box (python -m benchmarks.scene_sensors), with the range-compensated map gated to
-# the box volume (scene_sensors.WORKSPACE_Z_M):
-#   seeds 0-49: can 7.2 / 4.3 / 50 of 50, shovel 5.1 / 2.0 / 48, tape roll 1.2 / -1.4 / 38
-#   seeds 0-9:  can 7.1 / 4.9 / 10 of 10, shovel 6.5 / 2.0 / 10, tape roll 1.4 / -1.2 / 7
-# (before range compensation and the volume gate: can 6.8 / 2.9 / 49, shovel 4.5 / 1.4 / 48, tape
-# 0.8 / -2.1 / 33 over 50 seeds). The issue asked for >= 6 dB: the can reaches it; the shovel (a wooden
-# handle at -13 dB and a small metal blade lying flat) and the tape roll (-12 dB behind a 2 dB lid, the
-# spec's own numpy model gives it 2.5 dB) do not, and are asserted at what they reach, with a margin for
-# the spread of a 10-seed sample.
-CONTRAST_10 = {"can": (5.5, 9), "shovel": (4.0, 9), "tape": (0.0, 6)}  # (median floor dB, right-box floor)
-CONTRAST_50 = {"can": (6.0, 47), "shovel": (4.0, 45), "tape": (0.5, 33)}
+# the box volume (scene_sensors.WORKSPACE_Z_M) and echo power by area x reflectivity:
+#   seeds 0-49: can 4.8 / 1.2 / 47 of 50, shovel 1.4 / -2.0 / 35, tape roll 0.4 / -1.7 / 26
+#   seeds 0-9:  can 4.3 / 0.3 / 9 of 10, shovel 1.8 / 0.0 / 9, tape roll -0.4 / -4.0 / 4
+# (with every geom normalised to its material's level whatever its size, the hand read +6 dB and the
+# trowel's neck as loud as a can: can 7.2, shovel 5.1, tape 1.2 dB over 50 seeds). The issue asked for
+# >= 6 dB; none of the items reaches it. The can clears the empty boxes on 47 of 50 seeds; the trowel (a
+# wooden handle at -13 dB and an 8 x 6 cm metal blade lying flat) on 35; the tape roll (-12 dB behind a 2 dB
+# lid; the spec's own numpy model gives it 2.5 dB) on 26, little above chance with 2-3 boxes. Each is
+# asserted at what it reaches, with a margin for the spread of the sample; the tape roll only over 50 seeds.
+CONTRAST_10 = {"can": (3.5, 8), "shovel": (0.5, 7)}  # (median floor dB, right-box floor)
+CONTRAST_50 = {"can": (4.0, 44), "shovel": (0.5, 30), "tape": (0.0, 22)}
 
 
 @pytest.mark.parametrize("item", list(CONTRAST_10))
