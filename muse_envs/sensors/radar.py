@@ -249,6 +249,8 @@ class MmWaveRadar:
         self._kernels = np.tile(self._kernel_tables(), (1, 2))  # (P+1, 2 N Q) complex64
         self._bin_offsets = (self._n_table - self.range_bins * KERNEL_OVERSAMPLE).astype(np.int32)  # (B,)
         self._noise_chol = self._noise_factor()  # (B, B) complex64
+        self._antennas = np.concatenate([self.tx_positions, self.rx_positions]).astype(np.float32)  # (8, 3)
+        self._k_c = np.float32(2 * np.pi * c.centre_hz / C_M_S)  # carrier wavenumber, rad / m
 
     def _noise_factor(self) -> np.ndarray:
         """L with L L^H = covariance of the gated bins' thermal noise, for unit-variance complex draws.
@@ -271,8 +273,9 @@ class MmWaveRadar:
         seqs = np.stack([self._window * u ** p for p in range(TAYLOR_ORDER + 1)])  # (P+1, N)
         return np.fft.fft(seqs, n=n_s * KERNEL_OVERSAMPLE, axis=1).astype(np.complex64)
 
-    def _lit(self, scatterers: Scatterers, pose: SensorPose) -> tuple[np.ndarray, np.ndarray]:
-        """Sensor-frame coordinates (3, S) float32 and complex amplitude gains (S,) of the lit scatterers."""
+    def _lit(self, scatterers: Scatterers, pose: SensorPose, with_keep: bool = False) -> tuple[np.ndarray, ...]:
+        """Sensor-frame coordinates (3, S) float32 and complex amplitude gains (S,) of the lit scatterers
+        (and, ``with_keep``, the (N,) mask of which scatterers are lit)."""
         p = (pose.rotation.T @ (scatterers.positions - pose.origin).T).astype(np.float32)  # (3, N) m
         nrm = (pose.rotation.T @ scatterers.normals.T).astype(np.float32)  # (3, N) normals, sensor frame
         dist = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
@@ -283,7 +286,8 @@ class MmWaveRadar:
         power = self.config.obliquity_power
         obliq = np.sqrt(cos_k) if power == 1.0 else cos_k ** np.float32(power / 2)
         loss = 10 ** (-scatterers.two_way_loss_db[keep] / 20)
-        return p[:, keep], (scatterers.amplitude[keep] * (obliq * loss)).astype(np.complex64)
+        lit = p[:, keep], (scatterers.amplitude[keep] * (obliq * loss)).astype(np.complex64)
+        return (*lit, keep) if with_keep else lit
 
     @staticmethod
     def _distances(p: np.ndarray, antennas: np.ndarray) -> np.ndarray:
@@ -300,6 +304,32 @@ class MmWaveRadar:
         out.real, out.imag = np.cos(ph), np.sin(ph)
         return out
 
+    def _terms(self, p: np.ndarray, gain: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(kernel (B, S) complex64, coefficient (16, S) complex64) of each Taylor order for lit scatterers
+        ``p`` (3, S) / ``gain`` (S,) (``_lit``): the profile is sum over orders of kernel @ coefficient.T."""
+        c = self.config
+        # The 4 TX and 4 RX distances in one (8, S) pass (rows 0-3 TX, 4-7 RX).
+        d = self._distances(p, self._antennas)
+        d_tx, d_rx = d[:4], d[4:]
+        path = (d_tx[:, None, :] + d_rx[None, :, :]).reshape(16, -1)  # (16, S) m, exact two-way paths
+        path_bar = path.mean(axis=0)  # (S,) m
+        tau_bar = path_bar.astype(np.float64) / C_M_S
+        # C_0 = A exp(-j k_c R) R_ref^2 / (d_tx d_rx), factored per antenna: 8 phasors per scatterer, not
+        # 16. The residual-video term pi S tau^2 (~3e-3 rad) is taken at the mean delay (its spread over
+        # the channels is ~1e-4 rad); pi B taubar centres the chirp time (module docstring).
+        common = gain * self._phasor(np.pi * c.slope_hz_s * tau_bar ** 2 + np.pi * c.bandwidth_hz * tau_bar)
+        a = self._phasor(-self._k_c * d) * (np.float32(c.ref_range_m) / d)  # (8, S)
+        coef = ((common * a[:4])[:, None, :] * a[None, 4:, :]).reshape(16, -1)  # (16, S) C_0
+        base = np.rint(c.bandwidth_hz * tau_bar * KERNEL_OVERSAMPLE).astype(np.int32) % self._n_table
+        idx = base[None, :] + self._bin_offsets[:, None]  # (B, S) into the doubled table
+        terms = [(self._kernels[0][idx], coef)]
+        if TAYLOR_ORDER >= 1:
+            step = (path - path_bar) * np.complex64(-2j * np.pi * c.bandwidth_hz / C_M_S)  # (16, S) -j 2 pi B D
+            for order in range(1, TAYLOR_ORDER + 1):
+                coef = coef * step * np.float32(1.0 / order)
+                terms.append((self._kernels[order][idx], coef))
+        return terms
+
     def range_profiles(self, scatterers: Scatterers, pose: SensorPose, rng: np.random.Generator | None,
                        noise: bool = True) -> np.ndarray:
         """(B, 16) complex64 range-DFT values of the gated bins per virtual channel.
@@ -307,32 +337,35 @@ class MmWaveRadar:
         Normalised so a unit-amplitude point at ``ref_range_m`` gives |X| = 1 in its peak bin, and carries
         thermal noise at ``config.snr_db`` below that (noise=True needs an rng).
         """
-        c = self.config
+        if noise and rng is None:
+            raise ValueError("range_profiles(noise=True) needs an rng; pass noise=False for a clean profile")
         p, gain = self._lit(scatterers, pose)  # (3, S), (S,)
-        d_tx, d_rx = self._distances(p, self.tx_positions), self._distances(p, self.rx_positions)  # (4, S)
-        path = (d_tx[:, None, :] + d_rx[None, :, :]).reshape(16, -1)  # (16, S) m, exact two-way paths
-        path_bar = path.mean(axis=0)  # (S,) m
-        tau_bar = path_bar.astype(np.float64) / C_M_S
-        k_c = np.float32(2 * np.pi * c.centre_hz / C_M_S)
-        # C_0 = A exp(-j k_c R) R_ref^2 / (d_tx d_rx), factored per antenna: 8 phasors per scatterer, not
-        # 16. The residual-video term pi S tau^2 (~3e-3 rad) is taken at the mean delay (its spread over
-        # the channels is ~1e-4 rad); pi B taubar centres the chirp time (module docstring).
-        common = gain * self._phasor(np.pi * c.slope_hz_s * tau_bar ** 2 + np.pi * c.bandwidth_hz * tau_bar)
-        a_tx = common * self._phasor(-k_c * d_tx) * (np.float32(c.ref_range_m) / d_tx)  # (4, S)
-        a_rx = self._phasor(-k_c * d_rx) * (np.float32(c.ref_range_m) / d_rx)  # (4, S)
-        coef = (a_tx[:, None, :] * a_rx[None, :, :]).reshape(16, -1)  # (16, S) C_0
-        step = (path - path_bar) * np.complex64(-2j * np.pi * c.bandwidth_hz / C_M_S)  # (16, S) -j 2 pi B D
-        base = np.rint(c.bandwidth_hz * tau_bar * KERNEL_OVERSAMPLE).astype(np.int32) % self._n_table
-        idx = base[None, :] + self._bin_offsets[:, None]  # (B, S) into the doubled table
-        out = self._kernels[0][idx] @ coef.T  # (B, 16)
-        for order in range(1, TAYLOR_ORDER + 1):
-            coef = coef * step * np.float32(1.0 / order)
-            out += self._kernels[order][idx] @ coef.T
+        terms = self._terms(p, gain)
+        out = terms[0][0] @ terms[0][1].T  # (B, 16)
+        for kern, coef in terms[1:]:
+            out += kern @ coef.T
         out *= np.float32(1.0 / self._norm)
         if noise:
-            if rng is None:
-                raise ValueError("range_profiles(noise=True) needs an rng; pass noise=False for a clean profile")
             out += self._noise(rng)
+        return out
+
+    def range_profiles_split(self, parts: list[Scatterers], pose: SensorPose) -> list[np.ndarray]:
+        """Clean ``range_profiles(part, pose, None, noise=False)`` of each part, in one pass over their
+        concatenation (the per-scatterer maths once; one small matrix product per part)."""
+        if len(parts) == 1:
+            return [self.range_profiles(parts[0], pose, None, noise=False)]
+        seg = np.repeat(np.arange(len(parts)), [len(sc) for sc in parts])
+        p, gain, keep = self._lit(Scatterers.concat(*parts), pose, with_keep=True)
+        ends = np.cumsum(np.bincount(seg[keep], minlength=len(parts)))
+        terms = self._terms(p, gain)
+        out, start = [], 0
+        for end in ends:
+            prof = terms[0][0][:, start:end] @ terms[0][1][:, start:end].T
+            for kern, coef in terms[1:]:
+                prof += kern[:, start:end] @ coef[:, start:end].T
+            prof *= np.float32(1.0 / self._norm)
+            out.append(prof)
+            start = end
         return out
 
     def noise_profile(self, rng: np.random.Generator) -> np.ndarray:

@@ -152,26 +152,36 @@ def acoustic_sources(env) -> list[AcousticSource]:
 
 
 # ---------------------------------------------------------------------------------------- radar
-def _pair_crossings(origin: np.ndarray, points: np.ndarray, centres: np.ndarray, rots: np.ndarray,
-                    halves: np.ndarray, inset_m: float = 1e-4) -> np.ndarray:
-    """(P,) bool: does the segment origin -> points[p] cross box p? Pairwise form of
+def _pair_crossings(origin: np.ndarray, points: np.ndarray, ip: np.ndarray, im: np.ndarray, centres: np.ndarray,
+                    rots: np.ndarray, halves: np.ndarray, inset_m: float = 1e-4) -> np.ndarray:
+    """(P,) bool: does the segment origin -> points[ip[k]] cross box im[k]? Pairwise form of
     ``geometry.segments_cross_boxes`` (same slab test, same inset, a point on or in its box not counted),
-    for the candidate (point, box) pairs left after the angular pruning in ``RadarSceneModel._losses``."""
-    o_l = np.einsum("pi,pij->pj", origin[None, :] - centres, rots)  # (P, 3) origin in the box frame
-    q_l = np.einsum("pi,pij->pj", points - centres, rots)  # (P, 3) point in the box frame
-    d = q_l - o_l
+    for the candidate (point, box) pairs left after the angular pruning in ``RadarSceneModel._losses``.
+
+    What depends on the box only (its rotation and centre, the origin in its frame, the slab offsets and
+    the parallel-ray fills) is one (M, 30) table gathered once for all pairs, and the reductions over the
+    three slabs are elementwise (numpy's axis-1 reductions over 3 columns cost more than the whole test)."""
+    o_box = np.einsum("mi,mij->mj", origin[None, :] - centres, rots)  # (M, 3) origin in each box frame
     h = np.maximum(halves - inset_m, 0.0)
+    fill = np.where(np.abs(o_box) > h, np.inf, -np.inf)  # lo of a ray parallel to a slab (hi: -fill)
+    table = np.concatenate([rots.reshape(-1, 9), centres, o_box, -h - o_box, h - o_box, fill,
+                            halves + inset_m], axis=1)  # (M, 30)
+    tb = np.take(table, im, axis=0)  # (P, 30)
+    dp = np.take(points, ip, axis=0) - tb[:, 9:12]
+    q_l = dp[:, 0:1] * tb[:, 0:3] + dp[:, 1:2] * tb[:, 3:6] + dp[:, 2:3] * tb[:, 6:9]  # (P, 3) box frame
+    o_l = tb[:, 12:15]
+    d = q_l - o_l
     parallel = np.abs(d) < 1e-15
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.where(parallel, 1.0, d)
-        t1, t2 = (-h - o_l) * inv, (h - o_l) * inv
-    outside = np.abs(o_l) > h
-    lo = np.where(parallel, np.where(outside, np.inf, -np.inf), np.minimum(t1, t2))
-    hi = np.where(parallel, np.where(outside, -np.inf, np.inf), np.maximum(t1, t2))
-    t_in, t_out = lo.max(axis=1), hi.min(axis=1)
+    inv = 1.0 / np.where(parallel, 1.0, d)
+    t1, t2 = tb[:, 15:18] * inv, tb[:, 18:21] * inv
+    fill = tb[:, 21:24]
+    lo = np.where(parallel, fill, np.minimum(t1, t2))
+    hi = np.where(parallel, -fill, np.maximum(t1, t2))
+    t_in = np.maximum(np.maximum(lo[:, 0], lo[:, 1]), lo[:, 2])
+    t_out = np.minimum(np.minimum(hi[:, 0], hi[:, 1]), hi[:, 2])
     hits = (t_in <= t_out) & (t_out > 0.0) & (t_in < 1.0)
-    on_or_in = np.all(np.abs(q_l) <= halves + inset_m, axis=1)
-    return hits & ~on_or_in
+    inside = np.abs(q_l) <= tb[:, 24:27]
+    return hits & ~(inside[:, 0] & inside[:, 1] & inside[:, 2])
 
 
 def _gain(loss_db: np.ndarray) -> np.ndarray:
@@ -242,9 +252,9 @@ class RadarSceneModel:
                                       tp[self._tile_of == t, 2].max()] for t in range(n_tiles)])
         self._table_loss: np.ndarray | None = None
         self._groups: list[np.ndarray] = []
-        self._cache: dict[int, tuple] = {}
         self._stacks: dict[tuple, tuple] = {}  # stacked geom-frame samples per member set
         self._geoms: np.ndarray = np.zeros(0, dtype=int)
+        self._reset_group_cache()
         self._episode = None  # the episode whose geoms are selected (radar_model re-selects on a new one)
 
     # -- geometry ---------------------------------------------------------------------------------
@@ -294,9 +304,9 @@ class RadarSceneModel:
         self._geoms = np.array(sorted({int(g) for gr in groups for g in gr}), dtype=int)
         pos = {int(g): k for k, g in enumerate(self._geoms)}
         self._groups = [np.array([pos[int(g)] for g in gr]) for gr in groups]  # indices into self._geoms
+        self._reset_group_cache()
         for g in self._geoms:
             self._geom_samples(int(g))
-        self._cache: dict[int, tuple] = {}
         self._stacks: dict[tuple, tuple] = {}
         self._table_loss, self._table_ref, self._table_ov, self._table_prof = None, None, None, None
         self._table_sum: np.ndarray | None = None
@@ -343,7 +353,7 @@ class RadarSceneModel:
                 & (pv[:, None] <= r[:, 3]) & (p[:, 2:3] > r[:, 4]))  # (N, M) may cross
         ip, im = np.nonzero(cand)
         if len(ip):
-            hit = _pair_crossings(pose.origin, points[ip], centres[im], rots[im], halves[im])
+            hit = _pair_crossings(pose.origin, points, ip, im, centres, rots, halves)
             np.add.at(loss, ip[hit], 2 * one_way[im[hit]])
         return loss
 
@@ -420,26 +430,51 @@ class RadarSceneModel:
         frame = self._frame()
         centres, rots, _, _, rects = frame  # rects (M, 6)
         poses = np.concatenate([centres, rots.reshape(-1, 9)], axis=1)  # (M, 12)
-        total = np.zeros((len(radar.range_bins), 16), dtype=np.complex64)
+        n_bins = len(radar.range_bins)
+        if self._cache_prof is None or self._cache_prof.shape[1] != n_bins:
+            self._cache_prof = np.zeros((len(self._groups), n_bins, 16), dtype=np.complex64)
+            self._cache_valid[:] = False
         overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
                    & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
                    & (rects[None, :, 4] < rects[:, None, 5]))  # (M, M): column geom may occlude row geom
-        for gi, members in enumerate(self._groups):
-            near = overlap[members].any(axis=0)  # (M,) geoms that may occlude this group
-            occ = np.flatnonzero(near)
-            near[members] = True
-            key_idx = np.flatnonzero(near)  # the group and its occluders, sorted
-            prof = self._cached(gi, key_idx, poses)
-            if prof is None:
-                sc = self._group_scatterers(members, occ, frame)
-                prof = radar.range_profiles(sc, self.pose, None, noise=False)
-                self._cache[gi] = (key_idx, poses[key_idx].copy(), prof)
+        # All groups at once: near[g] = the geoms that may occlude group g, key[g] = those and its own.
+        near = self._member @ overlap  # (G, M) bool (logical or of ands)
+        key = near | self._member
+        moved = np.abs(poses[None, :, :] - self._cache_pose).max(axis=2) > POSE_TOL  # (G, M)
+        hit = self._cache_valid & (key == self._cache_key).all(axis=1) & ~(key & moved).any(axis=1)
+        total = self._cache_prof[hit].sum(axis=0) if hit.any() else np.zeros((n_bins, 16), dtype=np.complex64)
+        pending = [(gi, self._group_scatterers(self._groups[gi], np.flatnonzero(near[gi]), frame))
+                   for gi in np.flatnonzero(~hit)]  # groups to recompute: (group, scatterers)
+        step = self._table_shadow_step(poses, frame)
+        # Every recomputed group and the table's update in one pass of the radar core (linear in the
+        # scatterers: the same profiles as one range_profiles call each).
+        parts = [sc for _, sc in pending] + ([step] if step is not None else [])
+        profs = radar.range_profiles_split(parts, self.pose) if parts else []
+        for (gi, _), prof in zip(pending, profs):
+            self._cache_key[gi], self._cache_pose[gi], self._cache_prof[gi] = key[gi], poses, prof
+            self._cache_valid[gi] = True
             total += prof
-        return total + self._table_shadow_profile(radar, poses, frame)
+        if step is not None:
+            self._add_table_step(profs[-1])
+        return total + self._table_prof
 
     def _table_shadow_profile(self, radar: MmWaveRadar, poses: np.ndarray,
                               frame: tuple[np.ndarray, ...]) -> np.ndarray:
-        """(B, 16) profile of the table cells a wall or an item shadows now.
+        """(B, 16) profile of the table cells a wall or an item shadows now (see :meth:`_table_shadow_step`)."""
+        step = self._table_shadow_step(poses, frame)
+        if step is not None:
+            self._add_table_step(radar.range_profiles(step, self.pose, None, noise=False))
+        return self._table_prof
+
+    def _add_table_step(self, prof: np.ndarray) -> None:
+        """Add a :meth:`_table_shadow_step` profile to the complex128 running sum (None: the first read)."""
+        prof = prof.astype(np.complex128)
+        self._table_sum = prof if self._table_sum is None else self._table_sum + prof
+        self._table_prof = self._table_sum.astype(np.complex64)
+
+    def _table_shadow_step(self, poses: np.ndarray, frame: tuple[np.ndarray, ...]) -> Scatterers | None:
+        """Update the shadowed table cells' losses; returns the scatterers whose profile is to be added to
+        the table's shadow profile (``_table_sum``), or None when it is unchanged.
 
         The cells' losses are kept per TILE_M tile: a tile is recomputed only when an occluder that
         overlaps it (at its new or its previous pose) moved by more than POSE_TOL since its losses were
@@ -447,7 +482,8 @@ class RadarSceneModel:
         profile is linear in the cells' gains g = 10^(-L/20) (0 behind an opaque item), so it is updated by
         the cells whose loss changed, with amplitude a (g_new - g_old), and kept in complex128 so the
         updates of a long episode do not drift (tests/sensors/test_scene_physics.py compares it with the
-        full computation after the hand moved).
+        full computation after the hand moved). On the first read of an episode the step is every
+        shadowed cell (``_table_sum`` starts from it).
         """
         rects = frame[4]
         tr = self._tile_rects  # (T, 5)
@@ -455,15 +491,16 @@ class RadarSceneModel:
               & (rects[None, :, 2] <= tr[:, None, 3]) & (tr[:, None, 2] <= rects[None, :, 3])
               & (rects[None, :, 4] < tr[:, None, 4]))  # (T, M): occluder m may shadow tile t
         t = self._table
+        step = None
         if self._table_loss is None:
             self._table_loss = self._losses(t.positions, frame=frame)
             self._table_ref = poses.copy()
-            self._table_sum = radar.range_profiles(self._table_residual(self._table_loss), self.pose, None,
-                                                   noise=False).astype(np.complex128)
+            self._table_sum = None
+            step = self._table_residual(self._table_loss)
         else:
             moved = np.abs(poses - self._table_ref).max(axis=1) > POSE_TOL  # (M,)
             if not moved.any():
-                return self._table_prof
+                return None
             dirty = np.flatnonzero((ov[:, moved] | self._table_ov[:, moved]).any(axis=1))
             cells = np.flatnonzero(np.isin(self._tile_of, dirty))
             if len(cells):
@@ -473,20 +510,22 @@ class RadarSceneModel:
                     c = cells[changed]
                     delta = _gain(new[changed]) - _gain(self._table_loss[c])
                     step = Scatterers(t.positions[c], t.normals[c], t.amplitude[c] * delta, 0.0)
-                    self._table_sum += radar.range_profiles(step, self.pose, None, noise=False)
                     self._table_loss[c] = new[changed]
             self._table_ref[moved] = poses[moved]
         self._table_ov = ov
-        self._table_prof = self._table_sum.astype(np.complex64)
-        return self._table_prof
+        return step
 
-    def _cached(self, key: int, idx: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
-        hit = self._cache.get(key)
-        if hit is None or len(hit[0]) != len(idx) or not np.array_equal(hit[0], idx):
-            return None
-        if np.abs(hit[1] - poses[idx]).max(initial=0.0) > POSE_TOL:
-            return None
-        return hit[2]
+    def _reset_group_cache(self) -> None:
+        """Empty per-group profile cache: for group g, its key (the group and its possible occluders, (M,)
+        bool), their poses when cached (M, 12), its profile (B, 16), and whether it holds one."""
+        n_groups, m = len(self._groups), len(self._geoms)
+        self._member = np.zeros((n_groups, m), dtype=bool)
+        for gi, members in enumerate(self._groups):
+            self._member[gi, members] = True
+        self._cache_valid = np.zeros(n_groups, dtype=bool)
+        self._cache_key = np.zeros((n_groups, m), dtype=bool)
+        self._cache_pose = np.zeros((n_groups, m, 12))
+        self._cache_prof: np.ndarray | None = None  # (G, B, 16), allocated on the first read
 
 
 _CACHE_ATTR = "_radar_scene_model"  # the model is cached on the env's Scene (one per compiled scene)

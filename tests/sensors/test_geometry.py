@@ -102,3 +102,25 @@ def test_axis_parallel_segment_inside_slab():
     for x0, want in ((0.0, True), (0.19, True), (0.21, False)):
         hit = segments_cross_boxes(np.array([x0, 0.0, 0.0]), np.array([[x0, 0.0, 2.0]]), c, np.eye(3)[None], h)
         assert hit[0, 0] == want, x0
+
+
+def test_pair_crossings_equals_segments_cross_boxes():
+    """The radar's pairwise slab test (scene_sensors._pair_crossings) answers exactly as the (N, M) one,
+    on random rotated boxes and points in, on, behind and beside them."""
+    from muse_envs.sensors.scene_sensors import _pair_crossings
+
+    rng = np.random.default_rng(11)
+    m, n = 12, 400
+    centers = rng.uniform(-0.3, 0.3, (m, 3)) + [0.0, 0.0, 1.0]
+    rots = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(m)])
+    rots[:3] = np.eye(3)  # axis-aligned boxes: segments parallel to their slabs
+    halves = rng.uniform(0.01, 0.15, (m, 3))
+    origin = np.array([0.0, 0.0, 0.0])
+    pts = np.concatenate([rng.uniform(-0.5, 0.5, (n, 3)) + [0.0, 0.0, 1.2],
+                          centers + (rots @ (halves * rng.choice([-1, 1], (m, 3)))[..., None])[..., 0],  # corners
+                          np.column_stack([np.zeros(5), np.zeros(5), np.linspace(0.5, 2, 5)])])  # axis rays
+    want = segments_cross_boxes(origin, pts, centers, rots, halves)
+    ip, im = (a.ravel() for a in np.meshgrid(np.arange(len(pts)), np.arange(m), indexing="ij"))
+    got = _pair_crossings(origin, pts, ip, im, centers, rots, halves)
+    np.testing.assert_array_equal(got.reshape(len(pts), m), want)
+    assert want.any() and not want.all()

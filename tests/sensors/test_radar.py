@@ -181,3 +181,21 @@ def test_occupied_box_contrast_20_seeds(item):
 @pytest.mark.parametrize("item", list(CONTRAST_FLOORS))
 def test_occupied_box_contrast_50_seeds(item):
     _check_contrast(item, 50, CONTRAST_FLOORS[item][1])
+
+
+def test_range_profiles_split_equals_one_call_per_part():
+    """range_profiles_split (one pass over several scatterer sets) gives each set's own clean profile,
+    including sets that lose scatterers to culling or an opaque loss and an empty set."""
+    rng = np.random.default_rng(5)
+    parts = []
+    for n in (40, 0, 7, 120):
+        local = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-0.2, 0.2, n), rng.uniform(0.35, 1.1, n)])
+        nrm = rng.normal(size=(n, 3))
+        loss = np.where(rng.random(n) < 0.1, np.inf, rng.uniform(0, 6, n))
+        amp = rng.normal(size=n) * np.exp(2j * np.pi * rng.random(n))
+        parts.append(_points(local, nrm / np.linalg.norm(nrm, axis=1, keepdims=True), amp, loss))
+    got = RADAR.range_profiles_split(parts, POSE)
+    for sc, prof in zip(parts, got):
+        want = RADAR.range_profiles(sc, POSE, None, noise=False)
+        assert prof.shape == want.shape and prof.dtype == np.complex64
+        assert np.abs(prof - want).max() <= 1e-5 * max(np.abs(want).max(), 1e-12)
