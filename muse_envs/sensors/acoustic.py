@@ -200,6 +200,21 @@ class MicrophoneArray:
         self.band_weights = w / w.mean()  # (F,), mean 1: a flat spectrum reads its band SPL
         self._band_weights32 = self.band_weights.astype(np.float32)
         self._beamformers: dict[tuple, PixelBeamformer] = {}  # per (grid, pixel subset), see heatmap_db
+        self._elements: tuple[SensorPose, np.ndarray] | None = None  # the last pose and its mic positions
+        self._pressure_cache: dict[tuple, np.ndarray] = {}  # see _covered_pressure
+
+    def _covered_pressure(self, ringtone: Ringtone, layers: int) -> np.ndarray:
+        """(F,) Pa at 1 m per bin of ``ringtone`` under ``layers`` fabric layers (bin pressure x insertion
+        loss; depends on nothing that changes during an episode, so kept per ringtone and layer count)."""
+        key = (ringtone.fundamental_hz, ringtone.harmonics, ringtone.level_db_spl_1m, layers)
+        hit = self._pressure_cache.get(key)
+        if hit is None:
+            hit = (ringtone.bin_pressure_1m(self.band_hz, self.config.bin_width_hz)
+                   * 10 ** (-insertion_loss_db(self.band_hz, layers) / 20))
+            if len(self._pressure_cache) > 256:
+                self._pressure_cache.clear()
+            self._pressure_cache[key] = hit
+        return hit
 
     def element_positions(self, pose: SensorPose) -> np.ndarray:
         """(K, 3) world positions of the microphones (the array plane is the sensor's right-up plane)."""
@@ -215,12 +230,13 @@ class MicrophoneArray:
         of power ``config.self_noise_bin_pa2`` per element and bin.
         """
         c = self.config
-        elements = self.element_positions(pose)  # (K, 3) m
+        if self._elements is None or self._elements[0] is not pose:  # a pose is immutable: keep its mics
+            self._elements = (pose, self.element_positions(pose))
+        elements = self._elements[1]  # (K, 3) m
         z = np.zeros((len(self.band_hz), len(elements)), dtype=np.complex128)
         for src in sources:
             r = np.linalg.norm(elements - src.position, axis=1)  # (K,) m
-            gain = (src.ringtone.bin_pressure_1m(self.band_hz, c.bin_width_hz)
-                    * 10 ** (-insertion_loss_db(self.band_hz, src.covering_layers) / 20)
+            gain = (self._covered_pressure(src.ringtone, src.covering_layers)
                     * np.sqrt(src.ringtone.on_fraction(t, c.window_s)))  # (F,) Pa at 1 m
             phase0 = np.exp(2j * np.pi * rng.random(len(self.band_hz)))  # (F,)
             z += (gain * phase0)[:, None] * np.exp(-1j * np.outer(self.wavenumbers, r)) / r

@@ -152,20 +152,30 @@ def acoustic_sources(env) -> list[AcousticSource]:
 
 
 # ---------------------------------------------------------------------------------------- radar
+def _box_table(origin: np.ndarray, centres: np.ndarray, rots: np.ndarray, halves: np.ndarray,
+               inset_m: float = 1e-4) -> np.ndarray:
+    """(M, 30) per box, what :func:`_pair_crossings` needs of it: rotation (9), centre (3), the origin in
+    its frame (3), the two slab offsets (3 + 3), the lo fill of a ray parallel to a slab (3; hi's is its
+    negative) and the on-or-in bound (3)."""
+    o_box = np.einsum("mi,mij->mj", origin[None, :] - centres, rots)  # (M, 3) origin in each box frame
+    h = np.maximum(halves - inset_m, 0.0)
+    fill = np.where(np.abs(o_box) > h, np.inf, -np.inf)
+    return np.concatenate([rots.reshape(-1, 9), centres, o_box, -h - o_box, h - o_box, fill, halves + inset_m],
+                          axis=1)
+
+
 def _pair_crossings(origin: np.ndarray, points: np.ndarray, ip: np.ndarray, im: np.ndarray, centres: np.ndarray,
-                    rots: np.ndarray, halves: np.ndarray, inset_m: float = 1e-4) -> np.ndarray:
+                    rots: np.ndarray, halves: np.ndarray, inset_m: float = 1e-4,
+                    table: np.ndarray | None = None) -> np.ndarray:
     """(P,) bool: does the segment origin -> points[ip[k]] cross box im[k]? Pairwise form of
     ``geometry.segments_cross_boxes`` (same slab test, same inset, a point on or in its box not counted),
     for the candidate (point, box) pairs left after the angular pruning in ``RadarSceneModel._losses``.
 
-    What depends on the box only (its rotation and centre, the origin in its frame, the slab offsets and
-    the parallel-ray fills) is one (M, 30) table gathered once for all pairs, and the reductions over the
-    three slabs are elementwise (numpy's axis-1 reductions over 3 columns cost more than the whole test)."""
-    o_box = np.einsum("mi,mij->mj", origin[None, :] - centres, rots)  # (M, 3) origin in each box frame
-    h = np.maximum(halves - inset_m, 0.0)
-    fill = np.where(np.abs(o_box) > h, np.inf, -np.inf)  # lo of a ray parallel to a slab (hi: -fill)
-    table = np.concatenate([rots.reshape(-1, 9), centres, o_box, -h - o_box, h - o_box, fill,
-                            halves + inset_m], axis=1)  # (M, 30)
+    What depends on the box only is one :func:`_box_table` (``table``: this origin's and inset's, if the
+    caller keeps it), gathered once for all pairs, and the reductions over the three slabs are
+    elementwise (numpy's axis-1 reductions over 3 columns cost more than the whole test)."""
+    if table is None:
+        table = _box_table(origin, centres, rots, halves, inset_m)
     tb = np.take(table, im, axis=0)  # (P, 30)
     dp = np.take(points, ip, axis=0) - tb[:, 9:12]
     q_l = dp[:, 0:1] * tb[:, 0:3] + dp[:, 1:2] * tb[:, 3:6] + dp[:, 2:3] * tb[:, 6:9]  # (P, 3) box frame
@@ -252,7 +262,7 @@ class RadarSceneModel:
                                       tp[self._tile_of == t, 2].max()] for t in range(n_tiles)])
         self._table_loss: np.ndarray | None = None
         self._groups: list[np.ndarray] = []
-        self._stacks: dict[tuple, tuple] = {}  # stacked geom-frame samples per member set
+        self._stacks: dict[bytes, tuple] = {}  # stacked geom-frame samples per member set
         self._geoms: np.ndarray = np.zeros(0, dtype=int)
         self._reset_group_cache()
         self._episode = None  # the episode whose geoms are selected (radar_model re-selects on a new one)
@@ -307,7 +317,7 @@ class RadarSceneModel:
         self._reset_group_cache()
         for g in self._geoms:
             self._geom_samples(int(g))
-        self._stacks: dict[tuple, tuple] = {}
+        self._stacks: dict[bytes, tuple] = {}
         self._table_loss, self._table_ref, self._table_ov, self._table_prof = None, None, None, None
         self._table_sum: np.ndarray | None = None
 
@@ -329,21 +339,23 @@ class RadarSceneModel:
         return np.stack([cu.min(1), cu.max(1), cv.min(1), cv.max(1), cs[..., 2].min(1), cs[..., 2].max(1)], 1)
 
     def _frame(self) -> tuple[np.ndarray, ...]:
-        """The occluders now: :meth:`_occluders` plus their angular rectangles (M, 6), computed once per read."""
+        """The occluders now: :meth:`_occluders` plus their angular rectangles (M, 6) and their slab-test
+        table (M, 30, :func:`_box_table`), computed once per read."""
         centres, rots, halves, one_way = self._occluders()
-        return centres, rots, halves, one_way, self._angular_rects(centres, rots, halves)
+        return (centres, rots, halves, one_way, self._angular_rects(centres, rots, halves),
+                _box_table(self.pose.origin, centres, rots, halves))
 
     def _losses(self, points: np.ndarray, occluders: np.ndarray | None = None,
                 frame: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
         """(N,) two-way loss (dB) for world points, against all geoms or the given subset (indices into
         the selected geoms). Pruned by each occluder's angular rectangle and depth before the exact test.
         ``frame``: this read's :meth:`_frame` (computed here when not given)."""
-        centres, rots, halves, one_way, r = frame if frame is not None else self._frame()
+        _, _, _, one_way, r, table = frame if frame is not None else self._frame()
         if occluders is not None:
-            centres, rots, halves, one_way, r = (a[occluders] for a in (centres, rots, halves, one_way, r))
+            one_way, r, table = one_way[occluders], r[occluders], table[occluders]
         n = len(points)
         loss = np.zeros(n)
-        if n == 0 or len(centres) == 0:
+        if n == 0 or len(table) == 0:
             return loss
         pose = self.pose
         p = pose.to_sensor(points)  # (N, 3)
@@ -353,15 +365,15 @@ class RadarSceneModel:
                 & (pv[:, None] <= r[:, 3]) & (p[:, 2:3] > r[:, 4]))  # (N, M) may cross
         ip, im = np.nonzero(cand)
         if len(ip):
-            hit = _pair_crossings(pose.origin, points, ip, im, centres, rots, halves)
-            np.add.at(loss, ip[hit], 2 * one_way[im[hit]])
+            hit = _pair_crossings(pose.origin, points, ip, im, None, None, None, table=table)
+            loss = np.bincount(ip[hit], weights=2 * one_way[im[hit]], minlength=n).astype(np.float64)
         return loss
 
     # -- scatterers -------------------------------------------------------------------------------
     def _stacked_samples(self, members: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Geom-frame samples of the selected geoms ``members``, stacked: points (n, 3), normals (n, 3),
         amplitude (n,) and the row of each point's geom in ``members`` (n,). Built once per member set."""
-        key = tuple(int(k) for k in members)
+        key = np.asarray(members, dtype=np.int64).tobytes()
         hit = self._stacks.get(key)
         if hit is None:
             parts = [self._samples[int(self._geoms[k])] for k in members]
@@ -428,7 +440,7 @@ class RadarSceneModel:
         self.residual_scatterers(), pose, None, noise=False)`` up to that tolerance.
         """
         frame = self._frame()
-        centres, rots, _, _, rects = frame  # rects (M, 6)
+        centres, rots, rects = frame[0], frame[1], frame[4]  # rects (M, 6)
         poses = np.concatenate([centres, rots.reshape(-1, 9)], axis=1)  # (M, 12)
         n_bins = len(radar.range_bins)
         if self._cache_prof is None or self._cache_prof.shape[1] != n_bins:

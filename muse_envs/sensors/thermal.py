@@ -472,7 +472,8 @@ class _SegmentationRenderer:
             return None  # planes (rbound 0 = infinite)
         c, c1 = self._scene.camera[0], self._scene.camera[1]
         fwd, up = np.asarray(c.forward, dtype=np.float64), np.asarray(c.up, dtype=np.float64)
-        right = np.cross(fwd, up)
+        right = np.array([fwd[1] * up[2] - fwd[2] * up[1], fwd[2] * up[0] - fwd[0] * up[2],
+                          fwd[0] * up[1] - fwd[1] * up[0]])  # fwd x up (np.cross costs ~0.1 ms here)
         # The two eye cameras sit +-ipd/2 either side; a mono frame is drawn from their mean position.
         eye = (np.asarray(c.pos, dtype=np.float64) + np.asarray(c1.pos, dtype=np.float64)) / 2
         centres = np.concatenate([new[:, :3], old[:, :3]]) - eye
@@ -599,7 +600,7 @@ class ThermalCamera:
         seen = self.apparent_radiance(temp, emis, room_c)  # (ngeom,) in-band radiance at the camera
         reading = self.radiance_to_reading(seen, room_c)  # (ngeom,) deg C the camera infers per surface
         skip = self.background_geoms
-        if len(skip) and not np.allclose(reading[skip], room_c, rtol=0.0, atol=1e-6):
+        if len(skip) and not np.abs(reading[skip] - room_c).max() <= 1e-6:
             skip = self._none  # a background geom reads warmer or cooler than the room: render it
         ids = self._seg.geom_ids(data, skip)
         # Per pixel value: 0 = no geom (room background: walls and floor at room temperature read room),

@@ -66,6 +66,7 @@ class SensorTools:
         self._thermal_model = thermal_mod.ThermalModel(env.scene, self._thermal_config)
         self._emissivity = thermal_mod.geom_emissivities(env.scene)  # (ngeom,)
         self._mic: MicrophoneArray | None = None
+        self._mic_pose = None
         self._radar: MmWaveRadar | None = None
         self._radar_scene: RadarSceneModel | None = None
         self._radar_bg: np.ndarray | None = None
@@ -192,7 +193,9 @@ class SensorTools:
         if self._mic is None:
             self._mic = MicrophoneArray(self._mic_config)
         pixels = None if full else self._source_pixels("acoustic")
-        return self._mic.read(acoustic_sources(self.env), mic_pose(), self._time_s, self._rngs["acoustic"],
+        if self._mic_pose is None:
+            self._mic_pose = mic_pose()  # fixed on the rig
+        return self._mic.read(acoustic_sources(self.env), self._mic_pose, self._time_s, self._rngs["acoustic"],
                               pixels=pixels)
 
     def _radar_parts(self) -> tuple[MmWaveRadar, RadarSceneModel]:
