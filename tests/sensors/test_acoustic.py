@@ -125,3 +125,21 @@ def test_covered_ringing_candidate_is_the_loudest():
     assert np.mean(margins > 0) >= 0.95
     # The lobe is wide: the margin is small (spec: ~0.7 dB at 18 cm over 1-4 kHz); measured ~0.6 dB.
     assert 0.2 < np.median(margins) < 3.0
+
+
+def test_measure_caches_follow_the_pose_the_ringtone_and_the_covering():
+    """MicrophoneArray keeps its mic positions per pose and each ringtone's covered bin pressures: a new
+    pose, another level or another layer count must give what a fresh array gives."""
+    from muse_envs.sensors.beamforming import SensorPose
+
+    pose = boresight_pose()
+    moved = SensorPose(pose.origin + [0.05, 0.0, 0.0], pose.rotation)
+    src = [0.1, 0.05, 0.6]
+    cached = MicrophoneArray()
+    cases = [(pose, Ringtone(), 0), (pose, Ringtone(), 2), (pose, Ringtone(level_db_spl_1m=70.0), 2),
+             (moved, Ringtone(level_db_spl_1m=70.0), 2), (pose, Ringtone(), 0)]
+    for p, tone, layers in cases:
+        sources = [AcousticSource(pose.to_world(np.array([src]))[0], ringtone=tone, covering_layers=layers)]
+        got = cached.measure(sources, p, 0.5, np.random.default_rng(3))
+        want = MicrophoneArray().measure(sources, p, 0.5, np.random.default_rng(3))
+        np.testing.assert_array_equal(got, want)
