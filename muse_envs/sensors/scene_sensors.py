@@ -332,11 +332,13 @@ class RadarSceneModel:
         """(M, 6) per box: u_min, u_max, v_min, v_max (tangent-plane coordinates x/z, y/z in the radar
         frame) and nearest / farthest depth of its 8 corners."""
         pose = self.pose
-        corners = centres[:, None, :] + np.einsum("mij,mcj->mci", rots, _SIGNS[None, :, :] * halves[:, None, :])
+        corners = centres[:, None, :] + (_SIGNS[None, :, :] * halves[:, None, :]) @ rots.transpose(0, 2, 1)
         cs = (corners - pose.origin) @ pose.rotation  # (M, 8, 3)
-        zc = np.maximum(cs[..., 2], 1e-6)
+        z = cs[..., 2]
+        zc = np.maximum(z, 1e-6)
         cu, cv = cs[..., 0] / zc, cs[..., 1] / zc
-        return np.stack([cu.min(1), cu.max(1), cv.min(1), cv.max(1), cs[..., 2].min(1), cs[..., 2].max(1)], 1)
+        lo = np.stack([cu, -cu, cv, -cv, z, -z]).min(axis=2)  # (6, M): one reduction for all six bounds
+        return np.stack([lo[0], -lo[1], lo[2], -lo[3], lo[4], -lo[5]], axis=1)
 
     def _frame(self) -> tuple[np.ndarray, ...]:
         """The occluders now: :meth:`_occluders` plus their angular rectangles (M, 6) and their slab-test
