@@ -42,9 +42,8 @@ def echo_levels_db() -> dict[str, float]:
     hand = set(u.hand.geom_ids.tolist())
     groups = {"hand": [g for g in hand if m.geom_contype[g] or m.geom_conaffinity[g]]}
     for inst in ("can_h0", "tape_h0", "shovel_h0", "box_0"):
-        b = u.scene.instance_body[inst]
-        groups[inst] = [g for g in range(m.ngeom) if b in (m.geom_bodyid[g], m.body_parentid[m.geom_bodyid[g]])
-                        and m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH and (u._contype0[g] or u._conaff0[g])]
+        groups[inst] = [g for g in u.scene.instance_geoms[inst]
+                        if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH and (u._contype0[g] or u._conaff0[g])]
     out = {}
     for name, geoms in groups.items():
         power = 0.0

@@ -125,23 +125,26 @@ class ScriptedExpert:
         self._plan_done = False
 
     # --- forward kinematics helpers (privileged, on a private MjData) --------------------------------
-    def _offset(self, rot: np.ndarray, fingers: np.ndarray, sites: list[str]) -> np.ndarray:
-        """World vector from the wrist joint origin to the mean of ``sites`` for a wrist rotation/shape."""
+    def _pose_hand(self, rot: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+        """Kinematics of the hand alone at a wrist rotation/shape on the private MjData; the wrist's position."""
         env, d = self.env, self._fk
         d.qpos[:] = 0
         d.qpos[env.hand.qpos_adr[3:6]] = rot
         d.qpos[env.hand.qpos_adr[6:]] = fingers
         mujoco.mj_kinematics(env.model, d)
-        w = d.xpos[env.model.body("xhand/wrist").id]
-        pts = [d.site_xpos[env.model.site("xhand/" + s).id] for s in sites]
+        return d.xpos[env.model.body("xhand/wrist").id]
+
+    def _offset(self, rot: np.ndarray, fingers: np.ndarray, sites: list[str]) -> np.ndarray:
+        """World vector from the wrist joint origin to the mean of ``sites`` for a wrist rotation/shape."""
+        w = self._pose_hand(rot, fingers)
+        pts = [self._fk.site_xpos[self.env.model.site("xhand/" + s).id] for s in sites]
         return np.mean(pts, axis=0) - w
 
     def _hand_bottom(self, rot: np.ndarray, fingers: np.ndarray) -> float:
         """Height of the hand's lowest point below the wrist joint origin (m, > 0) for a rotation and shape,
         from the exact extents of its geoms (a steep hand reaches 24 cm below the wrist, a flat one 13 cm)."""
         env, d, m = self.env, self._fk, self.env.model
-        self._offset(rot, fingers, ["thumb_tip"])  # runs the kinematics
-        w = d.xpos[m.body("xhand/wrist").id][2]
+        w = self._pose_hand(rot, fingers)[2]
         low = np.inf
         for g in env.hand.geom_ids:
             R, sz, t, z = d.geom_xmat[g].reshape(3, 3), m.geom_size[g], m.geom_type[g], d.geom_xpos[g][2]
@@ -262,7 +265,7 @@ class ScriptedExpert:
         env = self.env
         spec = env.scene.slots[inst]
         hint = spec.grasp
-        p, yaw_obj = self._body_pose(inst)
+        p = self._body_pose(inst)[0]
         centre = self._grasp_centre(inst, along)
         low = hint.height < 0.05
         fwd = np.array([-np.sin(hand_yaw), np.cos(hand_yaw), 0.0])  # squeeze direction, thumb -> fingers
@@ -304,7 +307,7 @@ class ScriptedExpert:
             # FLOOR_CLEAR above the box floor (the thumb then meets the item higher up its side).
             floor_z = p[2] + FLOOR_CLEAR + self._hand_bottom(rot, open_shape) - WRIST_BASE[2]
             w_grasp[2] = max(w_grasp[2], floor_z)
-        # Low items in a box are pinched at full closure: the steep hand holds them by the fingertips only.
+        # Low items in a box close all the way to their squeeze shape (``closed`` above).
         frac = 1.0 if (low and in_box) else hint.close
         close = open_shape + frac * (closed - open_shape)
         base = w_grasp[:3] + np.asarray(WRIST_BASE)
@@ -339,12 +342,10 @@ class ScriptedExpert:
         c, s = np.cos(yaw_obj), np.sin(yaw_obj)
         return p + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], 0.0])
 
-    def _grasp_cost(self, g: dict, inst: str, box: str) -> float:
+    def _grasp_cost(self, g: dict, inst: str, floor: set[int], item: set[int]) -> float:
         """Penetration of the open hand into the box walls or the item along the final descent, and of the
-        hand, open and closed at the grasp pose, into the walls (the pose itself keeps it off the floor)."""
-        m = self.env.model
-        floor = {m.geom("table").id, m.geom(f"{box}_bottom").id}
-        item = {int(i) for i in np.flatnonzero(np.isin(m.geom_bodyid, self._item_bodies(inst)))}
+        hand, open and closed at the grasp pose, into the walls (the pose itself keeps it off the floor).
+        ``floor``: the table and box floor geoms; ``item``: the item's geoms."""
         # On the way down from the crossing height (an open lid stands up to 33 cm high behind its box) the
         # open hand touches nothing; at the bottom it may touch the item.
         top = self._above_z(g, inst) - g["w_grasp"][2]
@@ -359,16 +360,11 @@ class ScriptedExpert:
         """Wrist z of the waypoint above a grasp: 12 cm over it, and high enough to cross the table."""
         return max(g["w_grasp"][2] + 0.12, SAFE_Z - WRIST_BASE[2], self._transit_z(g["rot"], g["open"], inst))
 
-    def _item_bodies(self, inst: str) -> np.ndarray:
-        m = self.env.model
-        root = self.env.scene.instance_body[inst]
-        return np.array([b for b in range(m.nbody) if b == root or m.body_parentid[b] == root])
-
     def _plan_pick_place(self, inst: str) -> list[Waypoint]:
         env = self.env
         spec = env.scene.slots[inst]
         hint = spec.grasp
-        p, yaw_obj = self._body_pose(inst)
+        yaw_obj = self._body_pose(inst)[1]
         centre = self._grasp_centre(inst)
         box = next((b for b, items in env.episode.hidden.box_contents.items() if inst in items), None)
         low = hint.height < 0.05
@@ -395,6 +391,9 @@ class ScriptedExpert:
             pitches = IN_BOX_PITCHES if low else (0.0,)
             # Elongated items may be pinched anywhere along their handle (the trowel's is 9 cm long).
             alongs = IN_BOX_ALONG if spec.name not in ROUND else (0.0,)
+            m = env.model
+            floor = {m.geom("table").id, m.geom(f"{box}_bottom").id}
+            item = set(env.scene.instance_geoms[inst].tolist())
             best, best_cost = None, np.inf
             for pt in pitches:
                 for al in alongs:
@@ -402,7 +401,7 @@ class ScriptedExpert:
                         g = self._grasp(inst, _wrap(yw), pt, True, al)
                         if low and g["tip_height"] > PINCH_TIP_MAX * spec.size[2]:
                             continue  # a tip would ride over the item's top instead of pressing its side
-                        cost = self._grasp_cost(g, inst, box)
+                        cost = self._grasp_cost(g, inst, floor, item)
                         if cost < best_cost - 1e-4:
                             best, best_cost = g, cost
                 if best_cost < 1e-4:
