@@ -4,7 +4,9 @@ physics-only rate of the same model, measured side by side in one run.
     python -m benchmarks.perf [--steps 300] [--ids ...]
 
 "physics" = the same control step (20 substeps of mj_step, random actions) without rendering or
-observation assembly; "env" = the full env.step() with its RGB observation. Mesa's llvmpipe is pinned to
+observation assembly; "env" = the full env.step() with its RGB observation. "render ms" is the env's RGB
+frame alone (a buffer of the frame's size, ``muse_envs.rendering``), alternated frame by frame with a
+renderer on the model's default 640 x 480 buffer ("640x480-buffer ms"), which must draw the same pixels. Mesa's llvmpipe is pinned to
 one thread (LP_NUM_THREADS=1) so the figures are one-core figures.
 
 ``--sensors`` adds, per ID: ms per ``tools.read`` of each sensor at its default resolution (a fresh render
@@ -61,13 +63,26 @@ def measure(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
         u.hand.set_ctrl(u.data, u.wrist_target, u.hand.finger_targets(a[6:]))
         mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
     phys_rate = steps / (time.perf_counter() - t0)
-    # render only
-    t0 = time.perf_counter()
+    # render only: the env's frame-sized buffer (muse_envs.rendering) alternated with a renderer on the
+    # model's default 640 x 480 offscreen buffer, which must give the same pixels
+    u.render_rgb()
+    h, w = u.cfg.image_size
+    default = mujoco.Renderer(u.model, h, w)
+    sized_s = default_s = 0.0
     for _ in range(steps):
-        u.render_rgb()
-    render_ms = (time.perf_counter() - t0) / steps * 1e3
+        t0 = time.perf_counter()
+        img = u.render_rgb()
+        t1 = time.perf_counter()
+        default.update_scene(u.data, "head_rgb")
+        ref = default.render()
+        default_s += time.perf_counter() - t1
+        sized_s += t1 - t0
+    if not np.array_equal(img, ref):
+        raise AssertionError(f"{env_id}: the frame-sized buffer renders a different image")
+    default.close()
     env.close()
-    return {"env_steps_per_s": env_rate, "physics_steps_per_s": phys_rate, "render_ms": render_ms}
+    return {"env_steps_per_s": env_rate, "physics_steps_per_s": phys_rate, "render_ms": sized_s / steps * 1e3,
+            "render_default_ms": default_s / steps * 1e3}
 
 
 SENSORS = ("thermal", "acoustic", "mmwave")
@@ -111,10 +126,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--sensors", action="store_true", help="also time the sensor reads and all-sensor env steps")
     a = p.parse_args(argv)
     rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="perf")]
-    print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'ratio':>6s} {'render ms':>10s}")
+    print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'ratio':>6s} {'render ms':>10s} "
+          f"{'640x480-buffer ms':>18s}")
     for env_id, r in rows:
         print(f"{env_id:34s} {r['env_steps_per_s']:12.0f} {r['physics_steps_per_s']:16.0f} "
-              f"{r['env_steps_per_s'] / r['physics_steps_per_s']:6.2f} {r['render_ms']:10.2f}")
+              f"{r['env_steps_per_s'] / r['physics_steps_per_s']:6.2f} {r['render_ms']:10.2f} "
+              f"{r['render_default_ms']:18.2f}")
 
     if a.sensors:
         srows = [(i, measure_sensors(i, a.steps)) for i in tqdm(a.ids, desc="sensors")]

@@ -55,6 +55,7 @@ import numpy as np
 from gymnasium import spaces
 
 from muse_envs.objects import COLOURS
+from muse_envs.rendering import sized_renderer
 from muse_envs.robot.hand import ACTION_DIM, HOME_WRIST, PROPRIO_DIM, Hand
 from muse_envs.scene.builder import BASKET_HEIGHT, BASKET_INNER_HALF, SceneConfig, build_scene
 from muse_envs.tasks.base import LIFT_COMMIT_DZ, Episode, Scorer, Task
@@ -299,7 +300,7 @@ class MuseEnv(gym.Env):
         """The head camera frame at the observation size, (H, W, 3) uint8."""
         if self._renderer is None:
             H, W = self.cfg.image_size
-            self._renderer = mujoco.Renderer(self.model, H, W)
+            self._renderer = sized_renderer(self.model, H, W)
         self._renderer.update_scene(self.data, camera)
         return self._renderer.render()
 

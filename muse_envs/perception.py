@@ -27,6 +27,7 @@ import numpy as np
 from scipy import ndimage
 
 from muse_envs.objects import CATALOG, COLOURS
+from muse_envs.rendering import sized_renderer
 
 # Words that describe what only a non-RGB sensor reveals, articles and fillers: a segmenter ignores them.
 SENSING_WORDS = frozenset("""
@@ -227,7 +228,7 @@ class SimSegmenter:
             return self._cache_ids
         if self._renderer is None:
             h, w = env.cfg.image_size
-            self._renderer = mujoco.Renderer(env.model, h, w)
+            self._renderer = sized_renderer(env.model, h, w)
             self._renderer.enable_segmentation_rendering()
         self._renderer.update_scene(env.data, self.camera)
         seg = self._renderer.render()  # (H, W, 2) int32: object id, object type

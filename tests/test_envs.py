@@ -114,6 +114,28 @@ def test_image_size_is_configurable():
     env.close()
 
 
+def test_frame_sized_buffer_draws_the_same_frame():
+    """The RGB observation comes from an offscreen buffer of the frame's own size (muse_envs.rendering,
+    faster on llvmpipe); it must be the frame a renderer on the model's 640 x 480 buffer draws, and the
+    model's offscreen size must be left as it was. Also beyond 640 x 480, which that buffer cannot hold."""
+    env = gym.make("MuseEnvs/AcousticSearch-v0", image_size=(96, 80))
+    u = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    u.step(np.full(18, 0.3, dtype=np.float32))
+    vis = u.model.vis.global_
+    assert (vis.offwidth, vis.offheight) == (640, 480)
+    ref = mujoco.Renderer(u.model, 96, 80)
+    ref.update_scene(u.data, "head_rgb")
+    frame = u.render_rgb()
+    assert frame.std() > 5  # a real scene, not a blank frame
+    np.testing.assert_array_equal(frame, ref.render())
+    ref.close()
+    env.close()
+    big = gym.make("MuseEnvs/PickPlace-v0", image_size=(720, 960))
+    assert big.reset(seed=0)[0]["rgb"].shape == (720, 960, 3)
+    big.close()
+
+
 def test_random_actions_stay_stable(env_cache):
     """1,000 random-action steps: no MuJoCo warnings (instability, NaN, contact overflow), finite state."""
     env = env_cache("MuseEnvs/AcousticSearch-v0")

@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 from scipy.special import ndtri
 
+from muse_envs.rendering import offscreen_size
 from muse_envs.sensors.beamforming import SensorGrid
 from muse_envs.sensors.materials import material
 
@@ -343,15 +344,9 @@ class _SegmentationRenderer:
         self._model = model
         self._gl = gl_context.GLContext(self.width, self.height)
         self._gl.make_current()
-        # The offscreen framebuffer takes the model's offwidth/offheight when the context is made; a
-        # buffer of exactly the frame size renders faster than the scene's 640 x 480 one. Restored at once.
-        vis = model.vis.global_
-        saved = (vis.offwidth, vis.offheight)
-        vis.offwidth, vis.offheight = self.width, self.height
-        try:
+        # A buffer of exactly the frame size renders faster than the scene's 640 x 480 one (rendering.py).
+        with offscreen_size(model, self.width, self.height):
             self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
-        finally:
-            vis.offwidth, vis.offheight = saved
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
