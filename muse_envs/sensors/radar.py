@@ -25,8 +25,10 @@ channels) and t = T/2 + u, X = sum_p K_p(B taubar_s - m) C_p[s, k] with
 i.e. the exact carrier phase per channel and a Taylor series in the tiny per-channel change of beat
 frequency (|B D| <= 0.25 of a range bin at table range, so |2 pi B D u / T| <= 0.8 rad). Against brute-force
 synthesis of every sample (tests/sensors/test_radar.py) the relative error is 2.7 % with the 0th term only,
-0.39 % with terms 0-1 and 0.38 % with 0-2 (the rest is float32 and the kernel table), so we keep 0-1. The
-cost is two (bins x S) @ (S x 16) matrix products instead of S x 16 x N samples.
+0.39 % with terms 0-1 and 0.38 % with 0-2, so we keep 0-1. What remains is the kernel table's nearest sample
+(a phase error uniform in +-pi / 512 rad is 0.35 % rms); the terms are computed in float64. The cost is one
+pass over the scatterers (``kernels.echo_terms``) and two (bins x S) @ (S x 16) matrix products instead of
+S x 16 x N samples.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import numpy as np
 
 from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers, power_to_db
 from muse_envs.sensors.geometry import segments_cross_boxes
+from muse_envs.sensors.kernels import echo_terms
 
 C_M_S = 299_792_458.0  # speed of light, m/s
 
@@ -46,7 +49,7 @@ C_M_S = 299_792_458.0  # speed of light, m/s
 # = 1) the lit half of a metal cylinder sums to exactly its projected area, so a metal surface of this
 # projected area has total echo power 1: the spec's "metal can = 0 dB" reference.
 REF_AREA_M2 = 0.066 * 0.122
-TAYLOR_ORDER = 1  # beat-frequency Taylor terms 0..1 (see the module docstring)
+TAYLOR_ORDER = 1  # beat-frequency Taylor terms 0..1 (see the module docstring; kernels.echo_terms computes these two)
 KERNEL_OVERSAMPLE = 256  # range-kernel table samples per bin: nearest-sample phase error <= pi/512 rad
 
 
@@ -249,8 +252,8 @@ class MmWaveRadar:
         self._kernels = np.tile(self._kernel_tables(), (1, 2))  # (P+1, 2 N Q) complex64
         self._bin_offsets = (self._n_table - self.range_bins * KERNEL_OVERSAMPLE).astype(np.int32)  # (B,)
         self._noise_chol = self._noise_factor()  # (B, B) complex64
-        self._antennas = np.concatenate([self.tx_positions, self.rx_positions]).astype(np.float32)  # (8, 3)
-        self._k_c = np.float32(2 * np.pi * c.centre_hz / C_M_S)  # carrier wavenumber, rad / m
+        self._antennas = np.concatenate([self.tx_positions, self.rx_positions])  # (8, 3) float64, TX then RX
+        self._k_c = 2 * np.pi * c.centre_hz / C_M_S  # carrier wavenumber, rad / m
 
     def _noise_factor(self) -> np.ndarray:
         """L with L L^H = covariance of the gated bins' thermal noise, for unit-variance complex draws.
@@ -273,62 +276,22 @@ class MmWaveRadar:
         seqs = np.stack([self._window * u ** p for p in range(TAYLOR_ORDER + 1)])  # (P+1, N)
         return np.fft.fft(seqs, n=n_s * KERNEL_OVERSAMPLE, axis=1).astype(np.complex64)
 
-    def _lit(self, scatterers: Scatterers, pose: SensorPose, with_keep: bool = False) -> tuple[np.ndarray, ...]:
-        """Sensor-frame coordinates (3, S) float32 and complex amplitude gains (S,) of the lit scatterers
-        (and, ``with_keep``, the (N,) mask of which scatterers are lit)."""
-        p = (pose.rotation.T @ (scatterers.positions - pose.origin).T).astype(np.float32)  # (3, N) m
-        nrm = (pose.rotation.T @ scatterers.normals.T).astype(np.float32)  # (3, N) normals, sensor frame
-        dist = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-        cos_inc = -(nrm[0] * p[0] + nrm[1] * p[1] + nrm[2] * p[2]) / np.maximum(dist, 1e-9)  # > 0: faces us
-        omni = (nrm[0] == 0) & (nrm[1] == 0) & (nrm[2] == 0)
-        keep = (omni | (cos_inc > 0)) & np.isfinite(scatterers.two_way_loss_db) & (p[2] > 0)
-        cos_k = np.where(omni[keep], np.float32(1.0), cos_inc[keep])
-        power = self.config.obliquity_power
-        obliq = np.sqrt(cos_k) if power == 1.0 else cos_k ** np.float32(power / 2)
-        loss = 10 ** (-scatterers.two_way_loss_db[keep] / 20)
-        lit = p[:, keep], (scatterers.amplitude[keep] * (obliq * loss)).astype(np.complex64)
-        return (*lit, keep) if with_keep else lit
+    def _echo_terms(self, scatterers: Scatterers, pose: SensorPose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(keep (N,), kern (2, B, S), coef (2, S, 16)) of ``kernels.echo_terms``: which scatterers are lit,
+        and for the S lit ones the range-kernel samples and channel coefficients of Taylor orders 0 and 1,
+        so the clean profile is (kern[0] @ coef[0] + kern[1] @ coef[1]) / window sum.
 
-    @staticmethod
-    def _distances(p: np.ndarray, antennas: np.ndarray) -> np.ndarray:
-        """(A, S) float32 distances from sensor-frame points (3, S) to antennas (A, 3) in the z = 0 plane."""
-        ant = antennas.astype(np.float32)
-        dx, dy = p[0][None, :] - ant[:, 0:1], p[1][None, :] - ant[:, 1:2]
-        return np.sqrt(dx * dx + dy * dy + (p[2] * p[2])[None, :])
-
-    @staticmethod
-    def _phasor(phase: np.ndarray) -> np.ndarray:
-        """exp(j phase) as complex64 from float32 cos/sin (float32 keeps ~1e-4 rad at 1000 rad phases)."""
-        ph = np.asarray(phase, dtype=np.float32)
-        out = np.empty(ph.shape, dtype=np.complex64)
-        out.real, out.imag = np.cos(ph), np.sin(ph)
-        return out
-
-    def _terms(self, p: np.ndarray, gain: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(kernel (B, S) complex64, coefficient (16, S) complex64) of each Taylor order for lit scatterers
-        ``p`` (3, S) / ``gain`` (S,) (``_lit``): the profile is sum over orders of kernel @ coefficient.T."""
+        Per lit scatterer: the 4 TX and 4 RX distances (8 antenna phasors exp(-j k_c d) R_ref / d, whose
+        products give the 16 exact two-way channels), the residual-video term pi S tau^2 (~3e-3 rad) taken
+        at the mean delay (its spread over the channels is ~1e-4 rad), pi B taubar centring the chirp
+        time, and the first-order term -j 2 pi B D of each channel's path difference D from the mean.
+        """
         c = self.config
-        # The 4 TX and 4 RX distances in one (8, S) pass (rows 0-3 TX, 4-7 RX).
-        d = self._distances(p, self._antennas)
-        d_tx, d_rx = d[:4], d[4:]
-        path = (d_tx[:, None, :] + d_rx[None, :, :]).reshape(16, -1)  # (16, S) m, exact two-way paths
-        path_bar = path.mean(axis=0)  # (S,) m
-        tau_bar = path_bar.astype(np.float64) / C_M_S
-        # C_0 = A exp(-j k_c R) R_ref^2 / (d_tx d_rx), factored per antenna: 8 phasors per scatterer, not
-        # 16. The residual-video term pi S tau^2 (~3e-3 rad) is taken at the mean delay (its spread over
-        # the channels is ~1e-4 rad); pi B taubar centres the chirp time (module docstring).
-        common = gain * self._phasor(np.pi * c.slope_hz_s * tau_bar ** 2 + np.pi * c.bandwidth_hz * tau_bar)
-        a = self._phasor(-self._k_c * d) * (np.float32(c.ref_range_m) / d)  # (8, S)
-        coef = ((common * a[:4])[:, None, :] * a[None, 4:, :]).reshape(16, -1)  # (16, S) C_0
-        base = np.rint(c.bandwidth_hz * tau_bar * KERNEL_OVERSAMPLE).astype(np.int32) % self._n_table
-        idx = base[None, :] + self._bin_offsets[:, None]  # (B, S) into the doubled table
-        terms = [(self._kernels[0][idx], coef)]
-        if TAYLOR_ORDER >= 1:
-            step = (path - path_bar) * np.complex64(-2j * np.pi * c.bandwidth_hz / C_M_S)  # (16, S) -j 2 pi B D
-            for order in range(1, TAYLOR_ORDER + 1):
-                coef = coef * step * np.float32(1.0 / order)
-                terms.append((self._kernels[order][idx], coef))
-        return terms
+        return echo_terms(scatterers.positions, scatterers.normals, scatterers.amplitude, scatterers.two_way_loss_db,
+                          np.asarray(pose.origin, dtype=np.float64), np.asarray(pose.rotation, dtype=np.float64),
+                          self._antennas, self._k_c, c.slope_hz_s, c.bandwidth_hz, c.ref_range_m,
+                          float(c.obliquity_power), KERNEL_OVERSAMPLE, self._n_table, self._kernels,
+                          self._bin_offsets)
 
     def range_profiles(self, scatterers: Scatterers, pose: SensorPose, rng: np.random.Generator | None,
                        noise: bool = True) -> np.ndarray:
@@ -339,11 +302,9 @@ class MmWaveRadar:
         """
         if noise and rng is None:
             raise ValueError("range_profiles(noise=True) needs an rng; pass noise=False for a clean profile")
-        p, gain = self._lit(scatterers, pose)  # (3, S), (S,)
-        terms = self._terms(p, gain)
-        out = terms[0][0] @ terms[0][1].T  # (B, 16)
-        for kern, coef in terms[1:]:
-            out += kern @ coef.T
+        _, kern, coef = self._echo_terms(scatterers, pose)
+        out = kern[0] @ coef[0]  # (B, 16)
+        out += kern[1] @ coef[1]
         out *= np.float32(1.0 / self._norm)
         if noise:
             out += self._noise(rng)
@@ -355,14 +316,12 @@ class MmWaveRadar:
         if len(parts) == 1:
             return [self.range_profiles(parts[0], pose, None, noise=False)]
         seg = np.repeat(np.arange(len(parts)), [len(sc) for sc in parts])
-        p, gain, keep = self._lit(Scatterers.concat(*parts), pose, with_keep=True)
+        keep, kern, coef = self._echo_terms(Scatterers.concat(*parts), pose)
         ends = np.cumsum(np.bincount(seg[keep], minlength=len(parts)))
-        terms = self._terms(p, gain)
         out, start = [], 0
         for end in ends:
-            prof = terms[0][0][:, start:end] @ terms[0][1][:, start:end].T
-            for kern, coef in terms[1:]:
-                prof += kern[:, start:end] @ coef[:, start:end].T
+            prof = kern[0][:, start:end] @ coef[0][start:end]
+            prof += kern[1][:, start:end] @ coef[1][start:end]
             prof *= np.float32(1.0 / self._norm)
             out.append(prof)
             start = end

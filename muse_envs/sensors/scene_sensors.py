@@ -24,14 +24,17 @@ from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HAL
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
 from muse_envs.sensors.geometry import sample_geom_surface
+from muse_envs.sensors.kernels import occluder_frames, place_samples, wall_losses
 from muse_envs.sensors.materials import material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers
 
 G = mujoco.mjtGeom
-_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)  # (8, 3)
 # Cached radar profiles are reused while every relevant geom stays within this of its cached pose
 # (metres for positions, unitless for rotation-matrix entries): 2e-5 m of path is 1.4 deg of 60 GHz phase.
 POSE_TOL = 1e-5
+# Wall-loss slab test: boxes shrunk by 0.1 mm, and a point within 0.1 mm of a box (on its surface) not
+# behind it, as geometry.segments_cross_boxes's default: a wall's own scatterers are not behind that wall.
+SLAB_INSET_M = 1e-4
 TILE_M = 0.1  # table tiles (10 x 10 cm, 25 cells) whose shadow losses are cached separately
 
 # Surface sampling of object geoms: 2 cm. Every point is a diffuse random-phase scatterer carrying its
@@ -152,48 +155,6 @@ def acoustic_sources(env) -> list[AcousticSource]:
 
 
 # ---------------------------------------------------------------------------------------- radar
-def _box_table(origin: np.ndarray, centres: np.ndarray, rots: np.ndarray, halves: np.ndarray,
-               inset_m: float = 1e-4) -> np.ndarray:
-    """(M, 30) per box, what :func:`_pair_crossings` needs of it: rotation (9), centre (3), the origin in
-    its frame (3), the two slab offsets (3 + 3), the lo fill of a ray parallel to a slab (3; hi's is its
-    negative) and the on-or-in bound (3)."""
-    o_box = np.einsum("mi,mij->mj", origin[None, :] - centres, rots)  # (M, 3) origin in each box frame
-    h = np.maximum(halves - inset_m, 0.0)
-    fill = np.where(np.abs(o_box) > h, np.inf, -np.inf)
-    return np.concatenate([rots.reshape(-1, 9), centres, o_box, -h - o_box, h - o_box, fill, halves + inset_m],
-                          axis=1)
-
-
-def _pair_crossings(origin: np.ndarray, points: np.ndarray, ip: np.ndarray, im: np.ndarray, centres: np.ndarray,
-                    rots: np.ndarray, halves: np.ndarray, inset_m: float = 1e-4,
-                    table: np.ndarray | None = None) -> np.ndarray:
-    """(P,) bool: does the segment origin -> points[ip[k]] cross box im[k]? Pairwise form of
-    ``geometry.segments_cross_boxes`` (same slab test, same inset, a point on or in its box not counted),
-    for the candidate (point, box) pairs left after the angular pruning in ``RadarSceneModel._losses``.
-
-    What depends on the box only is one :func:`_box_table` (``table``: this origin's and inset's, if the
-    caller keeps it), gathered once for all pairs, and the reductions over the three slabs are
-    elementwise (numpy's axis-1 reductions over 3 columns cost more than the whole test)."""
-    if table is None:
-        table = _box_table(origin, centres, rots, halves, inset_m)
-    tb = np.take(table, im, axis=0)  # (P, 30)
-    dp = np.take(points, ip, axis=0) - tb[:, 9:12]
-    q_l = dp[:, 0:1] * tb[:, 0:3] + dp[:, 1:2] * tb[:, 3:6] + dp[:, 2:3] * tb[:, 6:9]  # (P, 3) box frame
-    o_l = tb[:, 12:15]
-    d = q_l - o_l
-    parallel = np.abs(d) < 1e-15
-    inv = 1.0 / np.where(parallel, 1.0, d)
-    t1, t2 = tb[:, 15:18] * inv, tb[:, 18:21] * inv
-    fill = tb[:, 21:24]
-    lo = np.where(parallel, fill, np.minimum(t1, t2))
-    hi = np.where(parallel, -fill, np.maximum(t1, t2))
-    t_in = np.maximum(np.maximum(lo[:, 0], lo[:, 1]), lo[:, 2])
-    t_out = np.minimum(np.minimum(hi[:, 0], hi[:, 1]), hi[:, 2])
-    hits = (t_in <= t_out) & (t_out > 0.0) & (t_in < 1.0)
-    inside = np.abs(q_l) <= tb[:, 24:27]
-    return hits & ~(inside[:, 0] & inside[:, 1] & inside[:, 2])
-
-
 def _gain(loss_db: np.ndarray) -> np.ndarray:
     """Field amplitude factor 10^(-L/20) of a two-way loss (dB); 0 behind an opaque item (L = inf)."""
     finite = np.isfinite(loss_db)
@@ -328,24 +289,14 @@ class RadarSceneModel:
         gs = self._geoms
         return (d.geom_xpos[gs], d.geom_xmat[gs].reshape(-1, 3, 3), self._half[gs], self._one_way_db[gs])
 
-    def _angular_rects(self, centres: np.ndarray, rots: np.ndarray, halves: np.ndarray) -> np.ndarray:
-        """(M, 6) per box: u_min, u_max, v_min, v_max (tangent-plane coordinates x/z, y/z in the radar
-        frame) and nearest / farthest depth of its 8 corners."""
-        pose = self.pose
-        corners = centres[:, None, :] + (_SIGNS[None, :, :] * halves[:, None, :]) @ rots.transpose(0, 2, 1)
-        cs = (corners - pose.origin) @ pose.rotation  # (M, 8, 3)
-        z = cs[..., 2]
-        zc = np.maximum(z, 1e-6)
-        cu, cv = cs[..., 0] / zc, cs[..., 1] / zc
-        lo = np.stack([cu, -cu, cv, -cv, z, -z]).min(axis=2)  # (6, M): one reduction for all six bounds
-        return np.stack([lo[0], -lo[1], lo[2], -lo[3], lo[4], -lo[5]], axis=1)
-
     def _frame(self) -> tuple[np.ndarray, ...]:
-        """The occluders now: :meth:`_occluders` plus their angular rectangles (M, 6) and their slab-test
-        table (M, 30, :func:`_box_table`), computed once per read."""
+        """The occluders now: :meth:`_occluders` plus their angular rectangles and depth spans (M, 6: u_min,
+        u_max, v_min, v_max in the radar's tangent plane x/z, y/z, nearest and farthest corner depth) and
+        their slab-test rows (M, 27), both from ``kernels.occluder_frames``, computed once per read."""
         centres, rots, halves, one_way = self._occluders()
-        return (centres, rots, halves, one_way, self._angular_rects(centres, rots, halves),
-                _box_table(self.pose.origin, centres, rots, halves))
+        rects, table = occluder_frames(self.pose.origin, self.pose.rotation, np.ascontiguousarray(centres),
+                                       np.ascontiguousarray(rots), np.ascontiguousarray(halves), SLAB_INSET_M)
+        return centres, rots, halves, one_way, rects, table
 
     def _losses(self, points: np.ndarray, occluders: np.ndarray | None = None,
                 frame: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
@@ -355,21 +306,10 @@ class RadarSceneModel:
         _, _, _, one_way, r, table = frame if frame is not None else self._frame()
         if occluders is not None:
             one_way, r, table = one_way[occluders], r[occluders], table[occluders]
-        n = len(points)
-        loss = np.zeros(n)
-        if n == 0 or len(table) == 0:
-            return loss
-        pose = self.pose
-        p = pose.to_sensor(points)  # (N, 3)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            pu, pv = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
-        cand = ((pu[:, None] >= r[:, 0]) & (pu[:, None] <= r[:, 1]) & (pv[:, None] >= r[:, 2])
-                & (pv[:, None] <= r[:, 3]) & (p[:, 2:3] > r[:, 4]))  # (N, M) may cross
-        ip, im = np.nonzero(cand)
-        if len(ip):
-            hit = _pair_crossings(pose.origin, points, ip, im, None, None, None, table=table)
-            loss = np.bincount(ip[hit], weights=2 * one_way[im[hit]], minlength=n).astype(np.float64)
-        return loss
+        if len(points) == 0 or len(table) == 0:
+            return np.zeros(len(points))
+        return wall_losses(np.ascontiguousarray(points, dtype=np.float64), self.pose.origin, self.pose.rotation,
+                           np.ascontiguousarray(r), np.ascontiguousarray(table), np.ascontiguousarray(one_way))
 
     # -- scatterers -------------------------------------------------------------------------------
     def _stacked_samples(self, members: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -396,11 +336,8 @@ class RadarSceneModel:
         if len(local) == 0:
             return Scatterers.concat()
         g = self._geoms[np.asarray(members, dtype=int)]
-        rot = d.geom_xmat[g].reshape(-1, 3, 3)[rows]  # (n, 3, 3) each point's geom rotation
-        points = d.geom_xpos[g][rows] + np.einsum("nij,nj->ni", rot, local)
-        normals = np.einsum("nij,nj->ni", rot, local_n)
+        points, normals, front = place_samples(local, local_n, rows, d.geom_xpos[g], d.geom_xmat[g], self.pose.origin)
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
-        front = np.einsum("ij,ij->i", normals, points - self.pose.origin) < 0
         points, normals, amplitude = points[front], normals[front], amp[front]
         return Scatterers(points, normals, amplitude, self._losses(points, occluders, frame))
 

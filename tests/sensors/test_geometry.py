@@ -104,10 +104,12 @@ def test_axis_parallel_segment_inside_slab():
         assert hit[0, 0] == want, x0
 
 
-def test_pair_crossings_equals_segments_cross_boxes():
-    """The radar's pairwise slab test (scene_sensors._pair_crossings) answers exactly as the (N, M) one,
-    on random rotated boxes and points in, on, behind and beside them."""
-    from muse_envs.sensors.scene_sensors import _pair_crossings
+def test_compiled_wall_losses_equal_the_reference_slab_test():
+    """The radar scene's compiled wall-loss kernel (kernels.wall_losses, pruned by kernels.occluder_frames'
+    angular rectangles) gives exactly radar.two_way_wall_loss_db (the (N, M) slab test) on random rotated
+    boxes, some opaque, and points in, on, behind and beside them, seen from a tilted radar frame."""
+    from muse_envs.sensors.kernels import occluder_frames, wall_losses
+    from muse_envs.sensors.radar import two_way_wall_loss_db
 
     rng = np.random.default_rng(11)
     m, n = 12, 400
@@ -115,12 +117,20 @@ def test_pair_crossings_equals_segments_cross_boxes():
     rots = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(m)])
     rots[:3] = np.eye(3)  # axis-aligned boxes: segments parallel to their slabs
     halves = rng.uniform(0.01, 0.15, (m, 3))
-    origin = np.array([0.0, 0.0, 0.0])
+    one_way = rng.uniform(0.2, 2.0, m)
+    one_way[[4, 9]] = np.inf  # opaque: hides what lies behind it
+    origin = np.array([0.02, -0.01, 0.0])
+    radar_rot = _rot_z(20) @ np.linalg.qr(np.eye(3) + 0.1 * rng.normal(size=(3, 3)))[0]
+    radar_rot *= np.sign(np.diag(radar_rot))  # columns right, up, forward ~ world x, y, z
     pts = np.concatenate([rng.uniform(-0.5, 0.5, (n, 3)) + [0.0, 0.0, 1.2],
                           centers + (rots @ (halves * rng.choice([-1, 1], (m, 3)))[..., None])[..., 0],  # corners
+                          centers,  # inside a box: that box not counted
                           np.column_stack([np.zeros(5), np.zeros(5), np.linspace(0.5, 2, 5)])])  # axis rays
-    want = segments_cross_boxes(origin, pts, centers, rots, halves)
-    ip, im = (a.ravel() for a in np.meshgrid(np.arange(len(pts)), np.arange(m), indexing="ij"))
-    got = _pair_crossings(origin, pts, ip, im, centers, rots, halves)
-    np.testing.assert_array_equal(got.reshape(len(pts), m), want)
-    assert want.any() and not want.all()
+    want = two_way_wall_loss_db(origin, pts, centers, rots, halves, one_way)
+    rects, table = occluder_frames(origin, radar_rot, centers, rots, halves, 1e-4)
+    got = wall_losses(pts, origin, radar_rot, rects, table, one_way)
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+    fin = np.isfinite(want)
+    np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=0)
+    assert (want[fin] > 0).sum() > 50 and (want == 0).sum() > 50 and np.isinf(want).sum() > 10
+

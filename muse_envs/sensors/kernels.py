@@ -1,0 +1,223 @@
+"""Compiled (numba) inner loops of the radar scene model: per-point work over a few hundred scatterers and
+a few dozen occluder boxes per read, where numpy spends its time in call overhead rather than arithmetic.
+
+Each kernel computes what the vectorised numpy formulation it replaced computed (the same
+slab test per point and box): ``tests/sensors/test_geometry.py`` checks :func:`wall_losses` and
+:func:`occluder_frames` against ``radar.two_way_wall_loss_db`` (the reference (N, M) slab test),
+``tests/sensors/test_radar.py`` checks :func:`echo_terms` against brute-force synthesis of every ADC sample,
+and the scene tests check the radar's cached reads against the full computation. Their effect on the radar
+read time is what ``python -m benchmarks.perf --sensors`` shows run at this commit beside its parent.
+
+Compiled on first use and cached on disk (``cache=True``), so only the first run on a machine pays the
+compile time (a few seconds).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def wall_losses(points: np.ndarray, origin: np.ndarray, rotation: np.ndarray, rects: np.ndarray,
+                table: np.ndarray, one_way: np.ndarray) -> np.ndarray:
+    """(N,) two-way loss (dB) of the boxes each segment origin -> points[i] crosses: 2 x the one-way loss
+    of every crossed box (inf for an opaque one), a point on or in a box not counted.
+
+    ``rotation`` (3, 3): the radar frame (columns right, up, forward); ``rects`` (M, 6) each box's angular
+    rectangle u_min, u_max, v_min, v_max (x/z, y/z in that frame) and its nearest corner depth, used to
+    skip boxes that cannot lie on the segment; ``table`` (M, 27) the per-box slab-test rows of
+    :func:`occluder_frames`; ``one_way`` (M,) dB.
+    """
+    n, m = points.shape[0], rects.shape[0]
+    out = np.zeros(n)
+    for i in range(n):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        dx, dy, dz = x - origin[0], y - origin[1], z - origin[2]
+        pz = dx * rotation[0, 2] + dy * rotation[1, 2] + dz * rotation[2, 2]
+        pu = (dx * rotation[0, 0] + dy * rotation[1, 0] + dz * rotation[2, 0]) / pz
+        pv = (dx * rotation[0, 1] + dy * rotation[1, 1] + dz * rotation[2, 1]) / pz
+        acc = 0.0
+        for k in range(m):
+            r = rects[k]
+            if not (pu >= r[0] and pu <= r[1] and pv >= r[2] and pv <= r[3] and pz > r[4]):
+                continue
+            tb = table[k]
+            qx, qy, qz = x - tb[9], y - tb[10], z - tb[11]
+            t_in, t_out = -np.inf, np.inf
+            inside = True
+            for a in range(3):
+                q = qx * tb[a] + qy * tb[3 + a] + qz * tb[6 + a]  # the point in the box frame
+                d = q - tb[12 + a]
+                if abs(d) < 1e-15:  # segment parallel to this slab
+                    lo, hi = tb[21 + a], -tb[21 + a]
+                else:
+                    t1, t2 = tb[15 + a] / d, tb[18 + a] / d
+                    lo, hi = min(t1, t2), max(t1, t2)
+                t_in, t_out = max(t_in, lo), min(t_out, hi)
+                inside = inside and abs(q) <= tb[24 + a]
+            if t_in <= t_out and t_out > 0.0 and t_in < 1.0 and not inside:
+                acc += 2.0 * one_way[k]
+        out[i] = acc
+    return out
+
+
+@numba.njit(cache=True)
+def place_samples(local: np.ndarray, local_n: np.ndarray, rows: np.ndarray, xpos: np.ndarray,
+                  xmat: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World points (N, 3), normals (N, 3) and the front-facing mask (N,) of geom-frame samples.
+
+    ``rows`` (N,) each sample's geom in ``xpos`` (G, 3) / ``xmat`` (G, 9, row-major rotation); a sample
+    faces the radar at ``origin`` when its normal points back towards it (back faces cannot echo).
+    """
+    n = local.shape[0]
+    pts = np.empty((n, 3))
+    nrm = np.empty((n, 3))
+    front = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        g = rows[i]
+        R = xmat[g]
+        lx, ly, lz = local[i, 0], local[i, 1], local[i, 2]
+        nx, ny, nz = local_n[i, 0], local_n[i, 1], local_n[i, 2]
+        dot = 0.0
+        for a in range(3):
+            p = xpos[g, a] + R[3 * a] * lx + R[3 * a + 1] * ly + R[3 * a + 2] * lz
+            q = R[3 * a] * nx + R[3 * a + 1] * ny + R[3 * a + 2] * nz
+            pts[i, a] = p
+            nrm[i, a] = q
+            dot += q * (p - origin[a])
+        front[i] = dot < 0.0
+    return pts, nrm, front
+
+
+@numba.njit(cache=True)
+def occluder_frames(origin: np.ndarray, rotation: np.ndarray, centres: np.ndarray, rots: np.ndarray,
+                    halves: np.ndarray, inset_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per occluder box (centres (M, 3), rots (M, 3, 3), half sizes (M, 3)), what :func:`wall_losses`
+    needs: its angular rectangle and depth span (M, 6) in the radar frame (``rotation``, columns right,
+    up, forward), from its 8 corners (depths clamped to >= 1e-6 m before dividing), and its slab-test
+    row (M, 27): rotation (9, row-major), centre (3), the radar origin in the box frame (3), the two slab
+    offsets -h - o and h - o (3 + 3, h = half size - inset, >= 0), the lo fill of a segment parallel to a
+    slab (-inf when the origin lies between its planes, else inf; hi's is its negative) and the on-or-in
+    bound half size + inset (3)."""
+    m = centres.shape[0]
+    rects = np.empty((m, 6))
+    table = np.empty((m, 27))
+    for k in range(m):
+        R = rots[k]
+        u_lo, u_hi, v_lo, v_hi, z_lo, z_hi = np.inf, -np.inf, np.inf, -np.inf, np.inf, -np.inf
+        for c in range(8):
+            sx = halves[k, 0] * (1.0 if c & 4 else -1.0)
+            sy = halves[k, 1] * (1.0 if c & 2 else -1.0)
+            sz = halves[k, 2] * (1.0 if c & 1 else -1.0)
+            w0 = centres[k, 0] + R[0, 0] * sx + R[0, 1] * sy + R[0, 2] * sz - origin[0]
+            w1 = centres[k, 1] + R[1, 0] * sx + R[1, 1] * sy + R[1, 2] * sz - origin[1]
+            w2 = centres[k, 2] + R[2, 0] * sx + R[2, 1] * sy + R[2, 2] * sz - origin[2]
+            x = w0 * rotation[0, 0] + w1 * rotation[1, 0] + w2 * rotation[2, 0]
+            y = w0 * rotation[0, 1] + w1 * rotation[1, 1] + w2 * rotation[2, 1]
+            z = w0 * rotation[0, 2] + w1 * rotation[1, 2] + w2 * rotation[2, 2]
+            zc = max(z, 1e-6)
+            u, v = x / zc, y / zc
+            u_lo, u_hi, v_lo, v_hi = min(u_lo, u), max(u_hi, u), min(v_lo, v), max(v_hi, v)
+            z_lo, z_hi = min(z_lo, z), max(z_hi, z)
+        rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3], rects[k, 4], rects[k, 5] = u_lo, u_hi, v_lo, v_hi, z_lo, z_hi
+        for a in range(3):
+            for b in range(3):
+                table[k, 3 * a + b] = R[a, b]
+            table[k, 9 + a] = centres[k, a]
+        for a in range(3):
+            o = ((origin[0] - centres[k, 0]) * R[0, a] + (origin[1] - centres[k, 1]) * R[1, a]
+                 + (origin[2] - centres[k, 2]) * R[2, a])
+            h = max(halves[k, a] - inset_m, 0.0)
+            table[k, 12 + a] = o
+            table[k, 15 + a] = -h - o
+            table[k, 18 + a] = h - o
+            table[k, 21 + a] = np.inf if abs(o) > h else -np.inf
+            table[k, 24 + a] = halves[k, a] + inset_m
+    return rects, table
+
+
+@numba.njit(cache=True)
+def echo_terms(points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, loss_db: np.ndarray,
+               origin: np.ndarray, rotation: np.ndarray, antennas: np.ndarray, k_c: float, slope_hz_s: float,
+               bandwidth_hz: float, ref_range_m: float, obliquity_power: float, oversample: int, n_table: int,
+               kernels: np.ndarray, bin_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The radar's range-profile terms (``radar`` module docstring, Taylor orders 0 and 1) of the lit
+    scatterers: ``keep`` (N,) which scatterers are lit, ``kern`` (2, B, S) the range-kernel samples
+    K_p(B taubar_s - m) of each kept scatterer s at each gated bin m, and ``coef`` (2, S, 16) the
+    coefficients C_p of each virtual channel (channel k = 4 tx + rx), so the clean profile is
+    (kern[0] @ coef[0] + kern[1] @ coef[1]) / (window sum).
+
+    Lit: the scatterer lies in front of the array (z > 0), its loss is finite, and its normal faces the
+    radar (zero normal: omnidirectional). Its gain is amplitude x cos(incidence)^(obliquity_power / 2)
+    x 10^(-loss / 20). Per channel, the exact two-way path d_tx + d_rx from the 8 antennas (``antennas``
+    (8, 3) sensor frame: 4 TX then 4 RX), amplitude ref_range^2 / (d_tx d_rx) and carrier phase -k_c d;
+    per scatterer the mean-delay phase pi S taubar^2 + pi B taubar and the kernel sample at the mean
+    beat frequency (nearest of ``oversample`` samples per bin). Computed in float64, returned as
+    complex64.
+    """
+    c = 299_792_458.0
+    n = points.shape[0]
+    n_bins = bin_offsets.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    sens = np.empty((n, 3))
+    cosk = np.empty(n)
+    count = 0
+    for i in range(n):
+        dx, dy, dz = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        p0 = dx * rotation[0, 0] + dy * rotation[1, 0] + dz * rotation[2, 0]
+        p1 = dx * rotation[0, 1] + dy * rotation[1, 1] + dz * rotation[2, 1]
+        p2 = dx * rotation[0, 2] + dy * rotation[1, 2] + dz * rotation[2, 2]
+        omni = nx == 0.0 and ny == 0.0 and nz == 0.0
+        if omni:
+            ci = 1.0
+        else:
+            n0 = nx * rotation[0, 0] + ny * rotation[1, 0] + nz * rotation[2, 0]
+            n1 = nx * rotation[0, 1] + ny * rotation[1, 1] + nz * rotation[2, 1]
+            n2 = nx * rotation[0, 2] + ny * rotation[1, 2] + nz * rotation[2, 2]
+            dist = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+            ci = -(n0 * p0 + n1 * p1 + n2 * p2) / max(dist, 1e-9)
+        if (omni or ci > 0.0) and np.isfinite(loss_db[i]) and p2 > 0.0:
+            keep[i] = True
+            sens[count, 0], sens[count, 1], sens[count, 2] = p0, p1, p2
+            cosk[count] = ci
+            count += 1
+    kern = np.empty((2, n_bins, count), dtype=np.complex64)
+    coef = np.empty((2, count, 16), dtype=np.complex64)
+    d = np.empty(8)
+    a = np.empty(8, dtype=np.complex128)
+    path = np.empty(16)
+    s = 0
+    for i in range(n):
+        if not keep[i]:
+            continue
+        p0, p1, p2 = sens[s, 0], sens[s, 1], sens[s, 2]
+        ob = np.sqrt(cosk[s]) if obliquity_power == 1.0 else cosk[s] ** (obliquity_power / 2)
+        gain = amplitude[i] * ob * 10.0 ** (-loss_db[i] / 20.0)
+        for q in range(8):
+            ex, ey = p0 - antennas[q, 0], p1 - antennas[q, 1]
+            d[q] = np.sqrt(ex * ex + ey * ey + p2 * p2)
+            a[q] = np.exp(-1j * k_c * d[q]) * (ref_range_m / d[q])
+        mean = 0.0
+        for t in range(4):
+            for r in range(4):
+                path[4 * t + r] = d[t] + d[4 + r]
+                mean += path[4 * t + r]
+        mean /= 16.0
+        tau = mean / c
+        common = gain * np.exp(1j * (np.pi * slope_hz_s * tau * tau + np.pi * bandwidth_hz * tau))
+        step = -2j * np.pi * bandwidth_hz / c
+        for t in range(4):
+            for r in range(4):
+                k = 4 * t + r
+                c0 = common * a[t] * a[4 + r]
+                coef[0, s, k] = c0
+                coef[1, s, k] = c0 * (step * (path[k] - mean))
+        base = int(np.rint(bandwidth_hz * tau * oversample)) % n_table
+        for b in range(n_bins):
+            j = base + bin_offsets[b]
+            kern[0, b, s] = kernels[0, j]
+            kern[1, b, s] = kernels[1, j]
+        s += 1
+    return keep, kern, coef
