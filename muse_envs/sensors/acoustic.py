@@ -259,7 +259,7 @@ class MicrophoneArray:
         bf = self._beamformers.get(key)
         if bf is None:
             bf = self._beamformers[key] = PixelBeamformer(self.element_xy, self.wavelengths, grid, pixels)
-        p = self._band_weights32 @ bf.powers(z)  # (P,) float32, the same weighted power sum
+        p = bf.weighted_powers(z, self._band_weights32)  # (P,) float32, the same weighted power sum
         return bf.to_grid(power_to_db(p / np.float32(P_REF_PA ** 2)), fill=10 * np.log10(DB_FLOOR_POWER))
 
     def read(self, sources: list[AcousticSource], pose: SensorPose, t: float,

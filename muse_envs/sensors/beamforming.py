@@ -26,6 +26,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from muse_envs.sensors.kernels import weighted_beam_power
+
 # Floor for power_to_db: 1e-12 of the unit power (-120 dB). Heatmap powers in this package are ratios to a
 # physical reference (20 uPa squared for sound; the reference can at 0.5 m for the radar), and every real
 # read sits far above -120 dB (the microphone self-noise alone is about -20 dB SPL after beamforming), so
@@ -247,6 +249,17 @@ class PixelBeamformer:
                 raise ValueError(f"z has {z.shape[0]} bins but {self._a_t.shape[0]} wavelengths were given")
             y = np.matmul(z[:, None, :], self._a_t)[:, 0, :]  # (F, P)
         return np.square(y.real) + np.square(y.imag)
+
+    def weighted_powers(self, z: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """(P,) float32 ``weights @ powers(z)``, the band-weighted power sum over the F bins, in one
+        compiled pass (``kernels.weighted_beam_power``); needs one steering matrix per bin."""
+        z = np.asarray(z, dtype=np.complex64)
+        if z.ndim != 2 or z.shape[1] != self.n_elements or self._a_t.shape[0] != z.shape[0]:
+            raise ValueError(f"z must have shape (F={self._a_t.shape[0]}, K={self.n_elements}), got {z.shape}")
+        w = np.asarray(weights, dtype=np.float32)
+        if w.shape != (z.shape[0],):
+            raise ValueError(f"weights must have shape ({z.shape[0]},), got {w.shape}")
+        return weighted_beam_power(np.ascontiguousarray(z), self._a_t, w)
 
     def to_grid(self, values: np.ndarray, fill: float) -> np.ndarray:
         """(P,) values -> (H, W) float32 map, ``fill`` at the pixels not computed."""

@@ -221,3 +221,106 @@ def echo_terms(points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, l
             kern[1, b, s] = kernels[1, j]
         s += 1
     return keep, kern, coef
+
+
+# ---------------------------------------------------------------------------------------- thermal camera
+@numba.njit(cache=True)
+def sphere_pixel_window(centres: np.ndarray, radius: np.ndarray, eye: np.ndarray, fwd: np.ndarray,
+                        right: np.ndarray, up: np.ndarray, near: float, left: float, top: float,
+                        pixel: float, margin: int, width: int, height: int) -> tuple[int, int, int, int, bool]:
+    """The pixel window (x0, x1, y0, y1) of a fixed perspective camera that covers every sphere
+    (centres (n, 3) world, radii (n,)), conservatively: on the near plane, the extremes of (x -+ r) /
+    (z +- r) over both depths, grown by ``margin`` pixels and clipped to the frame. ``eye``, ``fwd``,
+    ``right``, ``up``: the camera's position and axes; ``near``, ``left``, ``top``: the near plane's
+    distance and its left / top edge; ``pixel``: a pixel's size on it. The flag is False when a sphere
+    touches the near plane (its projection is unbounded).
+    """
+    u_lo, u_hi, v_lo, v_hi = np.inf, -np.inf, np.inf, -np.inf
+    for i in range(centres.shape[0]):
+        dx, dy, dz = centres[i, 0] - eye[0], centres[i, 1] - eye[1], centres[i, 2] - eye[2]
+        z = dx * fwd[0] + dy * fwd[1] + dz * fwd[2]
+        x = dx * right[0] + dy * right[1] + dz * right[2]
+        y = dx * up[0] + dy * up[1] + dz * up[2]
+        r = radius[i]
+        zn, zf = z - r, z + r
+        if zn <= near:
+            return 0, 0, 0, 0, False
+        u_lo = min(u_lo, (x - r) / zn, (x - r) / zf)
+        u_hi = max(u_hi, (x + r) / zn, (x + r) / zf)
+        v_lo = min(v_lo, (y - r) / zn, (y - r) / zf)
+        v_hi = max(v_hi, (y + r) / zn, (y + r) / zf)
+    x0 = max(0, int(np.floor((u_lo * near - left) / pixel)) - margin)
+    x1 = min(width, int(np.ceil((u_hi * near - left) / pixel)) + margin)
+    y0 = max(0, int(np.floor((top - v_hi * near) / pixel)) - margin)
+    y1 = min(height, int(np.ceil((top - v_lo * near) / pixel)) + margin)
+    return x0, x1, y0, y1, True
+
+
+@numba.njit(cache=True)
+def add_sensor_noise(frame: np.ndarray, static_c: np.ndarray, offset: np.float32, draws: np.ndarray,
+                     quantiles: np.ndarray) -> None:
+    """frame += static_c + offset + quantiles[draws], in place and in that order (float32): the
+    camera's fixed terms, its global offset and the temporal noise looked up from uniform 16-bit
+    draws (H, W), in one pass over the frame."""
+    h, w = frame.shape
+    for i in range(h):
+        for j in range(w):
+            v = frame[i, j] + static_c[i, j]
+            v = v + offset
+            frame[i, j] = v + quantiles[draws[i, j]]
+
+
+# ---------------------------------------------------------------------------------------- microphone array
+@numba.njit(cache=True)
+def covering_layer_count(point: np.ndarray, centres: np.ndarray, xmat: np.ndarray, half: np.ndarray,
+                         layers: np.ndarray, gap_m: float) -> int:
+    """Sum of ``layers`` over the fabric boxes (centres (G, 3), row-major rotations (G, 9), half sizes
+    (G, 3)) lying over ``point``: the box's centre is above the point, and the vertical line through the
+    point meets the box at heights [lo, hi] above the point with hi > 0 and lo <= ``gap_m`` (a slab test
+    in each box frame; an axis the vertical runs parallel to must hold the point inside its slab)."""
+    total = 0
+    for g in range(centres.shape[0]):
+        if not centres[g, 2] > point[2]:
+            continue
+        R = xmat[g]
+        lo, hi = -np.inf, np.inf
+        inside = True
+        for i in range(3):
+            local = (R[i] * (point[0] - centres[g, 0]) + R[3 + i] * (point[1] - centres[g, 1])
+                     + R[6 + i] * (point[2] - centres[g, 2]))
+            dz = R[6 + i]  # world up in the box frame
+            if abs(dz) < 1e-12:
+                if abs(local) > half[g, i]:
+                    inside = False
+            else:
+                t1, t2 = (-half[g, i] - local) / dz, (half[g, i] - local) / dz
+                lo, hi = max(lo, min(t1, t2)), min(hi, max(t1, t2))
+        if inside and lo <= hi and hi > 0 and lo <= gap_m:
+            total += layers[g]
+    return total
+
+
+@numba.njit(cache=True)
+def weighted_beam_power(z: np.ndarray, a_t: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(P,) float32 sum_f w_f |sum_k z[f, k] a_t[f, k, p]|^2: the band-weighted Bartlett power of
+    per-bin element measurements ``z`` (F, K) complex64 with per-bin steering ``a_t`` (F, K, P)
+    complex64 (``beamforming.PixelBeamformer``), accumulated in float32 as its matrix form is."""
+    n_f, n_k = z.shape
+    n_p = a_t.shape[2]
+    out = np.zeros(n_p, dtype=np.float32)
+    re = np.empty(n_p, dtype=np.float32)
+    im = np.empty(n_p, dtype=np.float32)
+    for f in range(n_f):
+        re[:] = 0.0
+        im[:] = 0.0
+        for k in range(n_k):  # pixels innermost: contiguous rows of a_t[f, k]
+            zr, zi = z[f, k].real, z[f, k].imag
+            row = a_t[f, k]
+            for p in range(n_p):
+                ar, ai = row[p].real, row[p].imag
+                re[p] += zr * ar - zi * ai
+                im[p] += zr * ai + zi * ar
+        w = weights[f]
+        for p in range(n_p):
+            out[p] += w * (re[p] * re[p] + im[p] * im[p])
+    return out

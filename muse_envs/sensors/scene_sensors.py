@@ -24,7 +24,7 @@ from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HAL
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
 from muse_envs.sensors.geometry import sample_geom_surface
-from muse_envs.sensors.kernels import occluder_frames, place_samples, wall_losses
+from muse_envs.sensors.kernels import covering_layer_count, occluder_frames, place_samples, wall_losses
 from muse_envs.sensors.materials import material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers
 
@@ -97,24 +97,12 @@ def covering_layers(env, point: np.ndarray) -> int:
     if len(gs) == 0:
         return 0
     d = env.data
-    point = np.asarray(point, dtype=float)
-    c = d.geom_xpos[gs]  # (G, 3)
-    rot = d.geom_xmat[gs].reshape(-1, 3, 3)
-    local = np.einsum("gji,gj->gi", rot, point - c)  # the point in each geom frame
-    # Footprint from above, exact for tilted (draped) flaps too: intersect the vertical line through
-    # the point with each geom's box (slab test in the geom frame); [lo, hi] = heights above the point.
-    dz = rot[:, 2, :]  # world up in each geom frame
-    parallel = np.abs(dz) < 1e-12
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1, t2 = (-half - local) / dz, (half - local) / dz
-    lo = np.where(parallel, -np.inf, np.minimum(t1, t2)).max(axis=1)
-    hi = np.where(parallel, np.inf, np.maximum(t1, t2)).min(axis=1)
-    inside = ~np.any(parallel & (np.abs(local) > half), axis=1)
-    # The vertical through the point enters the geom at height lo above it: it lies over the source
-    # only if it is no more than COVER_GAP_M up (a towel held 10 cm above the phone no longer muffles
-    # it as a layer lying on it does; the spec's insertion loss is for fabric over the source).
-    over = (c[:, 2] > point[2]) & inside & (lo <= hi) & (hi > 0) & (lo <= COVER_GAP_M)
-    return int(layer_count[over].sum())
+    # The vertical line through the point against each geom's box, in its frame (kernels.covering_layer_count):
+    # exact for tilted (draped) flaps too. It lies over the source only if it enters the geom no more than
+    # COVER_GAP_M above the point (a towel held 10 cm above the phone no longer muffles it as a layer lying
+    # on it does; the spec's insertion loss is for fabric over the source).
+    return int(covering_layer_count(np.asarray(point, dtype=np.float64), d.geom_xpos[gs], d.geom_xmat[gs], half,
+                                    layer_count, COVER_GAP_M))
 
 
 def _covering_table(env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -453,7 +441,9 @@ class RadarSceneModel:
             if not moved.any():
                 return None
             dirty = np.flatnonzero((ov[:, moved] | self._table_ov[:, moved]).any(axis=1))
-            cells = np.flatnonzero(np.isin(self._tile_of, dirty))
+            is_dirty = np.zeros(len(tr), dtype=bool)
+            is_dirty[dirty] = True
+            cells = np.flatnonzero(is_dirty[self._tile_of])  # the cells of the dirty tiles, in index order
             if len(cells):
                 new = self._losses(t.positions[cells], frame=frame)
                 changed = new != self._table_loss[cells]

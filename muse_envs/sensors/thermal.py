@@ -32,6 +32,7 @@ from scipy.special import ndtri
 
 from muse_envs.rendering import offscreen_size
 from muse_envs.sensors.beamforming import SensorGrid
+from muse_envs.sensors.kernels import add_sensor_noise, sphere_pixel_window
 from muse_envs.sensors.materials import material
 
 # Physical constants (CODATA 2018), SI.
@@ -471,24 +472,15 @@ class _SegmentationRenderer:
                           fwd[0] * up[1] - fwd[1] * up[0]])  # fwd x up (np.cross costs ~0.1 ms here)
         # The two eye cameras sit +-ipd/2 either side; a mono frame is drawn from their mean position.
         eye = (np.asarray(c.pos, dtype=np.float64) + np.asarray(c1.pos, dtype=np.float64)) / 2
-        centres = np.concatenate([new[:, :3], old[:, :3]]) - eye
-        r = np.concatenate([radius, radius])
-        z, x, y = centres @ fwd, centres @ right, centres @ up
-        if np.any(z - r <= c.frustum_near):
-            return None  # touches the near plane: the projection is unbounded
         s = (c.frustum_top - c.frustum_bottom) / self.height
         half = c.frustum_width if c.frustum_width else 0.5 * self.width * s
-        left = c.frustum_center - half
-        near = c.frustum_near
-        # Sphere bounds on the near plane: the extreme of (x +- r) / (z -+ r) over both depths.
-        xs = np.stack([(x - r) / (z - r), (x - r) / (z + r), (x + r) / (z - r), (x + r) / (z + r)]) * near
-        ys = np.stack([(y - r) / (z - r), (y - r) / (z + r), (y + r) / (z - r), (y + r) / (z + r)]) * near
-        u0 = int(np.floor((xs.min() - left) / s)) - DIRTY_MARGIN_PX
-        u1 = int(np.ceil((xs.max() - left) / s)) + DIRTY_MARGIN_PX
-        v0 = int(np.floor((c.frustum_top - ys.max()) / s)) - DIRTY_MARGIN_PX
-        v1 = int(np.ceil((c.frustum_top - ys.min()) / s)) + DIRTY_MARGIN_PX
-        x0, x1 = max(0, u0), min(self.width, u1)
-        y0, y1 = max(0, v0), min(self.height, v1)
+        # Sphere bounds on the near plane over both depths, in one compiled pass (kernels.sphere_pixel_window).
+        x0, x1, y0, y1, bounded = sphere_pixel_window(
+            np.ascontiguousarray(np.concatenate([new[:, :3], old[:, :3]])), np.concatenate([radius, radius]),
+            eye, fwd, right, up, c.frustum_near, c.frustum_center - half, c.frustum_top, s, DIRTY_MARGIN_PX,
+            self.width, self.height)
+        if not bounded:
+            return None  # touches the near plane: the projection is unbounded
         if x1 <= x0 or y1 <= y0:
             return (0, 0, 0, 0)  # moved entirely outside the frame, before and after: no pixel changes
         if (x1 - x0) * (y1 - y0) > MAX_DIRTY_FRACTION * self.width * self.height:
@@ -547,7 +539,7 @@ class ThermalCamera:
         self.fixed_pattern = fpn.astype(np.float32)  # (H, W) deg C
         self.static_c = _vignetting_map(*c.shape, c.vignetting_c) + self.fixed_pattern  # (H, W) deg C
         self.global_offset = 0.0  # deg C; drawn per episode by reset(rng)
-        self._noise = np.empty(c.shape, dtype=np.float32)
+        self._noise_size = int(np.prod(c.shape))
         self._noise_table = (_gaussian_quantiles() * np.float32(c.temporal_noise_c)).astype(np.float32)
         self._seg = _SegmentationRenderer(model, c.width, c.height, c.camera)
 
@@ -614,23 +606,25 @@ class ThermalCamera:
             frame = cv2.GaussianBlur(frame, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
         if not noise:
             return frame
-        frame += self.static_c
-        frame += np.float32(self.global_offset)
         if self.config.temporal_noise_c > 0:
-            frame += self._temporal_noise(rng)
+            # static terms, the episode's offset and the temporal noise in one pass (kernels.add_sensor_noise)
+            add_sensor_noise(frame, self.static_c, np.float32(self.global_offset), self._noise_draws(rng),
+                             self._noise_table)
+        else:
+            frame += self.static_c
+            frame += np.float32(self.global_offset)
         return frame
 
-    def _temporal_noise(self, rng: np.random.Generator) -> np.ndarray:
-        """(H, W) float32 iid N(0, sigma^2) deg C, by inverse-CDF lookup of uniform 16-bit draws.
+    def _noise_draws(self, rng: np.random.Generator) -> np.ndarray:
+        """(H, W) uint16 uniform draws; the temporal noise is ``self._noise_table[draws]``: iid
+        N(0, sigma^2) deg C by inverse-CDF lookup.
 
-        numpy's float32 ziggurat costs ~0.8 ms for 49k samples on this CPU, a quarter of the frame budget;
-        65536 equiprobable Gaussian quantiles indexed by random bytes cost ~0.2 ms. The draw is an exact
-        discretisation of the normal distribution (quantile spacing <= 4e-5 sigma near the centre),
-        truncated at +-4.3 sigma (probability 2e-5 per pixel), rescaled to the exact sigma.
+        numpy's float32 ziggurat costs ~0.6-0.8 ms for 49k samples on this CPU, a quarter of the frame
+        budget; 65536 equiprobable Gaussian quantiles indexed by random bytes cost a fraction of that. The
+        draw is an exact discretisation of the normal distribution (quantile spacing <= 4e-5 sigma near the
+        centre), truncated at +-4.3 sigma (probability 2e-5 per pixel), rescaled to the exact sigma.
         """
-        idx = np.frombuffer(rng.bytes(2 * self._noise.size), dtype=np.uint16).reshape(self._noise.shape)
-        np.take(self._noise_table, idx, out=self._noise)
-        return self._noise
+        return np.frombuffer(rng.bytes(2 * self._noise_size), dtype=np.uint16).reshape(self.config.shape)
 
     def close(self) -> None:
         self._seg.close()
