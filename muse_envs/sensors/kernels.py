@@ -1,15 +1,19 @@
-"""Compiled (numba) inner loops of the radar scene model: per-point work over a few hundred scatterers and
-a few dozen occluder boxes per read, where numpy spends its time in call overhead rather than arithmetic.
+"""Compiled (numba) inner loops of the sensors: per-point work over a few hundred radar scatterers and a
+few dozen occluder boxes, the thermal camera's dirty window and noise pass, the acoustic covering test and
+beam power, where numpy spends its time in call overhead rather than arithmetic.
 
-Each kernel computes what the vectorised numpy formulation it replaced computed (the same
-slab test per point and box): ``tests/sensors/test_geometry.py`` checks :func:`wall_losses` and
-:func:`occluder_frames` against ``radar.two_way_wall_loss_db`` (the reference (N, M) slab test),
-``tests/sensors/test_radar.py`` checks :func:`echo_terms` against brute-force synthesis of every ADC sample,
-and the scene tests check the radar's cached reads against the full computation. Their effect on the radar
-read time is what ``python -m benchmarks.perf --sensors`` shows run at this commit beside its parent.
+Each kernel computes what the vectorised numpy formulation it replaced computed (the same slab tests, the
+same echo maths, the same float32 order of the thermal frame's additions):
+``tests/sensors/test_geometry.py`` checks :func:`wall_losses` and :func:`occluder_frames` against
+``radar.two_way_wall_loss_db`` (the reference (N, M) slab test), ``tests/sensors/test_radar.py`` checks
+:func:`echo_terms` against brute-force synthesis of every ADC sample, ``tests/sensors/test_thermal.py``
+compares incremental thermal frames with full ones, ``tests/sensors/test_beamforming.py`` compares
+:func:`weighted_beam_power` with the matrix form, and the scene tests check the cached reads against the
+full computation. Their effect on the read times is what ``python -m benchmarks.perf --sensors`` shows,
+run at this commit beside its parents.
 
 Compiled on first use and cached on disk (``cache=True``), so only the first run on a machine pays the
-compile time (a few seconds).
+compile time (about 5 s).
 """
 
 from __future__ import annotations

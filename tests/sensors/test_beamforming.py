@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from muse_envs.sensors.beamforming import (SensorGrid, SensorPose, beam_powers, delay_and_sum_power,
-                                           power_to_db, steering_delta, steering_matrix)
+from muse_envs.sensors.beamforming import (PixelBeamformer, SensorGrid, SensorPose, beam_powers,
+                                           delay_and_sum_power, power_to_db, steering_delta, steering_matrix)
 
 GRID = SensorGrid(48, 36, 70.0, 50.0)
 LINE = np.array([[x, y] for y in (-0.0125, 0.0125) for x in np.arange(-3.5, 4) * 0.0125])  # 2 x 8 at 12.5 mm
@@ -87,6 +87,27 @@ def test_band_weights_sum_bins_by_power():
     np.testing.assert_allclose(total.ravel(), per_bin[0] + 0.5 * per_bin[1], rtol=1e-5)
     with pytest.raises(ValueError, match="band_weights"):
         delay_and_sum_power(z, LINE, lam, GRID, band_weights=np.ones(3))
+
+
+def test_pixel_beamformer_gives_the_full_map_at_its_pixels():
+    """PixelBeamformer.powers / weighted_powers (the compiled band sum) at a pixel subset equal the full
+    map's values there: per bin, and band-weighted over several wavelengths; bad shapes are refused."""
+    rng = np.random.default_rng(4)
+    lam = np.array([LAM, 0.8 * LAM, 0.6 * LAM])
+    z = (_plane_wave(10, -5)[0] * np.array([[1.0], [0.5], [2.0]])
+         + 0.2 * (rng.normal(size=(3, len(LINE))) + 1j * rng.normal(size=(3, len(LINE))))).astype(np.complex64)
+    pix = rng.choice(GRID.width * GRID.height, 300, replace=False)
+    bf = PixelBeamformer(LINE, lam, GRID, pix)
+    full = beam_powers(z, LINE, lam, GRID)  # (3, HW)
+    np.testing.assert_allclose(bf.powers(z), full[:, pix], rtol=1e-5, atol=1e-6 * full.max())
+    w = np.array([1.0, 0.5, 0.25], dtype=np.float32)
+    want = delay_and_sum_power(z, LINE, lam, GRID, band_weights=w).ravel()[pix]
+    np.testing.assert_allclose(bf.weighted_powers(z, w), want, rtol=1e-5, atol=1e-6 * want.max())
+    assert want.max() > 10 * np.median(want)  # a real peak, not a flat map
+    with pytest.raises(ValueError, match="weights"):
+        bf.weighted_powers(z, w[:2])
+    with pytest.raises(ValueError, match="z must have shape"):
+        bf.weighted_powers(z[:2], w[:2])
 
 
 def test_steering_matrix_is_cached_and_shared_for_one_wavelength():
