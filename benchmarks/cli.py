@@ -4,6 +4,7 @@
     muse-bench perf --steps 300
     muse-bench physics
     muse-bench scene-sensors --seeds 50
+    muse-bench render-threads --rounds 3
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import sys
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics",
-                "scene-sensors": "benchmarks.scene_sensors"}
+                "scene-sensors": "benchmarks.scene_sensors", "render-threads": "benchmarks.render_threads"}
     if not argv or argv[0] not in commands:
         print(__doc__)
         raise SystemExit(f"muse-bench: choose a command from {sorted(commands)}")

@@ -1,7 +1,8 @@
 """MuseEnvs: MuJoCo table-top tasks for a 12-DoF dexterous hand that need more than RGB.
 
 Importing this package registers every environment ID with Gymnasium and defaults ``MUJOCO_GL`` to
-``egl`` (offscreen rendering without a display) unless the user already chose a backend.
+``egl`` (offscreen rendering without a display) unless the user already chose a backend, and Mesa's
+``LP_NUM_THREADS`` to 0 (rasterise in the calling thread: faster for small frames, see below).
 """
 
 from __future__ import annotations
@@ -13,6 +14,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # them up to 100x slower under load (one acoustic beamform 125 ms vs 0.8 ms). One thread unless the user
 # chose otherwise; this only takes effect if numpy was not imported before muse_envs.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# Mesa's llvmpipe (the CPU rasteriser behind EGL here) hands every frame to worker threads and waits for
+# them; for our 128 px observations and 256 x 192 thermal windows that handoff costs more than the drawing.
+# Rasterising in the calling thread (0) gives 1.5x the env steps/s with all sensors, on one core, and a
+# 640 x 480 frame about as fast as two threads (python -m benchmarks.render_threads). Set LP_NUM_THREADS
+# yourself to choose otherwise (an empty value leaves Mesa's default of one thread per CPU).
+os.environ.setdefault("LP_NUM_THREADS", "0")
 
 from gymnasium.envs.registration import register, registry  # noqa: E402
 

@@ -25,6 +25,22 @@ def test_every_id_registered_and_egl_default():
                             "MuseEnvs/RadarThenPick-v0", "MuseEnvs/RadarThenThermal-v0", "MuseEnvs/PickPlace-v0"}
 
 
+def test_import_defaults_llvmpipe_to_the_calling_thread_but_keeps_a_user_choice():
+    """import muse_envs sets LP_NUM_THREADS=0 (benchmarks/render_threads.py: 1.5x the all-sensor speed),
+    and leaves a value the user set, an empty one included (Mesa's own default)."""
+    import os
+    import subprocess
+    import sys
+
+    code = "import os, muse_envs; print(repr(os.environ['LP_NUM_THREADS']))"
+    for given, want in ((None, "'0'"), ("3", "'3'"), ("", "''")):
+        env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+        if given is not None:
+            env["LP_NUM_THREADS"] = given
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == want, (given, out.stdout)
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_check_env(env_id, env_cache):
     env = env_cache(env_id)
