@@ -49,7 +49,9 @@ C_M_S = 299_792_458.0  # speed of light, m/s
 # = 1) the lit half of a metal cylinder sums to exactly its projected area, so a metal surface of this
 # projected area has total echo power 1: the spec's "metal can = 0 dB" reference.
 REF_AREA_M2 = 0.066 * 0.122
-TAYLOR_ORDER = 1  # beat-frequency Taylor terms 0..1 (see the module docstring; kernels.echo_terms computes these two)
+# Beat-frequency Taylor terms 0..1 (see the module docstring). Fixed: kernels.echo_terms computes exactly
+# these two orders, and the kernel tables below hold one row per order.
+TAYLOR_ORDER = 1
 KERNEL_OVERSAMPLE = 256  # range-kernel table samples per bin: nearest-sample phase error <= pi/512 rad
 
 
