@@ -1,12 +1,16 @@
 """Sensor physics measured in the real task scenes (the figures behind tests/sensors/test_scene_physics.py).
 
-    python -m benchmarks.scene_sensors [--seeds 50]
+    python -m benchmarks.scene_sensors [--seeds 50] [--gate-top-cut-cm 0]
 
 Prints, per base task, on how many seeds the target ranks right in its modality (mean heatmap inside each
 candidate's mask: hot/occupied strongest, cold/empty weakest, room in between), and the mmWave contrast of
 the occupied box over the best empty one per hidden item (median, 10th percentile, right box count), and
 each radar object's total echo level against the reference can (all its geoms' scatterers, mean over
 views): what the per-area reflectivity model makes of the hand, a box and the hidden items.
+
+``--gate-top-cut-cm C`` lowers the top of the radar map's gated slab (``scene_sensors.WORKSPACE_Z_M``, table
+top to box top) by C cm, so each pixel keeps only the range bins under the lids (the spec's "range bins
+chosen just under the lids"): an experiment on the map's processing, not the env's default.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from muse_envs.sensors.evaluation import MODALITY, box_contrast, count_right  # 
 from muse_envs.sensors.geometry import sample_geom_surface  # noqa: E402
 from muse_envs.sensors.materials import material  # noqa: E402
 from muse_envs.sensors.radar import REF_AREA_M2  # noqa: E402
+from muse_envs.sensors import scene_sensors  # noqa: E402
 from muse_envs.sensors.scene_sensors import OBJECT_SPACING_M  # noqa: E402
 
 
@@ -58,7 +63,15 @@ def echo_levels_db() -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, default=50)
+    p.add_argument("--gate-top-cut-cm", type=float, default=0.0,
+                   help="lower the radar's gated slab top (box top) by this many cm")
     a = p.parse_args(argv)
+    lo, hi = scene_sensors.WORKSPACE_Z_M
+    if not 0 <= a.gate_top_cut_cm < 100 * (hi - lo):
+        p.error(f"--gate-top-cut-cm must be in [0, {100 * (hi - lo):.0f}) cm")
+    if a.gate_top_cut_cm:
+        scene_sensors.WORKSPACE_Z_M = (lo, hi - a.gate_top_cut_cm / 100)  # read when the imagers are built
+        print(f"radar gate slab: {lo:.3f}-{hi - a.gate_top_cut_cm / 100:.3f} m (top cut {a.gate_top_cut_cm} cm)")
     seeds = range(a.seeds)
     ranks = {env_id: count_right(env_id, seeds) for env_id in tqdm(MODALITY, desc="ranking")}
     contrasts = {item: box_contrast(item, seeds) for item in tqdm(("can", "shovel", "tape"), desc="radar")}

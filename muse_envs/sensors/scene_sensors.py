@@ -514,9 +514,12 @@ def scene_radar_config() -> RadarConfig:
 
 
 def workspace_bin_mask(radar: MmWaveRadar, pose: SensorPose,
-                       z_range_m: tuple[float, float] = WORKSPACE_Z_M) -> np.ndarray:
+                       z_range_m: tuple[float, float] | None = None) -> np.ndarray:
     """(B, H*W) bool: the range bins each map pixel keeps, those where its ray lies inside the slab
-    ``z_range_m`` (world z, m). Rays that never cross the slab inside the gate keep every bin."""
+    ``z_range_m`` (world z, m; default WORKSPACE_Z_M as it is when called). Rays that never cross the slab
+    inside the gate keep every bin."""
+    if z_range_m is None:
+        z_range_m = WORKSPACE_Z_M
     grid = radar.config.grid
     d = grid.directions().reshape(-1, 3) @ pose.rotation.T  # (HW, 3) world directions
     z_lo, z_hi = z_range_m
