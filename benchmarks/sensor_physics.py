@@ -1,4 +1,5 @@
-"""Measured physics figures of the microphone array and the mmWave radar, on synthetic numpy scenes.
+"""Measured physics figures of the microphone array, the mmWave radar and the thermal camera on synthetic
+scenes, and the stored calibrations' reprojection errors.
 
 Run ``python -m benchmarks.sensor_physics``. The scene builders and figure functions here are also what
 ``tests/sensors`` assert on, so a printed figure and its test threshold come from the same code.
@@ -325,6 +326,79 @@ def timing_ms(n_scatterers: int = 3000) -> tuple[float, float]:
             ms_per_read(lambda: radar.read(sub, pose, rng, background=bg)))
 
 
+# ---------------------------------------------------------------------------------------- thermal camera
+THERMAL_ROOM_C = 22.0
+CAN_XY = (0.02, 0.12)  # table point near the thermal camera's image centre
+CAN_R, CAN_HALF = 0.033, 0.061  # a 355 ml can
+
+
+def thermal_can_scene():
+    """(rig, model, data): a table, the rig's thermal camera and one can-sized cylinder ("can") at CAN_XY."""
+    from muse_envs.sensors.calibration import scene_rig
+
+    rig = scene_rig()
+    pose = rig.thermal_pose
+    pos = " ".join(f"{v:.12g}" for v in pose.origin)
+    xy = " ".join(f"{v:.12g}" for v in (*pose.rotation[:, 0], *pose.rotation[:, 1]))
+    xml = f"""
+<mujoco><visual><global offwidth="640" offheight="480"/></visual><worldbody>
+  <geom name="table" type="plane" size="0.55 0.45 0.05" pos="0 0.05 0"/>
+  <camera name="thermal_cam" pos="{pos}" xyaxes="{xy}" fovy="{rig.thermal_fovy_deg:.12g}"/>
+  <body name="can" pos="{CAN_XY[0]} {CAN_XY[1]} {CAN_HALF}">
+    <geom name="can" type="cylinder" size="{CAN_R} {CAN_HALF}"/>
+  </body>
+</worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return rig, model, data
+
+
+def thermal_can_reading(scene, cfg, temp_c: float, emissivity: float, rng=None,
+                        noise: bool = False) -> tuple[np.ndarray, float, float]:
+    """(frame, median of the 5 x 5 pixels at the can's centre, the episode's global offset) of one frame
+    of :func:`thermal_can_scene` with the can at ``temp_c`` and ``emissivity`` (the rest: room, e 0.9)."""
+    from muse_envs.sensors.thermal import ThermalCamera
+
+    rig, model, data = scene
+    cam = ThermalCamera(model, cfg)
+    try:
+        off = cam.reset(rng) if rng is not None else 0.0
+        temps = np.full(model.ngeom, THERMAL_ROOM_C)
+        emis = np.full(model.ngeom, 0.9)
+        g = model.geom("can").id
+        temps[g], emis[g] = temp_c, emissivity
+        frame = cam.render(data, temps, emis, THERMAL_ROOM_C, rng, noise=noise)
+    finally:
+        cam.close()
+    u, v = cfg.grid.project(rig.thermal_pose.to_sensor(np.array([[*CAN_XY, CAN_HALF]])))[0]
+    v, u = int(round(v)), int(round(u))
+    return frame, float(np.median(frame[v - 2:v + 3, u - 2:u + 3])), off
+
+
+def thermal_can_errors(seeds: int, temp_c: float) -> tuple[np.ndarray, np.ndarray]:
+    """(|reading - offset - T|, |reading - T|) deg C at a printed can's centre, default camera noise, one
+    frame per seed: the error once the episode's global offset (spec: up to +-2 C, the device's absolute
+    accuracy) is known, and the raw one."""
+    from muse_envs.sensors.thermal import ThermalConfig
+
+    scene = thermal_can_scene()
+    e = material("printed_can").emissivity
+    after, raw = [], []
+    for s in range(seeds):
+        _, centre, off = thermal_can_reading(scene, ThermalConfig(), temp_c, e, np.random.default_rng(s), True)
+        after.append(abs(centre - off - temp_c))
+        raw.append(abs(centre - temp_c))
+    return np.array(after), np.array(raw)
+
+
+def calibration_errors_px() -> dict[str, float]:
+    """RMS reprojection error (RGB px) of each stored sensor-to-RGB homography (assets/calibration/)."""
+    from muse_envs.sensors.calibration import load_calibration
+
+    return {s: load_calibration(s).reprojection_error_px for s in ("thermal", "acoustic", "mmwave")}
+
+
 def _stats(x: np.ndarray) -> str:
     return f"median {np.median(x):5.1f}  p10 {np.percentile(x, 10):5.1f}  worst {x.min():5.1f}"
 
@@ -355,6 +429,12 @@ def main(argv: list[str] | None = None) -> None:
         for item in ITEMS:
             c, right = radar_contrasts(item, args.seeds, background=background, config=cfg, progress=True)
             print(f"radar contrast {tag} {item:7s}: {_stats(c)} dB, right box {right.sum()}/{len(c)}")
+    for temp in (55.0, 6.0):
+        after, raw = thermal_can_errors(20, temp)
+        print(f"thermal printed can at {temp:.0f} C, 20 frames: |error| after the global offset median "
+              f"{np.median(after):.2f} max {after.max():.2f} C; raw (offset up to +-2 C) median {np.median(raw):.2f} "
+              f"max {raw.max():.2f} C")
+    print("reprojection error (RMS, RGB px): " + ", ".join(f"{k} {v:.3f}" for k, v in calibration_errors_px().items()))
     mic_ms, radar_ms = timing_ms()
     print(f"ms per read (1 core at the default grids): acoustic {mic_ms:.2f} ms, "
           f"radar {radar_ms:.2f} ms (3000 scatterers, background subtracted)")

@@ -1,14 +1,15 @@
-"""Thermal camera: band radiance LUT, radiometric readings, noise terms, heat exchange, speed."""
+"""Thermal camera: band radiance LUT, radiometric readings, noise terms, heat exchange (its speed is
+measured by benchmarks/perf.py, not here)."""
 
 from __future__ import annotations
 
-import time
 from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 import pytest
 
+from benchmarks.sensor_physics import THERMAL_ROOM_C, thermal_can_reading, thermal_can_scene
 from muse_envs.objects import CATALOG
 from muse_envs.scene.builder import THERMAL_FOVY, THERMAL_RES, SceneConfig, build_scene
 from muse_envs.sensors.calibration import scene_rig
@@ -24,16 +25,8 @@ from muse_envs.sensors.thermal import (
 )
 from muse_envs.tasks.base import HiddenState
 
-ROOM = 22.0
-CAN_XY = (0.02, 0.12)  # table point near the thermal camera's image centre
-CAN_R, CAN_HALF = 0.033, 0.061
+ROOM = THERMAL_ROOM_C
 QUIET = dict(temporal_noise_c=0.0, fixed_pattern_c=0.0, vignetting_c=0.0, global_offset_c=0.0)
-
-
-def _cam_xml(name: str, pose, fovy: float) -> str:
-    pos = " ".join(f"{v:.12g}" for v in pose.origin)
-    xy = " ".join(f"{v:.12g}" for v in (*pose.rotation[:, 0], *pose.rotation[:, 1]))
-    return f'<camera name="{name}" pos="{pos}" xyaxes="{xy}" fovy="{fovy:.12g}"/>'
 
 
 @pytest.fixture(scope="module")
@@ -42,41 +35,18 @@ def rig():
 
 
 @pytest.fixture(scope="module")
-def can_scene(rig):
-    """A table, the rig's thermal camera and one can-sized cylinder ("can") standing at CAN_XY."""
-    xml = f"""
-<mujoco><visual><global offwidth="640" offheight="480"/></visual><worldbody>
-  <geom name="table" type="plane" size="0.55 0.45 0.05" pos="0 0.05 0"/>
-  {_cam_xml("thermal_cam", rig.thermal_pose, rig.thermal_fovy_deg)}
-  <body name="can" pos="{CAN_XY[0]} {CAN_XY[1]} {CAN_HALF}">
-    <geom name="can" type="cylinder" size="{CAN_R} {CAN_HALF}"/>
-  </body>
-</worldbody></mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    return model, data
+def can_scene_rig():
+    """(rig, model, data): a table, the rig's thermal camera and one can-sized cylinder ("can")."""
+    return thermal_can_scene()
 
 
-def _centre_px(rig, cfg: ThermalConfig) -> tuple[int, int]:
-    u, v = cfg.grid.project(rig.thermal_pose.to_sensor(np.array([[*CAN_XY, CAN_HALF]])))[0]
-    return int(round(v)), int(round(u))
+@pytest.fixture(scope="module")
+def can_scene(can_scene_rig):
+    return can_scene_rig[1], can_scene_rig[2]
 
 
-def _read_can(can_scene, rig, cfg, temp_c, emissivity, rng=None, noise=False):
-    model, data = can_scene
-    cam = ThermalCamera(model, cfg)
-    try:
-        off = cam.reset(rng) if rng is not None else 0.0
-        temps = np.full(model.ngeom, ROOM)
-        emis = np.full(model.ngeom, 0.9)
-        g = model.geom("can").id
-        temps[g], emis[g] = temp_c, emissivity
-        frame = cam.render(data, temps, emis, ROOM, rng, noise=noise)
-    finally:
-        cam.close()
-    v, u = _centre_px(rig, cfg)
-    return frame, float(np.median(frame[v - 2:v + 3, u - 2:u + 3])), off
+def _read_can(can_scene_rig, cfg, temp_c, emissivity, rng=None, noise=False):
+    return thermal_can_reading(can_scene_rig, cfg, temp_c, emissivity, rng, noise)
 
 
 # --- band radiance --------------------------------------------------------------------------------
@@ -104,25 +74,25 @@ def test_planck_integral_matches_stefan_boltzmann():
 
 # --- radiometry -----------------------------------------------------------------------------------
 
-def test_blackbody_reads_true_temperature_noise_free(can_scene, rig):
+def test_blackbody_reads_true_temperature_noise_free(can_scene_rig):
     # A blackbody with the camera set to e = 1, and an e = 0.95 body with the default setting, both read true.
     cfg1 = ThermalConfig(emissivity_setting=1.0, **QUIET)
-    _, centre, _ = _read_can(can_scene, rig, cfg1, 50.0, 1.0)
+    _, centre, _ = _read_can(can_scene_rig, cfg1, 50.0, 1.0)
     assert centre == pytest.approx(50.0, abs=0.1)
-    _, centre, _ = _read_can(can_scene, rig, ThermalConfig(**QUIET), 50.0, 0.95)
+    _, centre, _ = _read_can(can_scene_rig, ThermalConfig(**QUIET), 50.0, 0.95)
     assert centre == pytest.approx(50.0, abs=0.1)
 
 
-def test_printed_can_reads_close_to_truth_with_default_noise(can_scene, rig):
+def test_printed_can_reads_close_to_truth_with_default_noise(can_scene_rig):
     e = material("printed_can").emissivity
-    frame, centre, offset = _read_can(can_scene, rig, ThermalConfig(), 55.0, e, np.random.default_rng(3), True)
+    frame, centre, offset = _read_can(can_scene_rig, ThermalConfig(), 55.0, e, np.random.default_rng(3), True)
     assert frame.shape == (192, 256) and frame.dtype == np.float32
     assert abs(centre - offset - 55.0) < 1.0
 
 
-def test_bare_aluminium_reads_near_room(can_scene, rig):
+def test_bare_aluminium_reads_near_room(can_scene_rig):
     e = material("bare_metal").emissivity
-    _, centre, offset = _read_can(can_scene, rig, ThermalConfig(), 55.0, e, np.random.default_rng(4), True)
+    _, centre, offset = _read_can(can_scene_rig, ThermalConfig(), 55.0, e, np.random.default_rng(4), True)
     assert abs(centre - offset - ROOM) < 5.0
 
 
@@ -181,26 +151,6 @@ def test_background_geom_with_non_room_reading_is_rendered(can_scene, rig):
         temps[model.geom("table").id] = 40.0  # a heated table is no longer background
         f = cam.render(data, temps, emis, ROOM, None, noise=False)
         assert f[185, 10] > 37.0
-    finally:
-        cam.close()
-
-
-def test_read_is_fast(can_scene):
-    # Budget is 3 ms per read on the 2-core CPU (measured ~2.5 ms with the full env scene); this guards
-    # against regressions by an order of magnitude without flaking on a loaded machine.
-    model, data = can_scene
-    cam = ThermalCamera(model)
-    try:
-        cam.reset(np.random.default_rng(0))
-        temps, emis, rng = np.full(model.ngeom, ROOM), np.full(model.ngeom, 0.9), np.random.default_rng(1)
-        for _ in range(3):
-            cam.render(data, temps, emis, ROOM, rng)
-        times = []
-        for _ in range(20):
-            t0 = time.perf_counter()
-            cam.render(data, temps, emis, ROOM, rng)
-            times.append(time.perf_counter() - t0)
-        assert np.median(times) < 0.010
     finally:
         cam.close()
 
