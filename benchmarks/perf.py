@@ -6,9 +6,9 @@ physics-only rate of the same model, measured side by side in one run.
 "physics" = the same control step (20 substeps of mj_step, random actions) without rendering or
 observation assembly; "env" = the full env.step() with its RGB observation. "render ms" is the env's RGB
 frame alone (a buffer of the frame's size, ``muse_envs.rendering``), alternated frame by frame with a
-renderer on the model's default 640 x 480 buffer ("640x480-buffer ms"), which must draw the same pixels. Mesa's llvmpipe rasterises in
-the calling thread (LP_NUM_THREADS=0, also muse_envs's default; benchmarks/render_threads.py compares the
-settings) so the figures are one-core figures.
+renderer on the model's default 640 x 480 buffer ("640x480-buffer ms"), which must draw the same pixels.
+Mesa's llvmpipe rasterises in the calling thread (LP_NUM_THREADS=0, also muse_envs's default;
+benchmarks/render_threads.py compares the settings) so the figures are one-core figures.
 
 ``--sensors`` adds, per ID: ms per ``tools.read`` of each sensor at its default resolution (a fresh render
 each time: one read after every random-action step, so the radar's per-object caches and the thermal

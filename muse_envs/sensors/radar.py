@@ -305,11 +305,9 @@ class MmWaveRadar:
         if noise and rng is None:
             raise ValueError("range_profiles(noise=True) needs an rng; pass noise=False for a clean profile")
         _, kern, coef = self._echo_terms(scatterers, pose)
-        out = kern[0] @ coef[0]  # (B, 16)
-        out += kern[1] @ coef[1]
-        out *= np.float32(1.0 / self._norm)
+        out = self._profile(kern, coef, 0, kern.shape[2])
         if noise:
-            out += self._noise(rng)
+            out += self.noise_profile(rng)
         return out
 
     def range_profiles_split(self, parts: list[Scatterers], pose: SensorPose) -> list[np.ndarray]:
@@ -320,21 +318,17 @@ class MmWaveRadar:
         seg = np.repeat(np.arange(len(parts)), [len(sc) for sc in parts])
         keep, kern, coef = self._echo_terms(Scatterers.concat(*parts), pose)
         ends = np.cumsum(np.bincount(seg[keep], minlength=len(parts)))
-        out, start = [], 0
-        for end in ends:
-            prof = kern[0][:, start:end] @ coef[0][start:end]
-            prof += kern[1][:, start:end] @ coef[1][start:end]
-            prof *= np.float32(1.0 / self._norm)
-            out.append(prof)
-            start = end
-        return out
+        return [self._profile(kern, coef, start, end) for start, end in zip(np.r_[0, ends[:-1]], ends)]
+
+    def _profile(self, kern: np.ndarray, coef: np.ndarray, start: int, end: int) -> np.ndarray:
+        """(B, 16) clean profile of the lit scatterers start:end of :meth:`_echo_terms`' output."""
+        prof = kern[0][:, start:end] @ coef[0][start:end]
+        prof += kern[1][:, start:end] @ coef[1][start:end]
+        prof *= np.float32(1.0 / self._norm)
+        return prof
 
     def noise_profile(self, rng: np.random.Generator) -> np.ndarray:
         """(B, 16) complex64 thermal noise of one frame in the gated bins (what ``range_profiles`` adds)."""
-        return self._noise(rng)
-
-    def _noise(self, rng: np.random.Generator) -> np.ndarray:
-        """(B, 16) complex64 thermal noise of one frame in the gated bins."""
         w = rng.standard_normal((2, len(self.range_bins), 16)).astype(np.float32)
         return self._noise_chol @ (w[0] + 1j * w[1])
 
@@ -345,7 +339,7 @@ class MmWaveRadar:
         distribution of an n-frame mean of a static scene (and n times cheaper).
         """
         clean = self.range_profiles(scatterers, pose, None, noise=False)
-        return clean + self._noise(rng) * np.float32(1 / np.sqrt(self.config.background_frames))
+        return clean + self.noise_profile(rng) * np.float32(1 / np.sqrt(self.config.background_frames))
 
     def heatmap_db(self, profiles: np.ndarray, grid: SensorGrid | None = None) -> np.ndarray:
         """(H, W) float32 dB re the reference can at ref_range_m: delay-and-sum per bin, combined."""

@@ -397,14 +397,6 @@ class RadarSceneModel:
             self._add_table_step(profs[-1])
         return total + self._table_prof
 
-    def _table_shadow_profile(self, radar: MmWaveRadar, poses: np.ndarray,
-                              frame: tuple[np.ndarray, ...]) -> np.ndarray:
-        """(B, 16) profile of the table cells a wall or an item shadows now (see :meth:`_table_shadow_step`)."""
-        step = self._table_shadow_step(poses, frame)
-        if step is not None:
-            self._add_table_step(radar.range_profiles(step, self.pose, None, noise=False))
-        return self._table_prof
-
     def _add_table_step(self, prof: np.ndarray) -> None:
         """Add a :meth:`_table_shadow_step` profile to the complex128 running sum (None: the first read)."""
         prof = prof.astype(np.complex128)

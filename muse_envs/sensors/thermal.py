@@ -539,7 +539,6 @@ class ThermalCamera:
         self.fixed_pattern = fpn.astype(np.float32)  # (H, W) deg C
         self.static_c = _vignetting_map(*c.shape, c.vignetting_c) + self.fixed_pattern  # (H, W) deg C
         self.global_offset = 0.0  # deg C; drawn per episode by reset(rng)
-        self._noise_size = int(np.prod(c.shape))
         self._noise_table = (_gaussian_quantiles() * np.float32(c.temporal_noise_c)).astype(np.float32)
         self._seg = _SegmentationRenderer(model, c.width, c.height, c.camera)
 
@@ -624,7 +623,7 @@ class ThermalCamera:
         draw is an exact discretisation of the normal distribution (quantile spacing <= 4e-5 sigma near the
         centre), truncated at +-4.3 sigma (probability 2e-5 per pixel), rescaled to the exact sigma.
         """
-        return np.frombuffer(rng.bytes(2 * self._noise_size), dtype=np.uint16).reshape(self.config.shape)
+        return np.frombuffer(rng.bytes(2 * self.static_c.size), dtype=np.uint16).reshape(self.config.shape)
 
     def close(self) -> None:
         self._seg.close()
