@@ -1,0 +1,167 @@
+"""MuseVLA configuration: one dataclass for the model and its training, presets by name.
+
+The paper's rows are one model class with switches (DESIGN.md, "Policies"):
+
+| row                  | sensor_input        | action_head | generates                |
+|----------------------|---------------------|-------------|--------------------------|
+| MuseVLA              | grounded_selected   | dit         | sensor token + description |
+| MuseVLA-RawAdapt     | raw_selected        | dit         | sensor token             |
+| MuseVLA-Raw          | raw_all             | dit         | nothing                  |
+| MuseVLA-RGB          | none                | dit         | nothing                  |
+| pi0-RGB / pi0-Raw    | none / raw_all      | flow        | nothing                  |
+| pi0.5-RGB / -Raw     | none / raw_all      | flow_ki     | nothing (+ discrete action tokens, proprio in the prompt) |
+
+Presets: ``tiny`` (tests, seconds), ``small`` (each variant <= 60 min on 2 CPU cores), ``base`` (an
+accelerator). Fairness: the hyperparameters are the same for every variant (chosen on PickPlace-v0 with
+MuseVLA-RGB, then frozen); only ``sensor_input`` and ``action_head`` differ between rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
+ACTION_HEADS = ("dit", "flow", "flow_ki")
+SENSORS = ("thermal", "acoustic", "mmwave")
+
+# The named variants the benchmark reports (registry name -> switches).
+VARIANTS: dict[str, dict[str, str]] = {
+    "musevla": {"sensor_input": "grounded_selected", "action_head": "dit"},
+    "musevla-rawadapt": {"sensor_input": "raw_selected", "action_head": "dit"},
+    "musevla-raw": {"sensor_input": "raw_all", "action_head": "dit"},
+    "musevla-rgb": {"sensor_input": "none", "action_head": "dit"},
+    "pi0-rgb": {"sensor_input": "none", "action_head": "flow"},
+    "pi0-raw": {"sensor_input": "raw_all", "action_head": "flow"},
+    "pi05-rgb": {"sensor_input": "none", "action_head": "flow_ki"},
+    "pi05-raw": {"sensor_input": "raw_all", "action_head": "flow_ki"},
+}
+
+
+@dataclass
+class MuseVLAConfig:
+    # --- the switches ---------------------------------------------------------------------------------
+    sensor_input: str = "grounded_selected"
+    """none | raw_all | raw_selected | grounded_selected (see the module table)."""
+    action_head: str = "dit"
+    """dit (DDPM on a DiT with adaLN) | flow (pi0 flow matching) | flow_ki (pi0.5 knowledge insulation)."""
+    # --- sizes ----------------------------------------------------------------------------------------
+    image_size: int = 64
+    """Square input images (px); the demos must be collected at this size."""
+    enc_channels: tuple[int, ...] = (32, 64, 128)
+    """Conv encoder widths; each stage halves the image (64 px -> an 8 x 8 token grid)."""
+    token_merge: int = 2
+    """Each token merges a token_merge x token_merge block of the encoder's grid (64 px: 8 x 8 -> 16 tokens)."""
+    d_model: int = 128
+    n_layers: int = 4
+    n_heads: int = 4
+    mlp_ratio: int = 4
+    vocab_size: int = 384
+    """Byte-level BPE vocabulary trained on the demos' instructions and descriptions."""
+    max_instr_tokens: int = 24
+    max_desc_tokens: int = 10
+    chunk: int = 16
+    """Action chunk length (control steps) predicted per inference."""
+    exec_steps: int = 8
+    """Steps of each chunk executed before the policy observes and plans again."""
+    dit_layers: int = 3
+    diffusion_steps: int = 100
+    """Training noise levels (DDPM, cosine schedule)."""
+    infer_steps: int = 10
+    """Denoising steps at inference (DDIM, deterministic) or Euler steps for flow matching."""
+    ki_bins: int = 16
+    """pi0.5 (flow_ki): bins of the discrete action tokens the backbone learns and of the prompt's proprio."""
+    ki_steps: int = 2
+    """pi0.5 (flow_ki): chunk steps the backbone predicts as discrete tokens."""
+    # --- loss -----------------------------------------------------------------------------------------
+    lambda_diffusion: float = 1e-2
+    """Weight of the action loss: L = L_sensor + L_target + lambda * L_diffusion (the paper's 1e-2)."""
+    aux_weight: float = 0.1
+    """Weight of the auxiliary loss on the current target's pixel position (training-only label, same for
+    every variant): the from-scratch encoder must learn where objects are (DESIGN.md, the BC probe)."""
+    # --- training -------------------------------------------------------------------------------------
+    batch_size: int = 64
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    steps: int = 6000
+    warmup_steps: int = 200
+    shift_px: int = 4
+    """Random-shift augmentation of all images of a sample (pixels, replicate padding)."""
+    checkpoint_every: int = 500
+    seed: int = 0
+    threads: int = 2
+    """torch intra-op threads for training (the machine has 2 cores)."""
+
+    def __post_init__(self) -> None:
+        if self.sensor_input not in SENSOR_INPUTS:
+            raise ValueError(f"sensor_input must be one of {SENSOR_INPUTS}, got {self.sensor_input!r}")
+        if self.action_head not in ACTION_HEADS:
+            raise ValueError(f"action_head must be one of {ACTION_HEADS}, got {self.action_head!r}")
+        self.enc_channels = tuple(int(c) for c in self.enc_channels)
+        if self.image_size % (2 ** len(self.enc_channels)):
+            raise ValueError(f"image_size {self.image_size} must be divisible by 2**{len(self.enc_channels)}")
+        if self.grid % self.token_merge:
+            raise ValueError(f"token_merge {self.token_merge} must divide the encoder grid {self.grid}")
+        if self.d_model % self.n_heads:
+            raise ValueError(f"d_model {self.d_model} must be divisible by n_heads {self.n_heads}")
+        if not 1 <= self.exec_steps <= self.chunk:
+            raise ValueError(f"exec_steps must be in 1..chunk={self.chunk}, got {self.exec_steps}")
+        if self.ki_steps > self.chunk:
+            raise ValueError(f"ki_steps {self.ki_steps} exceeds chunk {self.chunk}")
+
+    # --- derived --------------------------------------------------------------------------------------
+    @property
+    def generates_token(self) -> bool:
+        return self.sensor_input in ("raw_selected", "grounded_selected")
+
+    @property
+    def generates_description(self) -> bool:
+        return self.sensor_input == "grounded_selected"
+
+    @property
+    def grid(self) -> int:
+        return self.image_size // 2 ** len(self.enc_channels)
+
+    @property
+    def tokens_per_image(self) -> int:
+        return (self.grid // self.token_merge) ** 2
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["enc_channels"] = list(self.enc_channels)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "MuseVLAConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"MuseVLAConfig: unknown keys {unknown}")
+        return cls(**d)
+
+
+PRESETS: dict[str, dict] = {
+    # seconds on a laptop core: for tests
+    "tiny": dict(image_size=32, enc_channels=(8, 16), token_merge=1, d_model=32, n_layers=1, n_heads=2, mlp_ratio=2,
+                 vocab_size=300, max_instr_tokens=20, max_desc_tokens=8, chunk=4, exec_steps=2, dit_layers=1,
+                 diffusion_steps=20, infer_steps=4, batch_size=16, steps=60, warmup_steps=5,
+                 checkpoint_every=20, shift_px=0),
+    # each variant <= 60 min on the 2 cores
+    "small": dict(),
+    # an accelerator: 96 px, a wider and deeper model
+    "base": dict(image_size=96, enc_channels=(32, 64, 128, 256), d_model=256, n_layers=6, n_heads=8,
+                 dit_layers=4, batch_size=128, steps=30000, threads=8),
+}
+
+
+def make_config(preset: str = "small", **overrides) -> MuseVLAConfig:
+    if preset not in PRESETS:
+        raise ValueError(f"unknown config preset {preset!r}; choose from {sorted(PRESETS)}")
+    return MuseVLAConfig(**(PRESETS[preset] | overrides))
+
+
+def variant_switches(name: str) -> dict[str, str]:
+    if name not in VARIANTS:
+        raise ValueError(f"unknown MuseVLA variant {name!r}; choose from {sorted(VARIANTS)}")
+    return dict(VARIANTS[name])
+

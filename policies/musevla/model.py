@@ -1,0 +1,426 @@
+"""MuseVLA at laptop scale: shared vision encoder, transformer backbone with sensor tokens, DiT action expert.
+
+Following the paper (Section 4) with every pretrained part replaced by one trained here:
+
+- **Vision encoder** (:class:`ConvEncoder`): a small CNN (with coordinate channels, so positions are easy
+  to read out) turns a 64 px image into an 8 x 8 grid of tokens. The *same* encoder embeds the RGB frame and
+  the sensor image(s): grounded sensor images live in RGB space, so no per-sensor encoder is needed.
+- **Backbone** (:class:`Backbone`): a pre-norm transformer over
+  ``[RGB tokens | instruction tokens | generated tokens | sensor-image tokens | cognition token]``.
+  The prefix (RGB + instruction) attends bidirectionally, the generated part causally (a prefix LM, as in
+  PaliGemma); sensor-image tokens and the cognition token see everything before them. Attention layers keep
+  a KV cache so inference runs the prefix once, then one token per generated step, then the sensor image.
+- **Generation**: the backbone's tied LM head generates the sensor token (one of ``<None> <Thermal>
+  <Acoustic> <mmWave>``, the first generated position is restricted to them) and the target description,
+  trained with cross-entropy (``L_sensor + L_target``).
+- **Action expert** (:class:`ActionExpert`): a DiT over the action chunk with adaLN-Zero conditioning on the
+  cognition feature, the robot state and the diffusion step. ``dit``: DDPM epsilon prediction (cosine
+  schedule), DDIM sampling. ``flow``: pi0's flow matching (velocity of the straight noise-to-action path,
+  Euler sampling). ``flow_ki``: pi0.5's knowledge insulation: the action expert's loss does not reach the
+  backbone (the cognition feature is detached), the backbone instead learns discretised action tokens, and
+  the discretised robot state is part of the prompt.
+
+Actions are predicted in a normalised *absolute* space (the commanded wrist pose and the finger targets,
+scaled to [-1, 1] by the training data's range); :mod:`policies.musevla.policy` converts them to the env's
+delta interface. Diffusion Policy found position targets far easier to learn than velocities, and here the
+expert's wrist deltas are mostly saturated at +-1, so a delta target says little about where to go.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from policies.musevla.config import MuseVLAConfig
+from policies.musevla.tokenizer import PAD, SENSOR_IDS
+
+ACTION_DIM = 18
+STATE_DIM = 36 + 6  # proprio + the controller's commanded wrist pose
+# Image-slot types: what an image token's picture is (the RGB frame, or a sensor image of that sensor).
+IMAGE_TYPES = {"rgb": 0, "thermal": 1, "acoustic": 2, "mmwave": 3}
+SEG_PREFIX, SEG_GEN, SEG_SENSOR, SEG_COG = 0, 1, 2, 3
+
+
+class ConvEncoder(nn.Module):
+    """(B, H, W, 3) uint8 -> (B, g*g, d) tokens with learned positions."""
+
+    def __init__(self, cfg: MuseVLAConfig):
+        super().__init__()
+        layers: list[nn.Module] = []
+        c_in = 5  # RGB + x, y coordinate channels
+        for i, c in enumerate(cfg.enc_channels):
+            k = 5 if i == 0 else 3
+            layers += [nn.Conv2d(c_in, c, k, stride=2, padding=k // 2), nn.GroupNorm(min(8, c), c), nn.GELU()]
+            if i > 0:  # a second conv at each coarser scale (the first, at full width, is the costly one)
+                layers += [nn.Conv2d(c, c, 3, padding=1), nn.GroupNorm(min(8, c), c), nn.GELU()]
+            c_in = c
+        self.net = nn.Sequential(*layers)
+        # Patch merging: each 2 x 2 block of the last feature map becomes one token (its four feature vectors
+        # concatenated), so a 64 px image costs the backbone 16 tokens, not 64, and keeps its fine detail.
+        self.merge = cfg.token_merge
+        self.proj = nn.Linear(c_in * self.merge ** 2, cfg.d_model)
+        n = cfg.tokens_per_image
+        self.pos = nn.Parameter(torch.randn(1, n, cfg.d_model) * 0.02)
+        s = cfg.image_size
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, s), torch.linspace(-1, 1, s), indexing="ij")
+        self.register_buffer("coords", torch.stack([xs, ys])[None], persistent=False)
+
+    def forward(self, img: torch.Tensor) -> torch.Tensor:
+        x = img.permute(0, 3, 1, 2).float() / 127.5 - 1.0
+        x = torch.cat([x, self.coords.expand(x.shape[0], -1, -1, -1)], 1)
+        f = self.net(x)  # (B, C, g, g)
+        f = F.pixel_unshuffle(f, self.merge) if self.merge > 1 else f  # (B, C*m*m, g/m, g/m)
+        return self.proj(f.flatten(2).transpose(1, 2)) + self.pos
+
+
+class Block(nn.Module):
+    """Pre-norm transformer block with an optional KV cache."""
+
+    def __init__(self, d: int, heads: int, ratio: int):
+        super().__init__()
+        self.heads = heads
+        self.ln1 = nn.LayerNorm(d)
+        self.qkv = nn.Linear(d, 3 * d)
+        self.proj = nn.Linear(d, d)
+        self.ln2 = nn.LayerNorm(d)
+        self.mlp = nn.Sequential(nn.Linear(d, ratio * d), nn.GELU(), nn.Linear(ratio * d, d))
+
+    def forward(self, x, mask, past=None):
+        B, L, d = x.shape
+        q, k, v = self.qkv(self.ln1(x)).view(B, L, 3, self.heads, d // self.heads).permute(2, 0, 3, 1, 4)
+        if past is not None:
+            k = torch.cat([past[0], k], 2)
+            v = torch.cat([past[1], v], 2)
+        y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
+        x = x + self.proj(y.transpose(1, 2).reshape(B, L, d))
+        return x + self.mlp(self.ln2(x)), (k, v)
+
+
+def attention_mask(seg: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """(B, 1, L, L) bool: which key each query may attend to.
+
+    seg: (B, L) segment id per position (prefix, generated, sensor image, cognition); valid: (B, L) bool
+    (False for padding). Prefix keys are seen by all; generated keys causally by generated queries and by
+    everything after; sensor-image keys by sensor-image and cognition queries; the cognition key by itself.
+    """
+    L = seg.shape[1]
+    sq, sk = seg[:, :, None], seg[:, None, :]
+    idx = torch.arange(L, device=seg.device)
+    causal = idx[None, :, None] >= idx[None, None, :]
+    allowed = (sk == SEG_PREFIX) | ((sk == SEG_GEN) & (((sq == SEG_GEN) & causal) | (sq > SEG_GEN)))
+    allowed |= (sk == SEG_SENSOR) & (sq >= SEG_SENSOR)
+    allowed |= (sk == SEG_COG) & (sq == SEG_COG)
+    allowed &= valid[:, None, :]
+    return allowed[:, None]
+
+
+def timestep_embedding(t: torch.Tensor, dim: int) -> torch.Tensor:
+    """Sinusoidal embedding of (B,) float steps."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(10000.0) * torch.arange(half, device=t.device) / half)
+    a = t.float()[:, None] * freqs[None]
+    return torch.cat([torch.cos(a), torch.sin(a)], 1)
+
+
+class DiTBlock(nn.Module):
+    """DiT block with adaLN-Zero: the condition sets shift, scale and gate of attention and MLP."""
+
+    def __init__(self, d: int, heads: int, ratio: int):
+        super().__init__()
+        self.ln1 = nn.LayerNorm(d, elementwise_affine=False)
+        self.attn = nn.MultiheadAttention(d, heads, batch_first=True)
+        self.ln2 = nn.LayerNorm(d, elementwise_affine=False)
+        self.mlp = nn.Sequential(nn.Linear(d, ratio * d), nn.GELU(), nn.Linear(ratio * d, d))
+        self.ada = nn.Linear(d, 6 * d)
+        nn.init.zeros_(self.ada.weight)
+        nn.init.zeros_(self.ada.bias)
+
+    def forward(self, x, c):
+        s1, g1, b1, s2, g2, b2 = self.ada(F.silu(c))[:, None].chunk(6, dim=-1)
+        h = self.ln1(x) * (1 + s1) + b1
+        x = x + g1 * self.attn(h, h, h, need_weights=False)[0]
+        h = self.ln2(x) * (1 + s2) + b2
+        return x + g2 * self.mlp(h)
+
+
+class ActionExpert(nn.Module):
+    """Denoises an action chunk (B, K, 18) given the cognition feature, the robot state and the step."""
+
+    def __init__(self, cfg: MuseVLAConfig):
+        super().__init__()
+        d = cfg.d_model
+        self.inp = nn.Linear(ACTION_DIM, d)
+        self.pos = nn.Parameter(torch.randn(1, cfg.chunk, d) * 0.02)
+        self.cond_cog = nn.Linear(d, d)
+        self.cond_state = nn.Sequential(nn.Linear(STATE_DIM, d), nn.GELU(), nn.Linear(d, d))
+        self.cond_t = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, d))
+        self.blocks = nn.ModuleList(DiTBlock(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.dit_layers))
+        self.ln = nn.LayerNorm(d, elementwise_affine=False)
+        self.ada = nn.Linear(d, 2 * d)
+        self.out = nn.Linear(d, ACTION_DIM)
+        for m in (self.ada, self.out):
+            nn.init.zeros_(m.weight)
+            nn.init.zeros_(m.bias)
+        self.d = d
+
+    def forward(self, x, t, cog, state):
+        c = self.cond_cog(cog) + self.cond_state(state) + self.cond_t(timestep_embedding(t, self.d))
+        h = self.inp(x) + self.pos
+        for b in self.blocks:
+            h = b(h, c)
+        s, b = self.ada(F.silu(c))[:, None].chunk(2, dim=-1)
+        return self.out(self.ln(h) * (1 + s) + b)
+
+
+def cosine_alpha_bar(T: int) -> torch.Tensor:
+    s = 0.008
+    x = torch.linspace(0, T, T + 1, dtype=torch.float64)
+    f = torch.cos((x / T + s) / (1 + s) * math.pi / 2) ** 2
+    ab = (f / f[0])[1:]
+    return ab.clamp(1e-5, 1.0).float()
+
+
+class MuseVLAModel(nn.Module):
+    """The network; :class:`policies.musevla.policy.MuseVLAPolicy` runs it against an env."""
+
+    def __init__(self, cfg: MuseVLAConfig):
+        super().__init__()
+        self.cfg = cfg
+        d = cfg.d_model
+        self.encoder = ConvEncoder(cfg)
+        self.tok_emb = nn.Embedding(cfg.vocab_size, d)
+        self.text_pos = nn.Parameter(torch.randn(1, cfg.max_instr_tokens, d) * 0.02)
+        self.gen_pos = nn.Parameter(torch.randn(1, cfg.max_desc_tokens + 3, d) * 0.02)
+        self.img_type = nn.Embedding(len(IMAGE_TYPES), d)
+        self.cog = nn.Parameter(torch.randn(1, 1, d) * 0.02)
+        self.blocks = nn.ModuleList(Block(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.n_layers))
+        self.ln_f = nn.LayerNorm(d)
+        self.aux = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, 2))
+        self.expert = ActionExpert(cfg)
+        if cfg.action_head == "flow_ki":
+            self.state_bins = nn.Embedding(STATE_DIM * cfg.ki_bins, d)  # discretised state in the prompt
+            self.ki_head = nn.Linear(d, cfg.ki_steps * ACTION_DIM * cfg.ki_bins)
+        self.register_buffer("alpha_bar", cosine_alpha_bar(cfg.diffusion_steps))
+        # Normalisation, set from the training data (saved with the weights).
+        self.register_buffer("act_lo", -torch.ones(ACTION_DIM))
+        self.register_buffer("act_hi", torch.ones(ACTION_DIM))
+        self.register_buffer("state_mean", torch.zeros(STATE_DIM))
+        self.register_buffer("state_std", torch.ones(STATE_DIM))
+        self.register_buffer("wrist_lo", -torch.ones(6))
+        self.register_buffer("wrist_hi", torch.ones(6))
+
+    # --- normalisation ------------------------------------------------------------------------------
+    def norm_actions(self, a: torch.Tensor) -> torch.Tensor:
+        return (2 * (a - self.act_lo) / (self.act_hi - self.act_lo) - 1).clamp(-1.5, 1.5)
+
+    def denorm_actions(self, a: torch.Tensor) -> torch.Tensor:
+        return self.act_lo + (a.clamp(-1, 1) + 1) * 0.5 * (self.act_hi - self.act_lo)
+
+    def norm_state(self, s: torch.Tensor) -> torch.Tensor:
+        return ((s - self.state_mean) / self.state_std).clamp(-10, 10)
+
+    # --- sequence pieces ----------------------------------------------------------------------------
+    def _prefix(self, rgb, instr_ids, instr_valid, state_n):
+        """Embeddings, segment ids and validity of [RGB tokens | instruction (| discretised state)]."""
+        B = rgb.shape[0]
+        img = self.encoder(rgb) + self.img_type.weight[IMAGE_TYPES["rgb"]]
+        txt = self.tok_emb(instr_ids) + self.text_pos[:, :instr_ids.shape[1]]
+        parts, valid = [img, txt], [torch.ones(B, img.shape[1], dtype=torch.bool, device=rgb.device), instr_valid]
+        if self.cfg.action_head == "flow_ki":
+            bins = self.cfg.ki_bins
+            q = ((state_n.clamp(-3, 3) + 3) / 6 * (bins - 1)).round().long()
+            ids = q + torch.arange(STATE_DIM, device=q.device)[None] * bins
+            parts.append(self.state_bins(ids))
+            valid.append(torch.ones(B, STATE_DIM, dtype=torch.bool, device=rgb.device))
+        x = torch.cat(parts, 1)
+        return x, torch.cat(valid, 1)
+
+    def _sensor_tokens(self, imgs, types):
+        """(B, S, H, W, 3) images and (B, S) image-type ids -> (B, S*g*g, d)."""
+        B, S = types.shape
+        if S == 0:
+            return imgs.new_zeros((B, 0, self.cfg.d_model), dtype=torch.float32)
+        tok = self.encoder(imgs.flatten(0, 1)).view(B, S, -1, self.cfg.d_model)
+        tok = tok + self.img_type(types)[:, :, None]
+        return tok.flatten(1, 2)
+
+    def _run(self, x, seg, valid, cache=None):
+        mask = attention_mask(seg, valid)
+        new = []
+        for i, b in enumerate(self.blocks):
+            x, kv = b(x, mask, None if cache is None else cache[i])
+            new.append(kv)
+        return x, new
+
+    # --- training -----------------------------------------------------------------------------------
+    def loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
+        <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) absolute,
+        target_xy (B,2) in [-1,1] with target_valid (B,)."""
+        cfg = self.cfg
+        state_n = self.norm_state(batch["state"])
+        pre, pre_valid = self._prefix(batch["rgb"], batch["instr_ids"], batch["instr_valid"], state_n)
+        gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
+        gen = self.tok_emb(gen_ids) + self.gen_pos[:, :gen_ids.shape[1]]
+        sens = self._sensor_tokens(batch["sensor_imgs"], batch["sensor_types"])
+        B = pre.shape[0]
+        x = torch.cat([pre, gen, sens, self.cog.expand(B, -1, -1)], 1)
+        dev = x.device
+        seg = torch.cat([torch.full((B, pre.shape[1]), SEG_PREFIX, device=dev),
+                         torch.full((B, gen.shape[1]), SEG_GEN, device=dev),
+                         torch.full((B, sens.shape[1]), SEG_SENSOR, device=dev),
+                         torch.full((B, 1), SEG_COG, device=dev)], 1)
+        valid = torch.cat([pre_valid, gen_valid, torch.ones(B, sens.shape[1] + 1, dtype=torch.bool, device=dev)], 1)
+        h, _ = self._run(x, seg, valid)
+        h = self.ln_f(h)
+        logs: dict[str, float] = {}
+        total = x.new_zeros(())
+        # sensor token and description: output at generated position j predicts token j+1
+        if cfg.generates_token:
+            g0 = pre.shape[1]
+            logits = h[:, g0:g0 + gen_ids.shape[1] - 1] @ self.tok_emb.weight.T  # (B, Lg-1, V)
+            tgt = gen_ids[:, 1:].masked_fill(~gen_valid[:, 1:], -100)
+            sensor_ids = torch.tensor(sorted(SENSOR_IDS.values()), device=dev)
+            l_sensor = F.cross_entropy(logits[:, 0][:, sensor_ids], torch.searchsorted(sensor_ids, tgt[:, 0].contiguous()))
+            total = total + l_sensor
+            logs["sensor"] = l_sensor.item()
+            if cfg.generates_description and tgt.shape[1] > 1:
+                l_target = F.cross_entropy(logits[:, 1:].reshape(-1, logits.shape[-1]), tgt[:, 1:].reshape(-1),
+                                           ignore_index=-100)
+                total = total + l_target
+                logs["target"] = l_target.item()
+        cog = h[:, -1]
+        # auxiliary: where the current target is in the image (training-only label)
+        tv = batch["target_valid"]
+        if cfg.aux_weight > 0 and bool(tv.any()):
+            l_aux = F.smooth_l1_loss(self.aux(cog)[tv], batch["target_xy"][tv], beta=0.05)
+            total = total + cfg.aux_weight * l_aux
+            logs["aux"] = l_aux.item()
+        a0 = self.norm_actions(batch["actions"])
+        l_act = self._action_loss(a0, cog.detach() if cfg.action_head == "flow_ki" else cog, state_n)
+        total = total + cfg.lambda_diffusion * l_act
+        logs["action"] = l_act.item()
+        if cfg.action_head == "flow_ki":
+            bins = cfg.ki_bins
+            q = ((a0[:, :cfg.ki_steps].clamp(-1, 1) + 1) / 2 * (bins - 1)).round().long()
+            logits = self.ki_head(cog).view(B, cfg.ki_steps, ACTION_DIM, bins)
+            l_ki = F.cross_entropy(logits.reshape(-1, bins), q.reshape(-1))
+            total = total + l_ki
+            logs["ki_tokens"] = l_ki.item()
+        logs["loss"] = total.item()
+        return total, logs
+
+    def _action_loss(self, a0, cog, state_n):
+        B = a0.shape[0]
+        eps = torch.randn_like(a0)
+        if self.cfg.action_head == "dit":
+            t = torch.randint(0, self.cfg.diffusion_steps, (B,), device=a0.device)
+            ab = self.alpha_bar[t][:, None, None]
+            xt = ab.sqrt() * a0 + (1 - ab).sqrt() * eps
+            return F.mse_loss(self.expert(xt, t.float(), cog, state_n), eps)
+        # flow matching (pi0): x_t = t * eps + (1 - t) * a, target velocity eps - a; t ~ Beta(1.5, 1)
+        t = torch.distributions.Beta(1.5, 1.0).sample((B,)).to(a0.device) * 0.999 + 0.001
+        tt = t[:, None, None]
+        xt = tt * eps + (1 - tt) * a0
+        return F.mse_loss(self.expert(xt, t * 1000.0, cog, state_n), eps - a0)
+
+    # --- inference ----------------------------------------------------------------------------------
+    @torch.no_grad()
+    def encode_prefix(self, rgb, instr_ids, state):
+        """Run [RGB | instruction] once; returns the KV cache, its length and the normalised state."""
+        state_n = self.norm_state(state)
+        valid = torch.ones(1, instr_ids.shape[1], dtype=torch.bool)
+        x, v = self._prefix(rgb, instr_ids, valid, state_n)
+        seg = torch.full(x.shape[:2], SEG_PREFIX)
+        _, cache = self._run(x, seg, v)
+        return cache, x.shape[1], state_n
+
+    def _step(self, x, seg_id, cache, past_len):
+        """Append positions ``x`` (segment ``seg_id``) after ``past_len`` cached ones; returns outputs and the
+        grown cache. Within a step, generated tokens are causal, image/cognition tokens bidirectional."""
+        B, L, _ = x.shape
+        seg = torch.cat([torch.full((B, past_len), SEG_PREFIX), torch.full((B, L), seg_id)], 1)
+        valid = torch.ones(B, past_len + L, dtype=torch.bool)
+        mask = attention_mask(seg, valid)[:, :, past_len:]
+        new = []
+        for i, b in enumerate(self.blocks):
+            x, kv = b(x, mask, cache[i])
+            new.append(kv)
+        return self.ln_f(x), new
+
+    @torch.no_grad()
+    def generate(self, cache, past_len, max_desc: int | None = None) -> tuple[int, list[int], list, int]:
+        """Greedy generation after <sep>: the sensor token (restricted to the four), then (if this variant
+        describes) description tokens until <eos>. Returns (sensor id, description ids, cache, length)."""
+        from policies.musevla.tokenizer import EOS, SEP
+
+        cfg = self.cfg
+        max_desc = cfg.max_desc_tokens if max_desc is None else max_desc
+        ids = [SEP]
+        sensor_ids = sorted(SENSOR_IDS.values())
+        desc: list[int] = []
+        for j in range(cfg.max_desc_tokens + 2):
+            x = self.tok_emb(torch.tensor([[ids[-1]]])) + self.gen_pos[:, j:j + 1]
+            h, cache = self._step(x, SEG_GEN, cache, past_len)
+            past_len += 1
+            logits = h[0, -1] @ self.tok_emb.weight.T
+            if j == 0:
+                nxt = sensor_ids[int(torch.argmax(logits[sensor_ids]))]
+                if not cfg.generates_description:
+                    ids.append(nxt)
+                    break
+            else:
+                logits[PAD] = -float("inf")
+                nxt = int(torch.argmax(logits))
+                if nxt == EOS or len(desc) >= max_desc:
+                    ids.append(EOS)
+                    break
+                desc.append(nxt)
+            ids.append(nxt)
+        # feed the last token so later positions see the whole generated text
+        x = self.tok_emb(torch.tensor([[ids[-1]]])) + self.gen_pos[:, len(ids) - 1:len(ids)]
+        _, cache = self._step(x, SEG_GEN, cache, past_len)
+        return ids[1], desc, cache, past_len + 1
+
+    @torch.no_grad()
+    def teacher_force(self, cache, past_len, gen_ids: list[int]):
+        """Feed given generated tokens (the oracle's, or none) into the cache."""
+        if not gen_ids:
+            return cache, past_len
+        x = self.tok_emb(torch.tensor([gen_ids])) + self.gen_pos[:, :len(gen_ids)]
+        _, cache = self._step(x, SEG_GEN, cache, past_len)
+        return cache, past_len + len(gen_ids)
+
+    @torch.no_grad()
+    def act_chunk(self, cache, past_len, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:
+        """Pass 2: sensor image(s) + cognition token -> the denoised absolute action chunk (K, 18)."""
+        sens = self._sensor_tokens(sensor_imgs, sensor_types)
+        if sens.shape[1]:
+            _, cache = self._step(sens, SEG_SENSOR, cache, past_len)
+            past_len += sens.shape[1]
+        h, _ = self._step(self.cog, SEG_COG, cache, past_len)
+        cog = h[:, -1]
+        cfg = self.cfg
+        x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
+        n = cfg.infer_steps
+        if cfg.action_head == "dit":
+            ts = torch.linspace(cfg.diffusion_steps - 1, 0, n).round().long()
+            for i, t in enumerate(ts):
+                ab = self.alpha_bar[t]
+                eps = self.expert(x, t.float().view(1), cog, state_n)
+                x0 = ((x - (1 - ab).sqrt() * eps) / ab.sqrt()).clamp(-1, 1)
+                ab_prev = self.alpha_bar[ts[i + 1]] if i + 1 < n else torch.tensor(1.0)
+                x = ab_prev.sqrt() * x0 + (1 - ab_prev).sqrt() * eps
+        else:
+            for i in range(n):
+                t = 1.0 - i / n
+                v = self.expert(x, torch.tensor([t * 1000.0]), cog, state_n)
+                x = x - v / n
+        return self.denorm_actions(x)[0]
+
+    @torch.no_grad()
+    def aux_target(self, cog: torch.Tensor) -> torch.Tensor:
+        return self.aux(cog)
