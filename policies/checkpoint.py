@@ -243,7 +243,10 @@ def read_checkpoint(folder: str | Path) -> Checkpoint:
         raise CheckpointError(f"checkpoint folder must be a str or Path, got {type(folder).__name__}")
     folder = Path(folder)
     if not folder.exists():
-        raise CheckpointError(f"checkpoint {folder}: no such folder")
+        # A save killed between its two renames leaves the previous checkpoint beside the target.
+        aside = sorted(folder.parent.glob(f".{folder.name}.old-*")) if folder.parent.is_dir() else []
+        hint = f" (an interrupted save left the previous checkpoint at {aside[-1]}; rename it back)" if aside else ""
+        raise CheckpointError(f"checkpoint {folder}: no such folder{hint}")
     if not folder.is_dir():
         raise CheckpointError(f"checkpoint {folder}: not a folder (a checkpoint is a folder holding "
                               f"{CONFIG_FILE} and {MODEL_FILE}; pass the folder, not a file in it)")
@@ -285,7 +288,8 @@ def read_checkpoint(folder: str | Path) -> Checkpoint:
         raise _fail(folder, CONFIG_FILE, f'"files" must be a JSON object, got {type(files).__name__}')
     unknown = sorted(set(files) - set(HASHED_FILES))
     if unknown:
-        raise _fail(folder, CONFIG_FILE, f'"files" lists unknown names {unknown}; only {list(HASHED_FILES)} are allowed')
+        raise _fail(folder, CONFIG_FILE,
+                    f'"files" lists unknown names {unknown}; only {list(HASHED_FILES)} are allowed')
     if MODEL_FILE not in files:
         raise _fail(folder, CONFIG_FILE, f'"files" does not list {MODEL_FILE}')
 

@@ -203,6 +203,30 @@ def test_failed_tensor_write_and_bad_inputs_touch_nothing(saved: Path, monkeypat
     assert _leftovers(saved.parent) == []
 
 
+def test_save_killed_between_the_renames_keeps_the_old_checkpoint(saved: Path, monkeypatch):
+    """The one moment the final name is absent: the old checkpoint is renamed aside, the new one not yet in.
+    It stays loadable where it was put, and the loader says where it is."""
+    real_rename = os.rename
+
+    def killed(src, dst):
+        if Path(src).name.startswith(".ckpt.tmp-"):
+            raise KeyboardInterrupt  # the process dies here
+        real_rename(src, dst)
+
+    monkeypatch.setattr(ckpt_mod.os, "rename", killed)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(saved, "template", {"v": 2}, {"w": torch.zeros(2)})
+    monkeypatch.undo()
+    # The rollback put the previous checkpoint back under its name.
+    assert read_checkpoint(saved).config == CONFIG and _leftovers(saved.parent) == []
+    # Had the process died for real, the old checkpoint would sit aside, and the error would point at it.
+    aside = saved.parent / ".ckpt.old-deadbeef"
+    os.rename(saved, aside)
+    with pytest.raises(CheckpointError, match=r"no such folder \(an interrupted save left .*\.ckpt\.old-deadbeef"):
+        read_checkpoint(saved)
+    assert read_checkpoint(aside).config == CONFIG
+
+
 def test_save_replaces_a_checkpoint_completely(saved: Path):
     save_checkpoint(saved, "template", {"v": 2}, {"w": torch.full((2,), 7.0)})
     ck = read_checkpoint(saved)
