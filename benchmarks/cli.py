@@ -5,6 +5,7 @@
     muse-bench physics
     muse-bench scene-sensors --seeds 50
     muse-bench render-threads --rounds 3
+    muse-bench collect --episodes 300 --noise 0.3 --out data/demos.h5
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ import sys
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics",
-                "scene-sensors": "benchmarks.scene_sensors", "render-threads": "benchmarks.render_threads"}
+                "scene-sensors": "benchmarks.scene_sensors", "render-threads": "benchmarks.render_threads",
+                "collect": "benchmarks.collect"}
     if not argv or argv[0] not in commands:
         print(__doc__)
         raise SystemExit(f"muse-bench: choose a command from {sorted(commands)}")

@@ -123,6 +123,9 @@ class ScriptedExpert:
         self._settle = 0
         self._stage_planned = -1
         self._plan_done = False
+        # (18,) float32: the last action before the injected noise (the DART label of that state); None
+        # before the first act().
+        self.last_clean_action: np.ndarray | None = None
 
     # --- forward kinematics helpers (privileged, on a private MjData) --------------------------------
     def _pose_hand(self, rot: np.ndarray, fingers: np.ndarray) -> np.ndarray:
@@ -180,6 +183,7 @@ class ScriptedExpert:
 
     # --- planning ------------------------------------------------------------------------------------
     def reset(self) -> None:
+        self.last_clean_action = None
         self.queue = []
         self._step_in_wp = 0
         self._settle = 0
@@ -522,6 +526,7 @@ class ScriptedExpert:
                 self._plan_done = True
             self._step_in_wp = 0
             self._settle = 0
+        self.last_clean_action = np.clip(a, -1.0, 1.0).astype(np.float32)
         if self.noise > 0:
             a = a + self.rng.normal(0.0, self.noise, a.shape)
         return np.clip(a, -1.0, 1.0).astype(np.float32)

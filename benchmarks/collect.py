@@ -1,0 +1,210 @@
+"""Collect scripted-expert demonstrations into an HDF5 file (format: ``policies/data.py``).
+
+    muse-bench collect --ids MuseEnvs/ThermalPickPlace-v0 ... --episodes 300 --noise 0.3 \\
+        --seed-offset 100000 --image-size 64 --out data/demos.h5
+
+For every ID, seeds K .. K+N-1 (K = --seed-offset, N = --episodes) are run once each with the privileged
+scripted expert in an env with every sensor; successful episodes are written (per step the RGB frame,
+proprio, the executed and the clean expert action, stage, sensor token, target description and its mask,
+the three raw heatmaps, training-only labels), failed ones are counted and recorded in ``/attempts``.
+
+Seeds: the benchmark evaluates on seeds from 0 (``muse-bench experts`` runs seeds 0..N-1), so training
+seeds start at 100000 by default to stay disjoint from every evaluation seed.
+
+Resume: re-running with the same --out skips every (env ID, seed) already tried, successful or not, and
+deletes and redoes an episode a crash left half written. Episodes are flushed to disk one at a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import muse_envs
+from muse_envs.experts.scripted import ScriptedExpert
+from muse_envs.perception import SimSegmenter
+from policies.data import HEATMAP_QUANTUM, SENSORS, DemoWriter, file_size_report
+from policies.labels import stage_labels, token_index
+
+DEFAULT_SEED_OFFSET = 100_000  # evaluation seeds start at 0: training seeds never meet them
+
+
+def _centroid(mask: np.ndarray) -> np.ndarray:
+    """(x, y) float32 mean pixel (column, row) of a mask; NaN if empty."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return np.array([np.nan, np.nan], dtype=np.float32)
+    return np.array([xs.mean(), ys.mean()], dtype=np.float32)
+
+
+def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int | None = None,
+                   noise_on: str = "wrist") -> tuple[dict[str, np.ndarray], dict]:
+    """Run the scripted expert for one episode of ``env`` (made with ``sensors="all"``) and return the
+    per-step arrays of ``policies.data.step_schema`` and the episode's attributes (``complete`` left to the
+    writer).
+
+    ``noise``: std of the Gaussian noise on the executed action (DART); ``noise_on="wrist"`` (default) adds it
+    to the 6 wrist dims of the expert's clean action only (noise on the finger targets loosens grasps: with
+    it on all 18 dims at 0.1 the expert kept 3 of 6 RadarThenPick / PickPlace seeds), ``"all"`` uses the
+    expert's own noise on all 18. The expert is told ``noise`` either way (its waypoint tolerance widens
+    with it). All noise is seeded by ``seed``.
+    """
+    if noise_on not in ("wrist", "all"):
+        raise ValueError(f"noise_on must be 'wrist' or 'all', got {noise_on!r}")
+    u = env.unwrapped
+    missing = [s for s in SENSORS if s not in u.sensors]
+    if missing:
+        raise ValueError(f"record_episode: the env lacks sensors {missing}; make it with sensors='all'")
+    expert = ScriptedExpert(env, noise=noise, seed=seed)
+    rng = np.random.default_rng([int(seed), 1])
+    obs, info = env.reset(seed=seed)
+    expert.reset()
+    ep = u.episode
+    labels = [stage_labels(ep, k) for k in range(len(ep.stages))]
+    segmenter = u.tools.segmenter
+    instance_masks = segmenter if isinstance(segmenter, SimSegmenter) else SimSegmenter(u)
+    limit = max_steps or (env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 400)
+    rec: dict[str, list] = {k: [] for k in ("rgb", "proprio", "action", "expert_action", "wrist_target", "stage",
+                                            "token", "description", "mask", "target_px", *SENSORS)}
+    for _ in range(limit):
+        k = int(info["stage"])
+        token, desc = labels[k]
+        rec["rgb"].append(obs["rgb"])
+        rec["proprio"].append(obs["proprio"])
+        for s in SENSORS:
+            rec[s].append(obs[s])
+        rec["wrist_target"].append(u.wrist_target.astype(np.float32))
+        rec["stage"].append(k)
+        rec["token"].append(token_index(token))
+        rec["description"].append(desc)
+        # The segmenter on the observed frame: what tools.segment(desc) returns at this step, without
+        # re-rendering the RGB frame.
+        rec["mask"].append(np.asarray(segmenter(obs["rgb"], desc), dtype=bool))
+        rec["target_px"].append(_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
+        a = expert.act(obs)
+        if noise > 0 and noise_on == "wrist":
+            a = expert.last_clean_action.copy()
+            a[:6] = np.clip(a[:6] + rng.normal(0.0, noise, 6), -1.0, 1.0)
+        rec["action"].append(a)
+        rec["expert_action"].append(expert.last_clean_action)
+        obs, r, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    steps = {k: np.stack(v) if k != "description" else np.asarray(v, dtype=object) for k, v in rec.items()}
+    for s in SENSORS:
+        steps[s] = steps[s].astype(np.float32, copy=False)
+    attrs = {"env_id": env.spec.id if env.spec else ep.task, "seed": int(seed), "subtask": ep.subtask,
+             "instruction": ep.instruction, "task_success": bool(info["task_success"]),
+             "sensing_success": bool(info["sensing_success"]),
+             "manipulation_success": bool(info["manipulation_success"]), "steps": len(rec["action"]),
+             "noise": float(noise), "noise_on": noise_on, "stage_results": json.dumps(info["stage_results"])}
+    return steps, attrs
+
+
+def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
+            seed_offset: int = DEFAULT_SEED_OFFSET, image_size: int = 64,
+            heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM, compression: str = "gzip",
+            compression_level: int = 6, max_steps: int | None = None, noise_on: str = "wrist",
+            progress: bool = True) -> dict[str, dict]:
+    """Collect seeds ``seed_offset .. seed_offset + episodes - 1`` of each ID into ``out`` (resumable);
+    returns per ID: tried, kept, failed (this run and in total) and seconds per episode this run."""
+    summary: dict[str, dict] = {}
+    with DemoWriter(out, image_size, SENSORS, heatmap_quantum, compression, compression_level) as w:
+        if w.repaired and progress:
+            print(f"{out}: deleted {len(w.repaired)} half-written episode(s) {w.repaired}; redoing them")
+        for env_id in ids:
+            seeds = [s for s in range(seed_offset, seed_offset + episodes) if (env_id, s) not in w.attempted]
+            s_ok = sum(w.attempted.get((env_id, s), False) for s in range(seed_offset, seed_offset + episodes))
+            s_fail = sum(not w.attempted[(env_id, s)] for s in range(seed_offset, seed_offset + episodes)
+                         if (env_id, s) in w.attempted)
+            run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0}
+            if seeds:
+                env = gym.make(env_id, sensors="all", image_size=image_size)
+                bar = tqdm(total=episodes, initial=episodes - len(seeds), desc=env_id, disable=not progress,
+                           dynamic_ncols=True)
+                bar.set_postfix(ok=s_ok, failed=s_fail)
+                for seed in seeds:
+                    t0 = time.perf_counter()
+                    steps, attrs = record_episode(env, seed, noise, max_steps, noise_on)
+                    ok = attrs["task_success"]
+                    if ok:
+                        w.write_episode(steps, attrs)
+                    w.record_attempt(env_id, seed, ok, attrs["steps"])
+                    run["seconds"] += time.perf_counter() - t0
+                    run["tried"] += 1
+                    run["steps"] += attrs["steps"]
+                    run["kept" if ok else "failed"] += 1
+                    s_ok += ok
+                    s_fail += not ok
+                    bar.set_postfix(ok=s_ok, failed=s_fail)
+                    bar.update(1)
+                bar.close()
+                env.close()
+            summary[env_id] = {**run, "kept_total": s_ok, "failed_total": s_fail,
+                               "s_per_episode": run["seconds"] / max(run["tried"], 1)}
+    return summary
+
+
+def _quantum(text: str) -> dict[str, float] | None:
+    if text.lower() in ("none", "0", "off"):
+        return None
+    if text.lower() == "default":
+        return dict(HEATMAP_QUANTUM)
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--heatmap-quantum: expected 'default', 'none' or three numbers "
+                                         f"(thermal,acoustic,mmwave), got {text!r}") from None
+    if len(vals) != 3 or any(v < 0 for v in vals):
+        raise argparse.ArgumentTypeError(f"--heatmap-quantum: three non-negative numbers, got {text!r}")
+    return dict(zip(SENSORS, vals))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="muse-bench collect", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS), help="env IDs (default: all six)")
+    p.add_argument("--episodes", type=int, default=300, help="seeds tried per ID (failed ones are not kept)")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="std of the Gaussian noise added to the expert's actions (DART; the clean action is "
+                        "stored as expert_action)")
+    p.add_argument("--seed-offset", type=int, default=DEFAULT_SEED_OFFSET,
+                   help="first seed (default 100000: the benchmark evaluates on seeds from 0, so training "
+                        "seeds stay disjoint from evaluation seeds)")
+    p.add_argument("--noise-on", choices=("wrist", "all"), default="wrist",
+                   help="which action dims get the noise (default wrist: finger noise loosens grasps)")
+    p.add_argument("--image-size", type=int, default=64)
+    p.add_argument("--out", type=Path, default=Path("data/demos.h5"))
+    p.add_argument("--heatmap-quantum", type=_quantum, default=dict(HEATMAP_QUANTUM),
+                   help="heatmap rounding (thermal,acoustic,mmwave in deg C, dB, dB), 'default' "
+                        f"({','.join(str(HEATMAP_QUANTUM[s]) for s in SENSORS)}: under the sensors' noise) or "
+                        "'none' (plain float16); a new file only (an existing one keeps its own)")
+    p.add_argument("--compression", choices=("gzip", "lzf"), default="gzip")
+    p.add_argument("--compression-level", type=int, default=6, help="gzip level 0-9")
+    p.add_argument("--max-steps", type=int, default=None, help="step limit (default: the env's)")
+    a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if a.episodes < 0:
+        p.error(f"--episodes must be >= 0, got {a.episodes}")
+    summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
+                      a.compression, a.compression_level, a.max_steps, a.noise_on)
+    print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'s/ep':>6s} {'total kept':>10s}")
+    for env_id, s in summary.items():
+        print(f"{env_id:34s} {s['tried']:6d} {s['kept']:5d} {s['failed']:6d} {s['s_per_episode']:6.2f} "
+              f"{s['kept_total']:10d}")
+    rep = file_size_report(a.out)
+    print(f"{a.out}: {rep['episodes']} episodes, {rep['steps']} steps, {rep['file'] / 1024:.2f} KiB per step "
+          f"on disk; per dataset (bytes/step): " +
+          ", ".join(f"{k} {v:.0f}" for k, v in rep.items() if k not in ("total", "file", "steps", "episodes")))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,245 @@
+"""Demonstration files: collection, round trip against the env, labels per step, resume, refusal of bad files,
+action chunks."""
+
+from __future__ import annotations
+
+import shutil
+
+import gymnasium as gym
+import h5py
+import numpy as np
+import pytest
+
+from benchmarks.collect import DEFAULT_SEED_OFFSET, collect
+from muse_envs.experts.scripted import ScriptedExpert
+from policies.data import (ACTION_DIM, SENSORS, DemoDataError, DemoDataset, chunk_index, data_hash,
+                           step_schema)
+from policies.labels import SENSOR_TOKENS, stage_labels
+
+SIZE = 32
+NOISE = 0.3
+PICK = "MuseEnvs/RadarThenPick-v0"
+PLAIN = "MuseEnvs/PickPlace-v0"
+SEED = DEFAULT_SEED_OFFSET  # both IDs succeed on this seed at NOISE (wrist noise)
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory):
+    """One collection shared by the module: a radar -> RGB episode and an RGB pick-and-place episode."""
+    path = tmp_path_factory.mktemp("demos") / "demos.h5"
+    summary = collect([PICK, PLAIN], 1, path, noise=NOISE, seed_offset=SEED, image_size=SIZE, progress=False)
+    assert all(s["kept"] == 1 for s in summary.values()), summary
+    return path
+
+
+@pytest.fixture
+def copy_of(demo_file, tmp_path):
+    def make(name: str = "copy.h5"):
+        p = tmp_path / name
+        shutil.copyfile(demo_file, p)
+        return p
+    return make
+
+
+def _episode(ds: DemoDataset, env_id: str) -> int:
+    return next(e.index for e in ds.episodes if e.env_id == env_id)
+
+
+def test_file_layout_and_metadata(demo_file):
+    with h5py.File(demo_file, "r") as f:
+        assert f.attrs["format"] == "muse-demos" and int(f.attrs["format_version"]) == 1
+        assert tuple(f.attrs["image_size"]) == (SIZE, SIZE)
+        for g in f["episodes"].values():
+            assert bool(g.attrs["complete"])
+            for name, (shape, dtype) in step_schema((SIZE, SIZE)).items():
+                assert g[name].dtype == np.dtype(dtype) and g[name].shape[1:] == shape, name
+                assert g[name].compression in ("gzip", "lzf"), name
+    with DemoDataset(demo_file) as ds:
+        assert [(e.env_id, e.seed) for e in ds.episodes] == [(PICK, SEED), (PLAIN, SEED)]
+        assert all(e.task_success and e.noise == NOISE for e in ds.episodes)
+        assert len(ds) == sum(e.steps for e in ds.episodes)
+        assert ds.episodes[0].stage_results[0]["name"] == "open_box"
+
+
+def test_round_trip_matches_the_env_replayed_step_by_step(demo_file):
+    """Replay the stored executed actions in a fresh env: every stored observation, label and the expert's
+    clean action equal what the env and the expert produce at that step."""
+    with DemoDataset(demo_file) as ds:
+        e = _episode(ds, PICK)
+        rec = ds.read_episode(e)
+        meta = ds.episodes[e]
+        quantum = ds.heatmap_quantum
+    env = gym.make(PICK, sensors="all", image_size=SIZE)
+    u = env.unwrapped
+    expert = ScriptedExpert(env, noise=NOISE, seed=meta.seed)
+    obs, info = env.reset(seed=meta.seed)
+    expert.reset()
+    assert u.episode.instruction == meta.instruction
+    labels = [stage_labels(u.episode, k) for k in range(len(u.episode.stages))]
+    for t in range(meta.steps):
+        assert np.array_equal(rec["rgb"][t], obs["rgb"]), t
+        assert np.array_equal(rec["proprio"][t], obs["proprio"]), t
+        assert np.array_equal(rec["wrist_target"][t], u.wrist_target.astype(np.float32)), t
+        assert rec["stage"][t] == info["stage"], t
+        token, desc = labels[info["stage"]]
+        assert SENSOR_TOKENS[rec["token"][t]] == token and rec["description"][t] == desc, t
+        assert np.array_equal(rec["mask"][t], u.tools.segment(desc)), t
+        for s in SENSORS:
+            err = np.abs(rec[s][t].astype(np.float32) - obs[s])
+            # rounding to the quantum, then float16 (relative 2^-11)
+            assert err.max() <= quantum[s] / 2 + np.abs(obs[s]).max() * 2 ** -10, (s, t)
+        expert.act(obs)
+        assert np.array_equal(rec["expert_action"][t], expert.last_clean_action), t
+        obs, r, term, trunc, info = env.step(rec["action"][t])
+    assert term and info["task_success"]
+    env.close()
+    # DART: the executed action is the clean one plus noise on the wrist only.
+    assert not np.allclose(rec["action"][:, :6], rec["expert_action"][:, :6])
+    assert np.array_equal(rec["action"][:, 6:], rec["expert_action"][:, 6:])
+
+
+def test_radar_then_rgb_labels_switch_once_when_the_lid_opens(demo_file):
+    with DemoDataset(demo_file) as ds:
+        rec = ds.read_episode(_episode(ds, PICK))
+    stage, token = rec["stage"], [SENSOR_TOKENS[i] for i in rec["token"]]
+    assert stage[0] == 0 and stage[-1] == 1 and np.all(np.diff(stage) >= 0)
+    switch = int(np.argmax(stage == 1))
+    assert set(token[:switch]) == {"<mmWave>"} and set(token[switch:]) == {"<None>"}
+    assert set(rec["description"][:switch]) == {"the boxes"}
+    assert set(rec["description"][switch:]) == {"the can", "the tape roll", "the shovel"} & set(rec["description"])
+    # Once the lid is open the item is grounded (visible in the mask) and its centroid is known.
+    assert rec["mask"][switch].any()
+    assert not np.isnan(rec["target_px"][switch]).any()
+    assert rec["mask"][:switch].any(axis=(1, 2)).all()  # the boxes are in view throughout stage 1
+
+
+def test_samples_chunks_and_padding_at_the_episode_end(demo_file):
+    with DemoDataset(demo_file, chunk=8) as ds:
+        e = ds.episodes[0]
+        acts = ds.read_episode(0, ["expert_action", "action"])
+        i = e.start + e.steps - 3
+        s = ds[i]
+        assert s["episode"] == 0 and s["t"] == e.steps - 3
+        assert s["actions"].shape == (8, ACTION_DIM) and s["actions"].dtype == np.float32
+        assert np.array_equal(s["actions"][:3], acts["expert_action"][-3:])
+        assert np.array_equal(s["actions"][3:], np.repeat(acts["expert_action"][-1:], 5, axis=0))
+        assert s["pad"].tolist() == [False] * 3 + [True] * 5
+        s2 = ds.sample(i, chunk=4, action_key="action", keys=("rgb", "instruction"))
+        assert np.array_equal(s2["actions"][:3], acts["action"][-3:]) and s2["pad"].tolist() == [False] * 3 + [True]
+        assert s2["instruction"] == e.instruction
+        assert set(s2) == {"rgb", "instruction", "actions", "pad", "episode", "t"}
+        first = ds[e.start + 5]
+        assert not first["pad"].any() and np.array_equal(first["actions"], acts["expert_action"][5:13])
+        # load_all + chunk_index cut the same chunks for any sample
+        data = ds.load_all(("rgb", "description", "instruction", "expert_action"))
+        assert len(data["rgb"]) == len(ds) and data["episode"].dtype == np.int32
+        idx = np.array([0, i, len(ds) - 1, ds.episodes[1].start])
+        rows, pad = chunk_index(data["episode_start"], data["episode_len"], data["episode"][idx], idx, 8)
+        for b, j in enumerate(idx):
+            ref = ds[int(j)]
+            assert np.array_equal(data["expert_action"][rows[b]], ref["actions"])
+            assert np.array_equal(pad[b], ref["pad"])
+            assert np.array_equal(data["rgb"][j], ref["rgb"]) and data["description"][j] == ref["description"]
+        n = sum(1 for _ in ds.samples(keys=("token",)))
+        assert n == len(ds)
+        with pytest.raises(ValueError, match="action_key"):
+            ds.sample(0, action_key="wrist_target")
+
+
+def test_resume_neither_duplicates_nor_loses_episodes(tmp_path):
+    """Kill simulation: 2 episodes written, a 3rd group left without complete=True; the reader refuses the
+    file naming that episode, and re-running with N=4 repairs it and ends with 4 distinct complete seeds."""
+    env_id, path = "MuseEnvs/RadarBoxOpen-v0", tmp_path / "resume.h5"
+    s = collect([env_id], 2, path, image_size=SIZE, progress=False)[env_id]
+    assert s["kept"] == 2
+    with h5py.File(path, "a") as f:
+        g = f["episodes"].create_group("000002")
+        g.create_dataset("rgb", data=np.zeros((3, SIZE, SIZE, 3), np.uint8))
+        g.attrs["env_id"], g.attrs["seed"] = env_id, DEFAULT_SEED_OFFSET + 2
+    with pytest.raises(DemoDataError, match="episode 000002 is incomplete.*muse-bench collect"):
+        DemoDataset(path)
+    s = collect([env_id], 4, path, image_size=SIZE, progress=False)[env_id]
+    assert s["tried"] == 2 and s["kept_total"] == 4
+    with DemoDataset(path) as ds:
+        seeds = [e.seed for e in ds.episodes]
+        assert sorted(seeds) == list(range(DEFAULT_SEED_OFFSET, DEFAULT_SEED_OFFSET + 4))
+    with h5py.File(path, "r") as f:
+        att = f["attempts"][()]
+        assert sorted(att["seed"].tolist()) == seeds and att["success"].all()
+    # a third run does nothing
+    assert collect([env_id], 4, path, image_size=SIZE, progress=False)[env_id]["tried"] == 0
+
+
+def test_failed_seeds_are_recorded_and_not_retried(tmp_path):
+    env_id, path = "MuseEnvs/PickPlace-v0", tmp_path / "fail.h5"
+    s = collect([env_id], 2, path, image_size=SIZE, max_steps=3, progress=False)[env_id]
+    assert s["failed"] == 2 and s["kept"] == 0
+    s = collect([env_id], 2, path, image_size=SIZE, progress=False)[env_id]
+    assert s["tried"] == 0 and s["failed_total"] == 2
+    with DemoDataset(path) as ds:
+        assert len(ds.episodes) == 0 and len(ds) == 0
+    with pytest.raises(DemoDataError, match="image_size"):
+        collect([env_id], 2, path, image_size=SIZE * 2, progress=False)
+
+
+def test_truncated_or_corrupt_file_is_refused(copy_of, tmp_path):
+    p = copy_of()
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 2])
+    with pytest.raises(DemoDataError, match=r"copy\.h5.*truncated or corrupt"):
+        DemoDataset(p)
+    junk = tmp_path / "junk.h5"
+    junk.write_bytes(b"not hdf5 at all" * 100)
+    with pytest.raises(DemoDataError, match=r"junk\.h5: not an HDF5 file"):
+        DemoDataset(junk)
+    with pytest.raises(FileNotFoundError):
+        DemoDataset(tmp_path / "missing.h5")
+
+
+def test_wrong_format_version_or_shapes_are_refused(copy_of):
+    p = copy_of("fmt.h5")
+    with h5py.File(p, "a") as f:
+        f.attrs["format_version"] = 2
+    with pytest.raises(DemoDataError, match="format_version 2"):
+        DemoDataset(p)
+    p = copy_of("other.h5")
+    with h5py.File(p, "a") as f:
+        f.attrs["format"] = "robomimic"
+    with pytest.raises(DemoDataError, match="not a MuseEnvs demonstration file"):
+        DemoDataset(p)
+    p = copy_of("shape.h5")
+    with h5py.File(p, "a") as f:
+        g = f["episodes/000001"]
+        T = g["proprio"].shape[0]
+        del g["proprio"]
+        g.create_dataset("proprio", data=np.zeros((T, 30), np.float32))
+    with pytest.raises(DemoDataError, match="episode 000001: dataset 'proprio' is"):
+        DemoDataset(p)
+    p = copy_of("dtype.h5")
+    with h5py.File(p, "a") as f:
+        g = f["episodes/000000"]
+        x = g["thermal"][()]
+        del g["thermal"]
+        g.create_dataset("thermal", data=x.astype(np.float32))
+    with pytest.raises(DemoDataError, match="episode 000000: dataset 'thermal'.*float32"):
+        DemoDataset(p)
+
+
+def test_data_hash_follows_the_data_not_the_file(demo_file, copy_of):
+    h = data_hash(demo_file)
+    assert len(h) == 64 and data_hash(copy_of("same.h5")) == h
+    p = copy_of("edited.h5")
+    with h5py.File(p, "a") as f:
+        a = f["episodes/000001/expert_action"]
+        a[0, 0] = a[0, 0] + 0.5
+    assert data_hash(p) != h
+
+
+def test_cli_help_explains_the_seed_offset(capsys):
+    from benchmarks.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["collect", "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "--seed-offset" in out and "100000" in out and "evaluat" in out
