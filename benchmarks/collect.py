@@ -107,47 +107,84 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     return steps, attrs
 
 
+_WORKER_ENVS: dict[tuple[str, int], gym.Env] = {}
+
+
+def _record_job(job: tuple) -> tuple[int, dict, dict, float]:
+    """One episode in a worker process (its envs cached per ID): (seed, steps, attrs, seconds)."""
+    env_id, image_size, seed, noise, max_steps, noise_on = job
+    key = (env_id, image_size)
+    if key not in _WORKER_ENVS:
+        _WORKER_ENVS[key] = gym.make(env_id, sensors="all", image_size=image_size)
+    t0 = time.perf_counter()
+    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on)
+    return seed, steps, attrs, time.perf_counter() - t0
+
+
 def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
             seed_offset: int = DEFAULT_SEED_OFFSET, image_size: int = 64,
             heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM, compression: str = "gzip",
             compression_level: int = 6, max_steps: int | None = None, noise_on: str = "wrist",
-            progress: bool = True) -> dict[str, dict]:
+            workers: int = 1, progress: bool = True) -> dict[str, dict]:
     """Collect seeds ``seed_offset .. seed_offset + episodes - 1`` of each ID into ``out`` (resumable);
-    returns per ID: tried, kept, failed (this run and in total) and seconds per episode this run."""
+    returns per ID: tried, kept, failed (this run), kept_total / failed_total (in the file), the seconds
+    one episode took (``s_per_episode``, in the process that ran it) and the wall time.
+
+    ``workers`` > 1 runs episodes in that many processes (spawned; each builds its own envs) while this
+    process alone writes the file, in the order episodes finish; a kill loses only the episodes in flight.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     summary: dict[str, dict] = {}
-    with DemoWriter(out, image_size, SENSORS, heatmap_quantum, compression, compression_level) as w:
-        if w.repaired and progress:
-            print(f"{out}: deleted {len(w.repaired)} half-written episode(s) {w.repaired}; redoing them")
-        for env_id in ids:
-            seeds = [s for s in range(seed_offset, seed_offset + episodes) if (env_id, s) not in w.attempted]
-            s_ok = sum(w.attempted.get((env_id, s), False) for s in range(seed_offset, seed_offset + episodes))
-            s_fail = sum(not w.attempted[(env_id, s)] for s in range(seed_offset, seed_offset + episodes)
-                         if (env_id, s) in w.attempted)
-            run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0}
-            if seeds:
-                env = gym.make(env_id, sensors="all", image_size=image_size)
-                bar = tqdm(total=episodes, initial=episodes - len(seeds), desc=env_id, disable=not progress,
-                           dynamic_ncols=True)
-                bar.set_postfix(ok=s_ok, failed=s_fail)
-                for seed in seeds:
-                    t0 = time.perf_counter()
-                    steps, attrs = record_episode(env, seed, noise, max_steps, noise_on)
-                    ok = attrs["task_success"]
-                    if ok:
-                        w.write_episode(steps, attrs)
-                    w.record_attempt(env_id, seed, ok, attrs["steps"])
-                    run["seconds"] += time.perf_counter() - t0
-                    run["tried"] += 1
-                    run["steps"] += attrs["steps"]
-                    run["kept" if ok else "failed"] += 1
-                    s_ok += ok
-                    s_fail += not ok
+    pool = None
+    try:
+        with DemoWriter(out, image_size, SENSORS, heatmap_quantum, compression, compression_level) as w:
+            if w.repaired and progress:
+                print(f"{out}: deleted {len(w.repaired)} half-written episode(s) {w.repaired}; redoing them")
+            for env_id in ids:
+                wanted = range(seed_offset, seed_offset + episodes)
+                seeds = [s for s in wanted if (env_id, s) not in w.attempted]
+                s_ok = sum(w.attempted.get((env_id, s), False) for s in wanted)
+                s_fail = sum(not w.attempted[(env_id, s)] for s in wanted if (env_id, s) in w.attempted)
+                run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0, "wall_s": 0.0}
+                if seeds:
+                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on) for seed in seeds]
+                    if workers > 1 and len(jobs) > 1:
+                        if pool is None:
+                            import multiprocessing as mp
+
+                            pool = mp.get_context("spawn").Pool(workers)
+                        results = pool.imap_unordered(_record_job, jobs)
+                    else:
+                        results = map(_record_job, jobs)
+                    bar = tqdm(total=episodes, initial=episodes - len(seeds), desc=env_id,
+                               disable=not progress, dynamic_ncols=True)
                     bar.set_postfix(ok=s_ok, failed=s_fail)
-                    bar.update(1)
-                bar.close()
-                env.close()
-            summary[env_id] = {**run, "kept_total": s_ok, "failed_total": s_fail,
-                               "s_per_episode": run["seconds"] / max(run["tried"], 1)}
+                    t_wall = time.perf_counter()
+                    for seed, steps, attrs, seconds in results:
+                        ok = attrs["task_success"]
+                        if ok:
+                            w.write_episode(steps, attrs)
+                        w.record_attempt(env_id, seed, ok, attrs["steps"])
+                        run["seconds"] += seconds
+                        run["tried"] += 1
+                        run["steps"] += attrs["steps"]
+                        run["kept" if ok else "failed"] += 1
+                        s_ok += ok
+                        s_fail += not ok
+                        bar.set_postfix(ok=s_ok, failed=s_fail)
+                        bar.update(1)
+                    run["wall_s"] = time.perf_counter() - t_wall
+                    bar.close()
+                summary[env_id] = {**run, "kept_total": s_ok, "failed_total": s_fail,
+                                   "s_per_episode": run["seconds"] / max(run["tried"], 1)}
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        for e in _WORKER_ENVS.values():
+            e.close()
+        _WORKER_ENVS.clear()
     return summary
 
 
@@ -188,6 +225,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--compression", choices=("gzip", "lzf"), default="gzip")
     p.add_argument("--compression-level", type=int, default=6, help="gzip level 0-9")
     p.add_argument("--max-steps", type=int, default=None, help="step limit (default: the env's)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes running episodes (the file is written by this one); default 1")
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if unknown:
@@ -195,11 +234,12 @@ def main(argv: list[str] | None = None) -> None:
     if a.episodes < 0:
         p.error(f"--episodes must be >= 0, got {a.episodes}")
     summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
-                      a.compression, a.compression_level, a.max_steps, a.noise_on)
-    print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'s/ep':>6s} {'total kept':>10s}")
+                      a.compression, a.compression_level, a.max_steps, a.noise_on, a.workers)
+    print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'steps/ep':>8s} {'s/ep':>6s} {'wall s':>7s} "
+          f"{'kept in file':>12s}")
     for env_id, s in summary.items():
-        print(f"{env_id:34s} {s['tried']:6d} {s['kept']:5d} {s['failed']:6d} {s['s_per_episode']:6.2f} "
-              f"{s['kept_total']:10d}")
+        print(f"{env_id:34s} {s['tried']:6d} {s['kept']:5d} {s['failed']:6d} {s['steps'] / max(s['tried'], 1):8.0f} "
+              f"{s['s_per_episode']:6.2f} {s['wall_s']:7.1f} {s['kept_total']:12d}")
     rep = file_size_report(a.out)
     print(f"{a.out}: {rep['episodes']} episodes, {rep['steps']} steps, {rep['file'] / 1024:.2f} KiB per step "
           f"on disk; per dataset (bytes/step): " +

@@ -54,7 +54,7 @@ from typing import Any, Iterator, Sequence
 import h5py
 import numpy as np
 
-from policies.labels import SENSOR_TOKENS
+from policies.labels import SENSOR_TOKENS, TOKEN_SENSOR
 
 FORMAT = "muse-demos"
 FORMAT_VERSION = 1
@@ -73,6 +73,9 @@ EPISODE_ATTRS = ("env_id", "seed", "subtask", "instruction", "task_success", "se
 OBS_KEYS = ("rgb", "proprio", "instruction", "token", "description", "mask", "thermal", "acoustic", "mmwave",
             "stage", "target_px", "wrist_target")
 ACTION_KEYS = ("expert_action", "action")
+# A derived sample key: the heatmap of the sensor the step's token names (zeros for <None>), (H, W) float16;
+# one heatmap of memory per step instead of three for the variants that use the selected sensor only.
+SENSOR_HEATMAP = "sensor_heatmap"
 
 
 class DemoDataError(ValueError):
@@ -317,10 +320,11 @@ class DemoDataset:
     """Training samples from a demonstration file (read-only; validated at open).
 
     ``len(ds)`` is the number of steps over all episodes; ``ds[i]`` (or :meth:`samples`) is the sample of
-    flat step i: the observation at t (``keys``, default :data:`OBS_KEYS` of this file's sensors), ``actions`` (chunk, 18) float32 =
-    the label source's actions[t:t + chunk] padded by repeating the episode's last action, ``pad`` (chunk,)
-    bool, plus ``episode`` and ``t``. ``action_key``: "expert_action" (the clean DART label, default) or
-    "action" (what was executed). :meth:`load_all` returns everything stacked for in-memory training.
+    flat step i: the observation at t (``keys``: default :data:`OBS_KEYS` of this file's sensors; also the
+    derived :data:`SENSOR_HEATMAP`), ``actions`` (chunk, 18) float32 = the label source's actions[t:t + chunk]
+    padded by repeating the episode's last action, ``pad`` (chunk,) bool, plus ``episode`` and ``t``.
+    ``action_key``: "expert_action" (the clean DART label, default) or "action" (what was executed).
+    :meth:`load_all` returns everything stacked for in-memory training.
     """
 
     def __init__(self, path: str | Path, chunk: int = 16, action_key: str = "expert_action",
@@ -402,7 +406,8 @@ class DemoDataset:
         self.episode_len = np.array([e.steps for e in self.episodes], dtype=np.int64)
 
     def _check_keys(self, keys: Sequence[str]) -> None:
-        bad = [k for k in keys if k not in OBS_KEYS and k not in self.schema and k != "instruction"]
+        known = (*self.schema, "instruction", SENSOR_HEATMAP)
+        bad = [k for k in keys if k not in known]
         bad += [k for k in keys if k in SENSORS and k not in self.sensors]
         if bad:
             raise ValueError(f"unknown sample keys {bad}; this file has {sorted(self.schema)} and 'instruction'")
@@ -421,16 +426,37 @@ class DemoDataset:
                                 f"corrupt ({e}); collect it again") from e
 
     def read_episode(self, index: int, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-        """The episode's whole per-step arrays (``keys``: dataset names; default all of them);
-        ``description`` decoded to an object array of str."""
+        """The episode's whole per-step arrays (``keys``: dataset names or ``sensor_heatmap``; default every
+        dataset), each dataset read once; ``description`` decoded to an object array of str."""
         ep = self.episodes[index]
         names = list(self.schema) if keys is None else [k for k in keys if k != "instruction"]
+        raw: dict[str, np.ndarray] = {}
+
+        def get(name: str) -> np.ndarray:
+            if name not in raw:
+                raw[name] = self._read(ep, name)
+            return raw[name]
+
         out: dict[str, np.ndarray] = {}
         for name in names:
-            x = self._read(ep, name)
-            if name == "description":
-                x = _decode(x)
-            out[name] = x
+            if name == SENSOR_HEATMAP:
+                out[name] = self._sensor_heatmap(get("token"), get)
+            elif name == "description":
+                out[name] = _decode(get(name))
+            else:
+                out[name] = get(name)
+        return out
+
+    def _sensor_heatmap(self, token: np.ndarray, get) -> np.ndarray:
+        """(T, H, W) float16: per step the heatmap of the sensor its token names, zeros for <None>."""
+        out = np.zeros((len(token), *self.image_size), dtype=np.float16)
+        for i, tok in enumerate(SENSOR_TOKENS):
+            sensor = TOKEN_SENSOR[tok]
+            sel = token == i
+            if sensor is not None and sel.any():
+                if sensor not in self.sensors:
+                    raise DemoDataError(f"{self.path}: token {tok} names sensor {sensor!r}, not in this file")
+                out[sel] = get(sensor)[sel]
         return out
 
     def __len__(self) -> int:
@@ -490,28 +516,24 @@ class DemoDataset:
         stored dtypes (``instruction`` and ``description``: object arrays of str), plus ``episode`` (N,) int32
         (index into :attr:`episodes`), ``t`` (N,) int32, and per selected episode ``episode_start`` /
         ``episode_len`` (int64, rows into these arrays) for :func:`chunk_index`. Memory at 64 px: rgb 12 KB,
-        mask 4 KB, each heatmap 8 KB per step."""
+        mask 4 KB, each heatmap (or ``sensor_heatmap``) 8 KB per step."""
         keys = tuple(dict.fromkeys(self.keys + ACTION_KEYS if keys is None else keys))
         self._check_keys([k for k in keys if k not in ACTION_KEYS])
         sel = list(range(len(self.episodes))) if episodes is None else [int(e) for e in episodes]
         lens = np.array([self.episodes[e].steps for e in sel], dtype=np.int64)
         N = int(lens.sum())
-        starts = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
+        starts = np.cumsum(lens) - lens
         out: dict[str, np.ndarray] = {}
         for k in keys:
             if k in ("instruction", "description"):
                 out[k] = np.empty(N, dtype=object)
             else:
-                shape, dtype = self.schema[k]
+                shape, dtype = self.schema[k] if k in self.schema else (self.image_size, "float16")
                 out[k] = np.empty((N, *shape), dtype=dtype)
         for e, s, n in zip(sel, starts, lens):
-            ep = self.episodes[e]
+            arr = self.read_episode(e, keys)
             for k in keys:
-                if k == "instruction":
-                    out[k][s:s + n] = ep.instruction
-                else:
-                    x = self._read(ep, k)
-                    out[k][s:s + n] = _decode(x) if k == "description" else x
+                out[k][s:s + n] = self.episodes[e].instruction if k == "instruction" else arr[k]
         out["episode"] = np.repeat(np.asarray(sel, dtype=np.int32), lens)
         out["t"] = (np.arange(N, dtype=np.int64) - np.repeat(starts, lens)).astype(np.int32)
         out["episode_start"] = starts

@@ -140,6 +140,13 @@ def test_samples_chunks_and_padding_at_the_episode_end(demo_file):
             assert np.array_equal(data["expert_action"][rows[b]], ref["actions"])
             assert np.array_equal(pad[b], ref["pad"])
             assert np.array_equal(data["rgb"][j], ref["rgb"]) and data["description"][j] == ref["description"]
+        # the derived sensor_heatmap: the token's sensor (mmWave for the boxes), zeros under <None>
+        both = ds.load_all(("sensor_heatmap", "mmwave", "token"), episodes=[0])
+        radar, rgb_stage = both["token"] == 3, both["token"] == 0
+        assert radar.any() and rgb_stage.any()
+        assert np.array_equal(both["sensor_heatmap"][radar], both["mmwave"][radar])
+        assert not both["sensor_heatmap"][rgb_stage].any()
+        assert np.array_equal(ds.sample(e.start, keys=("sensor_heatmap",))["sensor_heatmap"], both["mmwave"][0])
         n = sum(1 for _ in ds.samples(keys=("token",)))
         assert n == len(ds)
         with pytest.raises(ValueError, match="action_key"):
@@ -180,6 +187,14 @@ def test_failed_seeds_are_recorded_and_not_retried(tmp_path):
         assert len(ds.episodes) == 0 and len(ds) == 0
     with pytest.raises(DemoDataError, match="image_size"):
         collect([env_id], 2, path, image_size=SIZE * 2, progress=False)
+
+
+def test_worker_processes_write_the_same_records(tmp_path):
+    env_id, path = "MuseEnvs/PickPlace-v0", tmp_path / "workers.h5"
+    s = collect([env_id], 2, path, image_size=SIZE, max_steps=2, workers=2, progress=False)[env_id]
+    assert s["tried"] == 2 and s["failed"] == 2
+    with h5py.File(path, "r") as f:
+        assert sorted(f["attempts"]["seed"].tolist()) == [DEFAULT_SEED_OFFSET, DEFAULT_SEED_OFFSET + 1]
 
 
 def test_truncated_or_corrupt_file_is_refused(copy_of, tmp_path):
