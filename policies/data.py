@@ -26,12 +26,15 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
     /attempts              (n,) compound [env_id |S64, seed int64, success bool, steps int32]: every seed
                            tried, successful or not, so a resumed collection neither repeats nor retries one
 
-Heatmap quantum. The three float16 heatmaps are 90 % of the bytes, and their last mantissa bits are the
+Heatmap quantum. The three float16 heatmaps are most of the bytes, and their low mantissa bits are the
 sensors' own noise (frame-to-frame sigma about 0.2 deg C thermal, 1.2 dB acoustic, 0.5-1 dB mmWave at
-64 px), which no compressor shrinks. Rounding each to a multiple of a quantum well under that noise
-(default 0.125 deg C, 0.5 dB, 0.25 dB: the rounding error's std is 0.036 / 0.14 / 0.07, i.e. 12-18 % of
-the noise sigma, adding 0.7-1.6 % to the noise std) halves the file; ``heatmap_quantum=None`` (``--heatmap-
-quantum none``) stores plain float16. The quantum used is in the file's attrs.
+64 px), which no compressor shrinks: stored as plain float16 they take about 3.5 + 4.7 + 4.8 KB per step
+(gzip + shuffle; gzip 9 or no shuffle change little, lzf is 1.5x larger), i.e. about 14 KB per step with
+the rest and about 2.9 GB for 300 seeds of each of the six IDs, over the small config's 2 GB. Rounding each
+to a multiple of a quantum under that noise (default 0.125 deg C, 0.5 dB, 0.25 dB: the rounding error's
+std is 0.036 / 0.14 / 0.07, 12-18 % of the noise sigma, adding 0.7-1.6 % to the noise std) brings them to
+2.2 + 0.3 + 1.9 KB and a step to 5.3 KB on disk (measured over 26 episodes of the six IDs); the quantum
+used is in the file's attrs, and ``heatmap_quantum=None`` (``--heatmap-quantum none``) stores plain float16.
 
 Reader: :class:`DemoDataset` validates the whole file at open (metadata only: format, version, every
 episode complete, every dataset's shape and dtype) and refuses it with :class:`DemoDataError` naming the
@@ -154,6 +157,7 @@ class DemoWriter:
             try:
                 self.f = h5py.File(self.path, "a")
             except OSError as e:
+                _raise_if_locked(self.path, e)
                 raise DemoDataError(f"{self.path}: cannot open for appending: the file is truncated or corrupt "
                                     f"({e}); move it away and collect again") from e
             self._check_existing()
@@ -298,6 +302,13 @@ class EpisodeMeta:
     start: int = 0
 
 
+def _raise_if_locked(path: Path, e: OSError) -> None:
+    """HDF5 refuses a file another process has open for writing: say so rather than "corrupt"."""
+    if "unable to lock" in str(e).lower():
+        raise DemoDataError(f"{path}: is open for writing in another process (a collection still running?); "
+                            f"wait for it to finish, or read a copy ({e})") from e
+
+
 def _check_hdf5(path: Path) -> None:
     if not h5py.is_hdf5(str(path)):
         raise DemoDataError(f"{path}: not an HDF5 file (truncated or corrupt, or not a demonstration file); "
@@ -341,8 +352,9 @@ class DemoDataset:
         try:
             self.f = h5py.File(self.path, "r")
         except OSError as e:
+            _raise_if_locked(self.path, e)
             raise DemoDataError(f"{self.path}: cannot be read as HDF5: the file is truncated or corrupt ({e}); "
-                                "collect it again (or re-run `muse-bench collect` on a copy that opens)") from e
+                                "collect it again") from e
         try:
             self._validate()
         except BaseException:

@@ -211,6 +211,21 @@ def test_truncated_or_corrupt_file_is_refused(copy_of, tmp_path):
         DemoDataset(tmp_path / "missing.h5")
 
 
+def test_a_file_being_written_is_reported_as_such(tmp_path):
+    """HDF5 locks a file open for writing; the reader says a collection holds it, not that it is corrupt."""
+    import subprocess
+    import sys
+
+    from policies.data import DemoWriter
+
+    path = tmp_path / "busy.h5"
+    code = ("import sys; from policies.data import DemoDataset\n"
+            "try:\n    DemoDataset(sys.argv[1])\nexcept Exception as e:\n    print(type(e).__name__, e)")
+    with DemoWriter(path, SIZE):
+        r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=60)
+    assert "DemoDataError" in r.stdout and "open for writing in another process" in r.stdout, r.stdout + r.stderr
+
+
 def test_wrong_format_version_or_shapes_are_refused(copy_of):
     p = copy_of("fmt.h5")
     with h5py.File(p, "a") as f:
