@@ -488,9 +488,17 @@ class DemoDataset:
             self._cache = (e, self.read_episode(e, need))
         return self._cache[1]
 
+    def _read_step(self, ep: EpisodeMeta, name: str, rows: slice | int) -> np.ndarray:
+        try:
+            return self.f["episodes"][ep.key][name][rows]
+        except (OSError, RuntimeError, KeyError) as e:
+            raise DemoDataError(f"{self.path}: episode {ep.key}: dataset {name!r} cannot be read: the file is "
+                                f"corrupt ({e}); collect it again") from e
+
     def sample(self, i: int, chunk: int | None = None, keys: Sequence[str] | None = None,
                action_key: str | None = None) -> dict[str, Any]:
-        """The training sample of flat step ``i`` (see the class docstring)."""
+        """The training sample of flat step ``i`` (see the class docstring). Reads only the chunks holding
+        step t, unless :meth:`samples` has the episode in memory already."""
         chunk = self.chunk if chunk is None else int(chunk)
         keys = self.keys if keys is None else tuple(keys)
         action_key = action_key or self.action_key
@@ -498,12 +506,24 @@ class DemoDataset:
         self._check_action_key(action_key)
         e, t = self.locate(i)
         ep = self.episodes[e]
-        arr = self._episode_arrays(e, keys, action_key)
+        cached = self._cache[1] if self._cache is not None and self._cache[0] == e else {}
         out: dict[str, Any] = {}
         for k in keys:
-            out[k] = ep.instruction if k == "instruction" else arr[k][t]
-        rows = np.minimum(np.arange(t, t + chunk), ep.steps - 1)
-        out["actions"] = arr[action_key][rows]
+            if k == "instruction":
+                out[k] = ep.instruction
+            elif k in cached:
+                out[k] = cached[k][t]
+            elif k == SENSOR_HEATMAP:
+                sensor = TOKEN_SENSOR[SENSOR_TOKENS[int(self._read_step(ep, "token", t))]]
+                out[k] = (np.zeros(self.image_size, np.float16) if sensor is None
+                          else self._read_step(ep, sensor, t))
+            elif k == "description":
+                out[k] = self._read_step(ep, k, t).decode("ascii")
+            else:
+                out[k] = self._read_step(ep, k, t)
+        end = min(t + chunk, ep.steps)
+        acts = cached[action_key][t:end] if action_key in cached else self._read_step(ep, action_key, slice(t, end))
+        out["actions"] = np.concatenate([acts, np.repeat(acts[-1:], chunk - len(acts), axis=0)])
         out["pad"] = np.arange(t, t + chunk) > ep.steps - 1
         out["episode"] = e
         out["t"] = t
@@ -514,12 +534,21 @@ class DemoDataset:
 
     def samples(self, chunk: int | None = None, keys: Sequence[str] | None = None, action_key: str | None = None,
                 shuffle: bool = False, seed: int = 0) -> Iterator[dict[str, Any]]:
-        """Every sample once, in file order (each episode read once) or shuffled."""
-        order = np.arange(self.n_steps)
+        """Every sample once: in file order (each episode read once, whole) or shuffled (each sample read
+        from the chunks holding it; for shuffled training :meth:`load_all` is far faster)."""
+        keys = self.keys if keys is None else tuple(keys)
+        action_key = action_key or self.action_key
         if shuffle:
-            order = np.random.default_rng(seed).permutation(self.n_steps)
-        for i in order:
-            yield self.sample(int(i), chunk, keys, action_key)
+            for i in np.random.default_rng(seed).permutation(self.n_steps):
+                yield self.sample(int(i), chunk, keys, action_key)
+            return
+        try:
+            for e, ep in enumerate(self.episodes):
+                self._episode_arrays(e, keys, action_key)
+                for t in range(ep.steps):
+                    yield self.sample(ep.start + t, chunk, keys, action_key)
+        finally:
+            self._cache = None
 
     def load_all(self, keys: Sequence[str] | None = None, episodes: Sequence[int] | None = None
                  ) -> dict[str, np.ndarray]:
