@@ -29,6 +29,7 @@ from tqdm import tqdm
 import muse_envs
 from muse_envs.experts.scripted import ScriptedExpert
 from muse_envs.perception import SimSegmenter
+from muse_envs.robot.hand import MAX_DPOS
 from policies.data import HEATMAP_QUANTUM, SENSORS, DemoWriter, file_size_report
 from policies.labels import stage_labels, token_index
 
@@ -44,7 +45,7 @@ def _centroid(mask: np.ndarray) -> np.ndarray:
 
 
 def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int | None = None,
-                   noise_on: str = "wrist") -> tuple[dict[str, np.ndarray], dict]:
+                   noise_on: str = "wrist", start_jitter: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
     """Run the scripted expert for one episode of ``env`` (made with ``sensors="all"``) and return the
     per-step arrays of ``policies.data.step_schema`` and the episode's attributes (``complete`` left to the
     writer).
@@ -53,7 +54,10 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     to the 6 wrist dims of the expert's clean action only (noise on the finger targets loosens grasps: with
     it on all 18 dims at 0.1 the expert kept 3 of 6 RadarThenPick / PickPlace seeds), ``"all"`` uses the
     expert's own noise on all 18. The expert is told ``noise`` either way (its waypoint tolerance widens
-    with it). All noise is seeded by ``seed``.
+    with it). ``start_jitter`` (m, default 0): the first steps carry the wrist to a random offset from the
+    home pose (x, y uniform in +-start_jitter, z up to +start_jitter, at most 2 cm per step, rotation held)
+    instead of following the expert; they are recorded like every step, labelled with the expert's clean
+    action (which steers back), so demos do not all share one start. All of it is seeded by ``seed``.
     """
     if noise_on not in ("wrist", "all"):
         raise ValueError(f"noise_on must be 'wrist' or 'all', got {noise_on!r}")
@@ -63,6 +67,10 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         raise ValueError(f"record_episode: the env lacks sensors {missing}; make it with sensors='all'")
     expert = ScriptedExpert(env, noise=noise, seed=seed)
     rng = np.random.default_rng([int(seed), 1])
+    offset = np.zeros(3)
+    if start_jitter > 0:
+        offset = np.array([*rng.uniform(-start_jitter, start_jitter, 2), rng.uniform(0.0, start_jitter)])
+    n_jitter = int(np.ceil(np.abs(offset).max() / MAX_DPOS - 1e-9)) if start_jitter > 0 else 0
     obs, info = env.reset(seed=seed)
     expert.reset()
     ep = u.episode
@@ -72,7 +80,7 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     limit = max_steps or (env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 400)
     rec: dict[str, list] = {k: [] for k in ("rgb", "proprio", "action", "expert_action", "wrist_target", "stage",
                                             "token", "description", "mask", "target_px", *SENSORS)}
-    for _ in range(limit):
+    for t in range(limit):
         k = int(info["stage"])
         token, desc = labels[k]
         rec["rgb"].append(obs["rgb"])
@@ -91,6 +99,10 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         if noise > 0 and noise_on == "wrist":
             a = expert.last_clean_action.copy()
             a[:6] = np.clip(a[:6] + rng.normal(0.0, noise, 6), -1.0, 1.0)
+        if t < n_jitter:
+            a = a.copy()
+            a[:3] = offset / n_jitter / MAX_DPOS
+            a[3:6] = 0.0
         rec["action"].append(a)
         rec["expert_action"].append(expert.last_clean_action)
         obs, r, term, trunc, info = env.step(a)
@@ -103,7 +115,8 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
              "instruction": ep.instruction, "task_success": bool(info["task_success"]),
              "sensing_success": bool(info["sensing_success"]),
              "manipulation_success": bool(info["manipulation_success"]), "steps": len(rec["action"]),
-             "noise": float(noise), "noise_on": noise_on, "stage_results": json.dumps(info["stage_results"])}
+             "noise": float(noise), "noise_on": noise_on, "start_jitter": float(start_jitter),
+             "start_offset": offset.astype(np.float32), "stage_results": json.dumps(info["stage_results"])}
     return steps, attrs
 
 
@@ -112,12 +125,12 @@ _WORKER_ENVS: dict[tuple[str, int], gym.Env] = {}
 
 def _record_job(job: tuple) -> tuple[int, dict, dict, float]:
     """One episode in a worker process (its envs cached per ID): (seed, steps, attrs, seconds)."""
-    env_id, image_size, seed, noise, max_steps, noise_on = job
+    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter = job
     key = (env_id, image_size)
     if key not in _WORKER_ENVS:
         _WORKER_ENVS[key] = gym.make(env_id, sensors="all", image_size=image_size)
     t0 = time.perf_counter()
-    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on)
+    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on, start_jitter)
     return seed, steps, attrs, time.perf_counter() - t0
 
 
@@ -125,7 +138,7 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
             seed_offset: int = DEFAULT_SEED_OFFSET, image_size: int = 64,
             heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM, compression: str = "gzip",
             compression_level: int = 6, max_steps: int | None = None, noise_on: str = "wrist",
-            workers: int = 1, progress: bool = True) -> dict[str, dict]:
+            start_jitter: float = 0.0, workers: int = 1, progress: bool = True) -> dict[str, dict]:
     """Collect seeds ``seed_offset .. seed_offset + episodes - 1`` of each ID into ``out`` (resumable);
     returns per ID: tried, kept, failed (this run), kept_total / failed_total (in the file), the seconds
     one episode took (``s_per_episode``, in the process that ran it) and the wall time.
@@ -148,7 +161,7 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
                 s_fail = sum(not w.attempted[(env_id, s)] for s in wanted if (env_id, s) in w.attempted)
                 run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0, "wall_s": 0.0}
                 if seeds:
-                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on) for seed in seeds]
+                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter) for seed in seeds]
                     if workers > 1 and len(jobs) > 1:
                         if pool is None:
                             import multiprocessing as mp
@@ -216,6 +229,9 @@ def main(argv: list[str] | None = None) -> None:
                         "seeds stay disjoint from evaluation seeds)")
     p.add_argument("--noise-on", choices=("wrist", "all"), default="wrist",
                    help="which action dims get the noise (default wrist: finger noise loosens grasps)")
+    p.add_argument("--start-jitter", type=float, default=0.0,
+                   help="m: the first steps carry the wrist to a random offset from home (recorded, labelled "
+                        "with the expert's clean action); default 0")
     p.add_argument("--image-size", type=int, default=64)
     p.add_argument("--out", type=Path, default=Path("data/demos.h5"))
     p.add_argument("--heatmap-quantum", type=_quantum, default=dict(HEATMAP_QUANTUM),
@@ -234,7 +250,8 @@ def main(argv: list[str] | None = None) -> None:
     if a.episodes < 0:
         p.error(f"--episodes must be >= 0, got {a.episodes}")
     summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
-                      a.compression, a.compression_level, a.max_steps, a.noise_on, a.workers)
+                      a.compression, a.compression_level, a.max_steps, a.noise_on, a.start_jitter,
+                      a.workers)
     print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'steps/ep':>8s} {'s/ep':>6s} {'wall s':>7s} "
           f"{'kept in file':>12s}")
     for env_id, s in summary.items():

@@ -21,8 +21,9 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
         target_px      (T, 2)       float32   (x, y) pixel centroid of the stage target's visible pixels in
                                               the RGB frame (column, row; NaN when not visible; training-only)
       attrs: env_id, seed, subtask, instruction, task_success, sensing_success, manipulation_success, steps,
-             noise, noise_on, stage_results (JSON), complete=True (written last: a group without it is a crash
-             mid-write; the collector deletes and redoes it, the reader refuses it)
+             noise, noise_on, start_jitter, start_offset (3,), stage_results (JSON), complete=True (written
+             last: a group without it is a crash mid-write; the collector deletes and redoes it, the reader
+             refuses it)
     /attempts              (n,) compound [env_id |S64, seed int64, success bool, steps int32]: every seed
                            tried, successful or not, so a resumed collection neither repeats nor retries one
 

@@ -153,6 +153,23 @@ def test_samples_chunks_and_padding_at_the_episode_end(demo_file):
             ds.sample(0, action_key="wrist_target")
 
 
+def test_start_jitter_moves_the_wrist_away_first_with_clean_labels():
+    from benchmarks.collect import record_episode
+
+    env = gym.make(PLAIN, sensors="all", image_size=SIZE)
+    plain, _ = record_episode(env, SEED, max_steps=8)
+    jit, attrs = record_episode(env, SEED, max_steps=8, start_jitter=0.06)
+    env.close()
+    off = np.asarray(attrs["start_offset"])
+    n = int(np.ceil(np.abs(off).max() / 0.02 - 1e-9))
+    assert attrs["start_jitter"] == 0.06 and 0 < n <= 3 and np.abs(off[:2]).max() <= 0.06 and off[2] >= 0
+    # the first n executed wrist moves add up to the offset, and the labels at t=0 are the same clean action
+    assert np.allclose(jit["wrist_target"][n, :3] - jit["wrist_target"][0, :3], off, atol=1e-5)
+    assert np.array_equal(jit["expert_action"][0], plain["expert_action"][0])
+    assert not np.allclose(jit["action"][:n, :3], jit["expert_action"][:n, :3])
+    assert np.array_equal(plain["action"], plain["expert_action"])  # no noise, no jitter: executed = clean
+
+
 def test_resume_neither_duplicates_nor_loses_episodes(tmp_path):
     """Kill simulation: 2 episodes written, a 3rd group left without complete=True; the reader refuses the
     file naming that episode, and re-running with N=4 repairs it and ends with 4 distinct complete seeds."""
