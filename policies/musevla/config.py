@@ -144,7 +144,7 @@ PRESETS: dict[str, dict] = {
     # seconds on a laptop core: for tests
     "tiny": dict(image_size=32, enc_channels=(8, 16), token_merge=1, d_model=32, n_layers=1, n_heads=2, mlp_ratio=2,
                  vocab_size=300, max_instr_tokens=20, max_desc_tokens=8, chunk=4, exec_steps=2, dit_layers=1,
-                 diffusion_steps=20, infer_steps=4, batch_size=16, steps=60, warmup_steps=5,
+                 diffusion_steps=20, infer_steps=4, batch_size=16, steps=60, warmup_steps=5, lr=3e-3,
                  checkpoint_every=20, shift_px=0),
     # each variant <= 60 min on the 2 cores
     "small": dict(),

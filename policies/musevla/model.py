@@ -192,6 +192,7 @@ class MuseVLAModel(nn.Module):
         d = cfg.d_model
         self.encoder = ConvEncoder(cfg)
         self.tok_emb = nn.Embedding(cfg.vocab_size, d)
+        nn.init.normal_(self.tok_emb.weight, std=0.02)  # tied LM head: unit-variance rows would give huge logits
         self.text_pos = nn.Parameter(torch.randn(1, cfg.max_instr_tokens, d) * 0.02)
         self.gen_pos = nn.Parameter(torch.randn(1, cfg.max_desc_tokens + 3, d) * 0.02)
         self.img_type = nn.Embedding(len(IMAGE_TYPES), d)
@@ -256,11 +257,9 @@ class MuseVLAModel(nn.Module):
         return x, new
 
     # --- training -----------------------------------------------------------------------------------
-    def loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
-        """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
-        <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) absolute,
-        target_xy (B,2) in [-1,1] with target_valid (B,)."""
-        cfg = self.cfg
+    def forward_sequence(self, batch: dict) -> tuple[torch.Tensor, int, torch.Tensor]:
+        """The whole training sequence in one pass (teacher forcing): the final hidden states (B, L, d), the
+        prefix length and the normalised state. The cognition token's output is ``h[:, -1]``."""
         state_n = self.norm_state(batch["state"])
         pre, pre_valid = self._prefix(batch["rgb"], batch["instr_ids"], batch["instr_valid"], state_n)
         gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
@@ -275,12 +274,21 @@ class MuseVLAModel(nn.Module):
                          torch.full((B, 1), SEG_COG, device=dev)], 1)
         valid = torch.cat([pre_valid, gen_valid, torch.ones(B, sens.shape[1] + 1, dtype=torch.bool, device=dev)], 1)
         h, _ = self._run(x, seg, valid)
-        h = self.ln_f(h)
+        return self.ln_f(h), pre.shape[1], state_n
+
+    def loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
+        <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) absolute,
+        target_xy (B,2) in [-1,1] with target_valid (B,)."""
+        cfg = self.cfg
+        h, prefix_len, state_n = self.forward_sequence(batch)
+        gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
+        B, dev = h.shape[0], h.device
         logs: dict[str, float] = {}
-        total = x.new_zeros(())
+        total = h.new_zeros(())
         # sensor token and description: output at generated position j predicts token j+1
         if cfg.generates_token:
-            g0 = pre.shape[1]
+            g0 = prefix_len
             logits = h[:, g0:g0 + gen_ids.shape[1] - 1] @ self.tok_emb.weight.T  # (B, Lg-1, V)
             tgt = gen_ids[:, 1:].masked_fill(~gen_valid[:, 1:], -100)
             sensor_ids = torch.tensor(sorted(SENSOR_IDS.values()), device=dev)
@@ -338,16 +346,15 @@ class MuseVLAModel(nn.Module):
         _, cache = self._run(x, seg, v)
         return cache, x.shape[1], state_n
 
-    def _step(self, x, seg_id, cache, past_len):
-        """Append positions ``x`` (segment ``seg_id``) after ``past_len`` cached ones; returns outputs and the
-        grown cache. Within a step, generated tokens are causal, image/cognition tokens bidirectional."""
-        B, L, _ = x.shape
-        seg = torch.cat([torch.full((B, past_len), SEG_PREFIX), torch.full((B, L), seg_id)], 1)
-        valid = torch.ones(B, past_len + L, dtype=torch.bool)
-        mask = attention_mask(seg, valid)[:, :, past_len:]
+    def _step(self, x, cache):
+        """Append positions ``x`` after the cached ones; returns the outputs and the grown cache.
+
+        At inference every appended block may see all cached positions and itself: one generated token at a
+        time (so causality holds by construction), then the sensor image (bidirectional within, as in
+        training), then the cognition token: exactly :func:`attention_mask`'s rules, with no mask needed."""
         new = []
         for i, b in enumerate(self.blocks):
-            x, kv = b(x, mask, cache[i])
+            x, kv = b(x, None, cache[i])
             new.append(kv)
         return self.ln_f(x), new
 
@@ -364,7 +371,7 @@ class MuseVLAModel(nn.Module):
         desc: list[int] = []
         for j in range(cfg.max_desc_tokens + 2):
             x = self.tok_emb(torch.tensor([[ids[-1]]])) + self.gen_pos[:, j:j + 1]
-            h, cache = self._step(x, SEG_GEN, cache, past_len)
+            h, cache = self._step(x, cache)
             past_len += 1
             logits = h[0, -1] @ self.tok_emb.weight.T
             if j == 0:
@@ -382,7 +389,7 @@ class MuseVLAModel(nn.Module):
             ids.append(nxt)
         # feed the last token so later positions see the whole generated text
         x = self.tok_emb(torch.tensor([[ids[-1]]])) + self.gen_pos[:, len(ids) - 1:len(ids)]
-        _, cache = self._step(x, SEG_GEN, cache, past_len)
+        _, cache = self._step(x, cache)
         return ids[1], desc, cache, past_len + 1
 
     @torch.no_grad()
@@ -391,18 +398,22 @@ class MuseVLAModel(nn.Module):
         if not gen_ids:
             return cache, past_len
         x = self.tok_emb(torch.tensor([gen_ids])) + self.gen_pos[:, :len(gen_ids)]
-        _, cache = self._step(x, SEG_GEN, cache, past_len)
+        _, cache = self._step(x, cache)
         return cache, past_len + len(gen_ids)
+
+    @torch.no_grad()
+    def cognition(self, cache, sensor_imgs, sensor_types) -> torch.Tensor:
+        """Pass 2's backbone part: sensor image(s) then the cognition token on top of the cache -> (1, d)."""
+        sens = self._sensor_tokens(sensor_imgs, sensor_types)
+        if sens.shape[1]:
+            _, cache = self._step(sens, cache)
+        h, _ = self._step(self.cog, cache)
+        return h[:, -1]
 
     @torch.no_grad()
     def act_chunk(self, cache, past_len, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised absolute action chunk (K, 18)."""
-        sens = self._sensor_tokens(sensor_imgs, sensor_types)
-        if sens.shape[1]:
-            _, cache = self._step(sens, SEG_SENSOR, cache, past_len)
-            past_len += sens.shape[1]
-        h, _ = self._step(self.cog, SEG_COG, cache, past_len)
-        cog = h[:, -1]
+        cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
         n = cfg.infer_steps

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-SENSOR_TOKENS = ("<None>", "<Thermal>", "<Acoustic>", "<mmWave>")
+from policies.labels import SENSOR_TOKENS, TOKEN_SENSOR
+
 SPECIAL_TOKENS = ("<pad>", "<bos>", "<eos>", "<sep>") + SENSOR_TOKENS
 PAD, BOS, EOS, SEP = 0, 1, 2, 3
 SENSOR_IDS = {t: 4 + i for i, t in enumerate(SENSOR_TOKENS)}
-# The sensor each token selects (None: the RGB image itself).
-TOKEN_SENSOR = {"<None>": None, "<Thermal>": "thermal", "<Acoustic>": "acoustic", "<mmWave>": "mmwave"}
+ID_TOKEN = {i: t for t, i in SENSOR_IDS.items()}
+__all__ = ["SENSOR_TOKENS", "TOKEN_SENSOR", "SPECIAL_TOKENS", "SENSOR_IDS", "ID_TOKEN", "TextTokenizer"]
 
 
 class TextTokenizer:

@@ -1,0 +1,225 @@
+"""MuseVLA (and every baseline row) behind the policy interface: two passes per action chunk.
+
+Per chunk (every ``exec_steps`` control steps), from the current observation only:
+
+1. **Pass 1** (variants that generate): the backbone reads the RGB frame and the instruction and generates
+   the sensor token and, for MuseVLA, the target description.
+2. The sensor image(s): MuseVLA asks ``tools.grounded_image(sensor, description)`` (the RGB frame itself for
+   ``<None>``); RawAdapt colorizes the raw heatmap of the chosen sensor; Raw colorizes every sensor; RGB none.
+   A description the segmenter cannot ground (it describes nothing in view) falls back to the RGB frame and
+   is counted in ``stats["fallbacks"]``.
+3. **Pass 2**: sensor-image tokens and the cognition token run through the backbone on top of pass 1's KV
+   cache; the action expert denoises the chunk of absolute targets.
+
+The token is regenerated at every chunk from what the camera sees (never read from the env's stage), so a
+radar -> RGB task switches from ``<mmWave>`` to ``<None>`` once the lid is seen open.
+
+Absolute targets -> the env's delta interface: the policy keeps the commanded wrist pose it has sent (it
+starts at the robot's home pose, ``HOME_WRIST``, and integrates its own actions with the hand's rule and
+joint ranges, so it equals the controller's target exactly); each step's wrist action is the remaining
+difference to the chunk's target over the per-step limit, clipped to [-1, 1]. Finger targets are absolute in
+both.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from muse_envs.robot.hand import HOME_WRIST, MAX_DPOS, MAX_DROT
+from muse_envs.sensors.colormap import colorize
+from policies.base import TrainablePolicy
+from policies.checkpoint import Checkpoint, CheckpointError, assign_tensors, config_from_dict
+from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
+from policies.musevla.model import IMAGE_TYPES, MuseVLAModel
+from policies.musevla.tokenizer import ID_TOKEN, TOKEN_SENSOR, TextTokenizer
+
+WRIST_SCALE = np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3)
+
+
+def variant_name(cfg: MuseVLAConfig) -> str:
+    """The paper row a config is (``musevla``, ``musevla-rgb``, ``pi0-raw``, ...)."""
+    for name, sw in VARIANTS.items():
+        if sw == {"sensor_input": cfg.sensor_input, "action_head": cfg.action_head}:
+            return name
+    return f"musevla[{cfg.sensor_input},{cfg.action_head}]"
+
+
+def default_corpus(n_per_task: int = 60, seed: int = 0) -> list[str]:
+    """Instructions and descriptions of every registered task (sampled from the task hooks, no scene built):
+    the tokenizer's corpus besides the training data's."""
+    from muse_envs.tasks.families import TASKS
+    from policies.labels import stage_labels
+
+    rng = np.random.default_rng(seed)
+    out: list[str] = []
+    for cls in TASKS.values():
+        task = cls()
+        for _ in range(n_per_task):
+            ep = task.sample(rng)
+            out.append(ep.instruction)
+            out += [stage_labels(ep, k)[1] for k in range(len(ep.stages))]
+    return out
+
+
+def sensor_images(cfg: MuseVLAConfig, rgb: np.ndarray, token: str | None, heat: dict[str, np.ndarray] | None,
+                  mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The variant's sensor images (S, H, W, 3) uint8 and their image types (S,) from raw pieces.
+
+    Shared by training (heatmaps and masks from the demo file) and by :func:`MuseVLAPolicy` via the tools, so
+    both build the same pictures: grounded m = M * colorize(s) + (1 - M) * rgb; raw = colorize(s).
+    """
+    H, W = rgb.shape[:2]
+    if cfg.sensor_input == "none":
+        return np.zeros((0, H, W, 3), np.uint8), np.zeros(0, np.int64)
+    if cfg.sensor_input == "raw_all":
+        imgs = [colorize(s, heat[s]) for s in SENSORS]
+        return np.stack(imgs), np.array([IMAGE_TYPES[s] for s in SENSORS])
+    sensor = TOKEN_SENSOR[token]
+    if sensor is None:
+        return rgb[None].copy(), np.array([IMAGE_TYPES["rgb"]])
+    col = colorize(sensor, heat[sensor])
+    if cfg.sensor_input == "grounded_selected":
+        if mask is None:  # nothing grounded: the RGB frame (the fallback)
+            return rgb[None].copy(), np.array([IMAGE_TYPES["rgb"]])
+        col = np.where(mask[..., None], col, rgb)
+    return col[None], np.array([IMAGE_TYPES[sensor]])
+
+
+class MuseVLAPolicy(TrainablePolicy):
+    """MuseVLA and its baselines (the config's switches pick the row)."""
+
+    name = "musevla"
+
+    def __init__(self, config: MuseVLAConfig | dict | None = None, tokenizer: TextTokenizer | None = None,
+                 preset: str = "small", variant: str | None = None, seed: int = 0, **overrides: Any):
+        if isinstance(config, dict):
+            config = MuseVLAConfig.from_dict(config)
+        if config is None:
+            sw = VARIANTS[variant] if variant is not None else {}
+            if variant is not None and variant not in VARIANTS:
+                raise ValueError(f"unknown variant {variant!r}; choose from {sorted(VARIANTS)}")
+            config = make_config(preset, **(sw | overrides))
+        self.cfg = config
+        self.tokenizer = tokenizer or TextTokenizer.train(default_corpus(), vocab_size=config.vocab_size)
+        if self.tokenizer.vocab_size > config.vocab_size:
+            raise ValueError(f"tokenizer has {self.tokenizer.vocab_size} tokens, the model's vocab_size is "
+                             f"{config.vocab_size}")
+        torch.manual_seed(config.seed)
+        self.model = MuseVLAModel(config).eval()
+        self.generator = torch.Generator().manual_seed(seed)
+        self.seed = seed
+        self._stats: dict[str, Any] = {}
+        self.tools = None
+
+    # --- checkpoint ----------------------------------------------------------------------------------
+    def config_dict(self) -> dict:
+        return self.cfg.to_dict()
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        return {k: v.detach().cpu().contiguous() for k, v in self.model.state_dict().items()}
+
+    def tokenizer_json(self) -> str:
+        return self.tokenizer.to_json()
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: Checkpoint) -> "MuseVLAPolicy":
+        cfg = config_from_dict(MuseVLAConfig, ckpt.config)
+        if ckpt.tokenizer_json is None:
+            raise CheckpointError(f"{ckpt.folder}/tokenizer.json: MuseVLA needs its tokenizer; the checkpoint has none")
+        try:
+            tok = TextTokenizer.from_json(ckpt.tokenizer_json)
+        except Exception as e:  # tokenizers raises its own exception types
+            raise CheckpointError(f"{ckpt.folder}/tokenizer.json: not a valid tokenizer ({e})") from None
+        p = cls(cfg, tokenizer=tok)
+        assign_tensors(p.model, ckpt.tensors, f"{ckpt.folder}/model.safetensors")
+        return p
+
+    @property
+    def variant(self) -> str:
+        return variant_name(self.cfg)
+
+    # --- acting --------------------------------------------------------------------------------------
+    @property
+    def stats(self) -> dict[str, Any]:
+        return dict(self._stats)
+
+    def reset(self, instruction: str, tools: Any) -> None:
+        ids = self.tokenizer.encode(instruction)[:self.cfg.max_instr_tokens]
+        self.instr_ids = torch.tensor([ids or [0]])
+        self.tools = tools
+        self.queue: list[np.ndarray] = []
+        self.wrist_cmd = HOME_WRIST.astype(np.float64).copy()
+        self._stats = {"chunks": 0, "fallbacks": 0, "tokens": [], "descriptions": [], "sensor_calls": 0,
+                       "plan_ms": []}
+
+    def _grounding(self, cache, past_len):
+        """Pass 1: (token, description, cache, length) from the backbone's generation."""
+        m = self.model
+        if not self.cfg.generates_token:
+            return None, None, *m.teacher_force(cache, past_len, [3])  # just <sep>
+        tok_id, desc_ids, cache, past_len = m.generate(cache, past_len)
+        desc = self.tokenizer.decode(desc_ids) if self.cfg.generates_description else None
+        return ID_TOKEN[tok_id], desc, cache, past_len
+
+    def _plan(self, obs: dict) -> None:
+        t0 = time.perf_counter()
+        m, cfg = self.model, self.cfg
+        rgb = obs["rgb"]
+        if rgb.shape[:2] != (cfg.image_size, cfg.image_size):
+            raise ValueError(f"MuseVLA ({self.variant}) was trained on {cfg.image_size} px images; the env gives "
+                             f"{rgb.shape[:2]}: make the env with image_size={cfg.image_size}")
+        state = torch.from_numpy(np.concatenate([obs["proprio"], self.wrist_cmd]).astype(np.float32))[None]
+        cache, past_len, state_n = m.encode_prefix(torch.from_numpy(rgb)[None], self.instr_ids, state)
+        token, desc, cache, past_len = self._grounding(cache, past_len)
+        imgs, types = self._sensor_input(rgb, token, desc)
+        chunk = m.act_chunk(cache, past_len, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
+                            generator=self.generator).numpy().astype(np.float64)
+        self.queue = list(chunk[:cfg.exec_steps])
+        s = self._stats
+        s["chunks"] += 1
+        if token is not None:
+            s["tokens"].append(token)
+        if desc is not None:
+            s["descriptions"].append(desc)
+        s["plan_ms"].append(round(1000 * (time.perf_counter() - t0), 2))
+
+    def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):
+        cfg, tools = self.cfg, self.tools
+        if cfg.sensor_input == "none":
+            return sensor_images(cfg, rgb, None, None, None)
+        if cfg.sensor_input == "raw_all":
+            heat = {s: tools.read(s) for s in SENSORS}
+            self._stats["sensor_calls"] += len(SENSORS)
+            return sensor_images(cfg, rgb, None, heat, None)
+        sensor = TOKEN_SENSOR[token]
+        if sensor is None:
+            return sensor_images(cfg, rgb, token, None, None)
+        self._stats["sensor_calls"] += 1
+        if cfg.sensor_input == "raw_selected":
+            return sensor_images(cfg, rgb, token, {sensor: tools.read(sensor)}, None)
+        try:
+            img = tools.grounded_image(sensor, desc)
+        except ValueError:  # the description grounds nothing the segmenter can find
+            self._stats["fallbacks"] += 1
+            return sensor_images(cfg, rgb, token, None, None)
+        return img[None], np.array([IMAGE_TYPES[sensor]])
+
+    def act(self, obs: dict) -> np.ndarray:
+        if self.tools is None:
+            raise RuntimeError("MuseVLAPolicy.act before reset(instruction, tools)")
+        if not self.queue:
+            self._plan(obs)
+        target = self.queue.pop(0)
+        wrist = np.clip((target[:6] - self.wrist_cmd) / WRIST_SCALE, -1.0, 1.0)
+        lo, hi = self.model.wrist_lo.numpy(), self.model.wrist_hi.numpy()
+        self.wrist_cmd = np.clip(self.wrist_cmd + wrist * WRIST_SCALE, lo, hi)
+        return np.concatenate([wrist, np.clip(target[6:], -1.0, 1.0)]).astype(np.float32)
+
+    def __repr__(self) -> str:
+        n = sum(p.numel() for p in self.model.parameters())
+        return f"MuseVLAPolicy({self.variant}, {n / 1e6:.2f}M params, {self.cfg.image_size} px)"
+

@@ -1,0 +1,370 @@
+"""Training MuseVLA and its baselines on collected demonstrations (one loop, top to bottom).
+
+    muse-bench train --policy musevla-rgb --config small --data data/demos.h5 --out runs/musevla_rgb
+
+- Data: the demo file (``policies.data``) loaded into memory; labels are the expert's clean actions (the DART
+  label when the demos were collected with noise) turned into absolute targets: the commanded wrist pose
+  after the action (``wrist_target`` + the clean delta, clipped to the joint ranges) and the finger
+  targets, chunked over ``chunk`` steps. Token / description labels come from the task's stages (stored per
+  step). The current target's pixel position is an auxiliary label (training only).
+- Episodes are split once, by episode, into training and validation (``val_fraction``); the validation
+  figures in the log are measured on episodes the model never trains on.
+- Every variant gets the same data, steps, batch size, seed and hyperparameters; only its switches differ.
+- Resumable: every ``checkpoint_every`` steps the policy checkpoint (``<out>/``, what ``policies.load``
+  takes: EMA weights, config, tokenizer, loss log) and the training state (``<out>.train/step_N/``: raw
+  weights, optimizer, RNG states) are written, each atomically, the training state first; a killed run
+  started again with the same command continues from the last step both agree on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import shutil
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from policies.checkpoint import CheckpointError, read_checkpoint
+from policies.data import DemoDataset, chunk_index, data_hash
+from policies.labels import SENSOR_TOKENS
+from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
+from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images
+from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP, TextTokenizer
+
+STATE_FILE = "state.json"
+OPT_FILE = "train_state.safetensors"
+
+
+@dataclass
+class TrainData:
+    """Everything the loop indexes, as in-memory arrays (N steps)."""
+
+    arrays: dict[str, np.ndarray]
+    actions: np.ndarray  # (N, 18) absolute targets
+    state: np.ndarray  # (N, 42) proprio + commanded wrist
+    instr_ids: np.ndarray  # (N, Li) int64, PAD-padded
+    gen_ids: np.ndarray  # (N, Lg) int64: <sep> token desc... <eos>, PAD-padded
+    train_idx: np.ndarray
+    val_idx: np.ndarray
+    wrist_lo: np.ndarray
+    wrist_hi: np.ndarray
+
+
+def wrist_ranges() -> tuple[np.ndarray, np.ndarray]:
+    """The wrist joints' ranges from the hand model (robot constants the policy's integrator needs)."""
+    import gymnasium as gym
+
+    import muse_envs  # noqa: F401  (registers the IDs)
+
+    env = gym.make("MuseEnvs/PickPlace-v0", image_size=16)
+    r = env.unwrapped.hand.ranges[:6].copy()
+    env.close()
+    return r[:, 0], r[:, 1]
+
+
+def absolute_targets(wrist_target: np.ndarray, expert_action: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                     ) -> np.ndarray:
+    """(N, 18): the wrist pose the clean action commands (the env's integration rule) + finger targets."""
+    wrist = np.clip(wrist_target + np.clip(expert_action[:, :6], -1, 1) * WRIST_SCALE, lo, hi)
+    return np.concatenate([wrist, np.clip(expert_action[:, 6:], -1, 1)], 1).astype(np.float32)
+
+
+def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
+    out = np.full((len(seqs), length), PAD, dtype=np.int64)
+    for i, s in enumerate(seqs):
+        s = s[:length]
+        out[i, :len(s)] = s
+    return out
+
+
+def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids: list[str] | None = None,
+            val_fraction: float = 0.05, seed: int = 0) -> tuple[TrainData, TextTokenizer, DemoDataset]:
+    ds = DemoDataset(path, chunk=cfg.chunk)
+    if ds.image_size != (cfg.image_size, cfg.image_size):
+        raise ValueError(f"{path}: demos are {ds.image_size} px, the config wants {cfg.image_size}; collect "
+                         f"with --image-size {cfg.image_size}")
+    eps = [i for i, e in enumerate(ds.episodes) if ids is None or e.env_id in ids]
+    if not eps:
+        raise ValueError(f"{path}: no episodes of {ids}")
+    keys = ["rgb", "proprio", "instruction", "token", "description", "mask", "target_px", "wrist_target",
+            "expert_action"]
+    if cfg.sensor_input != "none":
+        keys += list(SENSORS)
+    a = ds.load_all(keys, episodes=eps)
+    a["episode_local"] = np.searchsorted(np.asarray(eps), a["episode"])  # row of episode_start / episode_len
+    if tokenizer is None:
+        texts = list(dict.fromkeys(list(a["instruction"]) + list(a["description"]))) + default_corpus()
+        tokenizer = TextTokenizer.train(texts, vocab_size=cfg.vocab_size)
+    cache: dict[str, list[int]] = {}
+
+    def enc(t: str) -> list[int]:
+        if t not in cache:
+            cache[t] = tokenizer.encode(t)
+        return cache[t]
+
+    instr = _pad([enc(t) for t in a["instruction"]], cfg.max_instr_tokens)
+    tok_ids = [SENSOR_IDS[SENSOR_TOKENS[int(k)]] for k in a["token"]]
+    if cfg.generates_description:
+        gen = [[SEP, k] + enc(d)[:cfg.max_desc_tokens] + [EOS] for k, d in zip(tok_ids, a["description"])]
+        glen = cfg.max_desc_tokens + 3
+    elif cfg.generates_token:
+        gen, glen = [[SEP, k, EOS] for k in tok_ids], 3
+    else:
+        gen, glen = [[SEP] for _ in tok_ids], 1
+    lo, hi = wrist_ranges()
+    actions = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi)
+    state = np.concatenate([a["proprio"], a["wrist_target"]], 1).astype(np.float32)
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(eps))
+    n_val = max(1, int(round(val_fraction * len(eps)))) if len(eps) > 1 else 0
+    val_eps = set(np.asarray(eps)[order[:n_val]].tolist())
+    is_val = np.isin(a["episode"], list(val_eps))
+    data = TrainData(a, actions, state, instr, _pad(gen, glen), np.flatnonzero(~is_val), np.flatnonzero(is_val),
+                     lo.astype(np.float32), hi.astype(np.float32))
+    return data, tokenizer, ds
+
+
+def set_normalisation(model, data: TrainData) -> None:
+    """Action range (min-max to [-1, 1], 2 % margin) and state mean/std from the training split."""
+    acts = data.actions[data.train_idx]
+    lo, hi = acts.min(0), acts.max(0)
+    span = np.maximum(hi - lo, 1e-3)
+    model.act_lo.copy_(torch.from_numpy(lo - 0.02 * span))
+    model.act_hi.copy_(torch.from_numpy(hi + 0.02 * span))
+    st = data.state[data.train_idx]
+    model.state_mean.copy_(torch.from_numpy(st.mean(0)))
+    model.state_std.copy_(torch.from_numpy(np.maximum(st.std(0), 1e-3)))
+    model.wrist_lo.copy_(torch.from_numpy(data.wrist_lo))
+    model.wrist_hi.copy_(torch.from_numpy(data.wrist_hi))
+
+
+def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.random.Generator,
+               augment: bool) -> dict[str, torch.Tensor]:
+    a = data.arrays
+    rows, _pad_mask = chunk_index(a["episode_start"], a["episode_len"], a["episode_local"][idx], idx, cfg.chunk)
+    rgb = a["rgb"][idx]
+    imgs, types = [], []
+    for j, i in enumerate(idx):
+        token = SENSOR_TOKENS[int(a["token"][i])]
+        heat = {s: a[s][i].astype(np.float32) for s in SENSORS if s in a}
+        im, ty = sensor_images(cfg, rgb[j], token, heat, a["mask"][i])
+        imgs.append(im)
+        types.append(ty)
+    imgs = np.stack(imgs)
+    types = np.stack(types)
+    txy = a["target_px"][idx].astype(np.float32)
+    H = cfg.image_size
+    if augment and cfg.shift_px > 0:
+        # one random shift per sample, the same for all of its images (replicate padding)
+        s = cfg.shift_px
+        dx, dy = rng.integers(-s, s + 1, len(idx)), rng.integers(-s, s + 1, len(idx))
+        rgb = _shift(rgb, dx, dy, s)
+        if imgs.shape[1]:
+            imgs = np.stack([_shift(imgs[:, k], dx, dy, s) for k in range(imgs.shape[1])], 1)
+        txy = txy + np.stack([dx, dy], 1)
+    valid = np.isfinite(txy).all(1)
+    txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
+    return {
+        "rgb": torch.from_numpy(rgb), "sensor_imgs": torch.from_numpy(imgs), "sensor_types": torch.from_numpy(types),
+        "instr_ids": torch.from_numpy(data.instr_ids[idx]), "instr_valid": torch.from_numpy(data.instr_ids[idx] != PAD),
+        "gen_ids": torch.from_numpy(data.gen_ids[idx]), "gen_valid": torch.from_numpy(data.gen_ids[idx] != PAD),
+        "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(data.actions[rows]),
+        "target_xy": torch.from_numpy(txy), "target_valid": torch.from_numpy(valid),
+    }
+
+
+def _shift(x: np.ndarray, dx: np.ndarray, dy: np.ndarray, s: int) -> np.ndarray:
+    """Shift each image (B, H, W, C) by (dx, dy) pixels, replicating the border."""
+    B, H, W = x.shape[:3]
+    p = np.pad(x, ((0, 0), (s, s), (s, s), (0, 0)), mode="edge")
+    out = np.empty_like(x)
+    for b in range(B):
+        y0, x0 = s - int(dy[b]), s - int(dx[b])
+        out[b] = p[b, y0:y0 + H, x0:x0 + W]
+    return out
+
+
+@torch.no_grad()
+def evaluate(model, cfg: MuseVLAConfig, data: TrainData, n: int = 256, seed: int = 1) -> dict[str, float]:
+    """Validation figures on held-out episodes: the action loss, the sensor-token accuracy (teacher-forced
+    first generated position) and the auxiliary target error in pixels."""
+    if len(data.val_idx) == 0:
+        return {}
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(data.val_idx, size=min(n, len(data.val_idx)), replace=False)
+    model.eval()
+    torch.manual_seed(seed)
+    out: dict[str, list[float]] = {}
+    for k in range(0, len(idx), cfg.batch_size):
+        b = make_batch(cfg, data, idx[k:k + cfg.batch_size], rng, augment=False)
+        _, logs = model.loss(b)
+        for key, v in logs.items():
+            out.setdefault(f"val_{key}", []).append(v)
+    model.train()
+    return {k: float(np.mean(v)) for k, v in out.items()}
+
+
+def _save_train_state(folder: Path, step: int, model, opt, np_rng: np.random.Generator, extra: dict) -> None:
+    from safetensors.torch import save_file
+
+    tmp = folder.parent / f".{folder.name}.tmp-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir(parents=True)
+    tensors = {f"model.{k}": v.detach().contiguous() for k, v in model.state_dict().items()}
+    osd = opt.state_dict()
+    scalars = {}
+    for pid, st in osd["state"].items():
+        for k, v in st.items():
+            if torch.is_tensor(v):
+                tensors[f"opt.{pid}.{k}"] = v.contiguous()
+            else:
+                scalars[f"{pid}.{k}"] = v
+    tensors["torch_rng"] = torch.get_rng_state()
+    save_file(tensors, str(tmp / OPT_FILE))
+    state = {"step": step, "param_groups": osd["param_groups"], "opt_scalars": scalars,
+             "np_rng": np_rng.bit_generator.state} | extra
+    (tmp / STATE_FILE).write_text(json.dumps(state))
+    if folder.exists():
+        shutil.rmtree(folder)
+    os.replace(tmp, folder)
+
+
+def _load_train_state(folder: Path, model, opt) -> dict:
+    from safetensors.torch import load_file
+
+    try:
+        state = json.loads((folder / STATE_FILE).read_text())
+        tensors = load_file(str(folder / OPT_FILE))
+    except (OSError, ValueError) as e:
+        raise CheckpointError(f"{folder}: training state unreadable ({e}); delete it to restart") from None
+    model.load_state_dict({k[6:]: v for k, v in tensors.items() if k.startswith("model.")})
+    osd = opt.state_dict()
+    new_state: dict = {}
+    for pid in (q for g in osd["param_groups"] for q in g["params"]):
+        st = {k.split(".", 2)[2]: v for k, v in tensors.items() if k.startswith(f"opt.{pid}.")}
+        st |= {k.split(".", 1)[1]: v for k, v in state["opt_scalars"].items() if k.split(".")[0] == str(pid)}
+        if st:
+            new_state[pid] = st
+    opt.load_state_dict({"state": new_state, "param_groups": state["param_groups"]})
+    torch.set_rng_state(tensors["torch_rng"])
+    return state
+
+
+def lr_at(step: int, cfg: MuseVLAConfig) -> float:
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    p = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    return cfg.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, p)))
+
+
+def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
+          progress: bool = True, **overrides) -> MuseVLAPolicy:
+    """Train ``variant`` (a name in ``config.VARIANTS``) and return the EMA policy; see the module docstring."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown policy {variant!r}; choose from {sorted(VARIANTS)}")
+    out = Path(out)
+    state_root = out.parent / f"{out.name}.train"
+    cfg = make_config(preset, **(VARIANTS[variant] | overrides))
+    torch.set_num_threads(cfg.threads)
+    resume_ckpt = None
+    if (out / "config.json").exists():
+        resume_ckpt = read_checkpoint(out)
+        if resume_ckpt.config != cfg.to_dict():
+            raise ValueError(f"{out}: holds a checkpoint of another config; choose another --out or delete it")
+    tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
+    data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed)
+    dhash = data_hash(data_path)
+    policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
+    model = policy.model
+    set_normalisation(model, data)
+    model.train()
+    ema = copy.deepcopy(model).eval()
+    for p in ema.parameters():
+        p.requires_grad_(False)
+    decay = [p for n, p in model.named_parameters() if p.ndim >= 2]
+    no_decay = [p for n, p in model.named_parameters() if p.ndim < 2]
+    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
+                             {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=(0.9, 0.99))
+    np_rng = np.random.default_rng(cfg.seed)
+    torch.manual_seed(cfg.seed)
+    step, log = 0, []
+    if resume_ckpt is not None:
+        log = list(resume_ckpt.train_log)
+        done = log[-1]["step"] if log else 0
+        folder = state_root / f"step_{done:07d}"
+        if not folder.exists():
+            raise CheckpointError(f"{out}: its log ends at step {done} but {folder} is missing; delete {out} to restart")
+        st = _load_train_state(folder, model, opt)
+        np_rng.bit_generator.state = st["np_rng"]
+        from policies.checkpoint import assign_tensors
+
+        assign_tensors(ema, resume_ckpt.tensors, out / "model.safetensors")
+        step = done
+    ema_decay = 0.995
+    bar = tqdm(total=cfg.steps, initial=step, desc=f"train {variant}", disable=not progress, dynamic_ncols=True)
+    run_logs: dict[str, list[float]] = {}
+    t0 = time.time()
+    while step < cfg.steps:
+        idx = np_rng.choice(data.train_idx, size=cfg.batch_size)
+        batch = make_batch(cfg, data, idx, np_rng, augment=True)
+        for g in opt.param_groups:
+            g["lr"] = lr_at(step, cfg)
+        loss, logs = model.loss(batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        with torch.no_grad():
+            d = min(ema_decay, (1 + step) / (10 + step))
+            for pe, pm in zip(ema.parameters(), model.parameters()):
+                pe.lerp_(pm, 1 - d)
+            for be, bm in zip(ema.buffers(), model.buffers()):
+                be.copy_(bm)
+        step += 1
+        for k, v in logs.items():
+            run_logs.setdefault(k, []).append(v)
+        bar.update(1)
+        if step % 50 == 0:
+            bar.set_postfix({k: f"{np.mean(v[-50:]):.3f}" for k, v in run_logs.items() if k in ("loss", "action", "aux", "sensor")})
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+            rec = {"step": step, "lr": lr_at(step - 1, cfg), "wall_s": round(time.time() - t0, 1)}
+            rec |= {k: float(np.mean(v)) for k, v in run_logs.items()}
+            rec |= evaluate(ema, cfg, data)
+            log.append(rec)
+            run_logs = {}
+            _save_train_state(state_root / f"step_{step:07d}", step, model, opt, np_rng, {"variant": variant})
+            policy.model = ema
+            policy.save(out, train_log=log, data_hash=dhash)
+            policy.model = model
+            for old in sorted(state_root.glob("step_*"))[:-2]:
+                shutil.rmtree(old)
+            bar.write(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in rec.items()}))
+    bar.close()
+    ds.close()
+    policy.model = ema
+    return policy
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", required=True, choices=sorted(VARIANTS))
+    p.add_argument("--config", default="small", help="preset: tiny | small | base")
+    p.add_argument("--data", required=True, type=Path)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--ids", nargs="*", default=None, help="train on these env IDs' episodes only")
+    p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    a = p.parse_args(argv)
+    over = {} if a.steps is None else {"steps": a.steps}
+    train(a.policy, a.data, a.out, a.config, a.ids, **over)
+
+
+if __name__ == "__main__":
+    main()
