@@ -557,8 +557,13 @@ class DemoDataset:
         episode: ``keys`` (default: :attr:`keys` plus both action datasets) as (N, ...) arrays in their
         stored dtypes (``instruction`` and ``description``: object arrays of str), plus ``episode`` (N,) int32
         (index into :attr:`episodes`), ``t`` (N,) int32, and per selected episode ``episode_start`` /
-        ``episode_len`` (int64, rows into these arrays) for :func:`chunk_index`. Memory at 64 px: rgb 12 KB,
-        mask 4 KB, each heatmap (or ``sensor_heatmap``) 8 KB per step."""
+        ``episode_len`` (int64, rows into these arrays) with ``episode_row`` (N,) int32 (each step's row in
+        them: equal to ``episode`` only when all episodes are loaded) for :func:`chunk_index`::
+
+            rows, pad = chunk_index(d["episode_start"], d["episode_len"], d["episode_row"][idx], idx, chunk)
+            actions = d["expert_action"][rows]          # (B, chunk, 18)
+
+        Memory at 64 px per step: rgb 12 KB, mask 4 KB, each heatmap (or ``sensor_heatmap``) 8 KB."""
         keys = tuple(dict.fromkeys(self.keys + ACTION_KEYS if keys is None else keys))
         self._check_keys([k for k in keys if k not in ACTION_KEYS])
         sel = list(range(len(self.episodes))) if episodes is None else [int(e) for e in episodes]
@@ -577,6 +582,7 @@ class DemoDataset:
             for k in keys:
                 out[k][s:s + n] = self.episodes[e].instruction if k == "instruction" else arr[k]
         out["episode"] = np.repeat(np.asarray(sel, dtype=np.int32), lens)
+        out["episode_row"] = np.repeat(np.arange(len(sel), dtype=np.int32), lens)
         out["t"] = (np.arange(N, dtype=np.int64) - np.repeat(starts, lens)).astype(np.int32)
         out["episode_start"] = starts
         out["episode_len"] = lens

@@ -134,12 +134,19 @@ def test_samples_chunks_and_padding_at_the_episode_end(demo_file):
         data = ds.load_all(("rgb", "description", "instruction", "expert_action"))
         assert len(data["rgb"]) == len(ds) and data["episode"].dtype == np.int32
         idx = np.array([0, i, len(ds) - 1, ds.episodes[1].start])
-        rows, pad = chunk_index(data["episode_start"], data["episode_len"], data["episode"][idx], idx, 8)
+        rows, pad = chunk_index(data["episode_start"], data["episode_len"], data["episode_row"][idx], idx, 8)
         for b, j in enumerate(idx):
             ref = ds[int(j)]
             assert np.array_equal(data["expert_action"][rows[b]], ref["actions"])
             assert np.array_equal(pad[b], ref["pad"])
             assert np.array_equal(data["rgb"][j], ref["rgb"]) and data["description"][j] == ref["description"]
+        # a subset: episode_row indexes the subset's episode_start / episode_len
+        sub = ds.load_all(("expert_action",), episodes=[1])
+        assert sub["episode"].tolist() == [1] * ds.episodes[1].steps and not sub["episode_row"].any()
+        j = np.array([ds.episodes[1].steps - 2])
+        rows, pad = chunk_index(sub["episode_start"], sub["episode_len"], sub["episode_row"][j], j, 4)
+        assert np.array_equal(sub["expert_action"][rows[0]], ds[ds.episodes[1].start + int(j[0])]["actions"][:4])
+        assert pad[0].tolist() == [False, False, True, True]
         # the derived sensor_heatmap: the token's sensor (mmWave for the boxes), zeros under <None>
         both = ds.load_all(("sensor_heatmap", "mmwave", "token"), episodes=[0])
         radar, rgb_stage = both["token"] == 3, both["token"] == 0
