@@ -46,6 +46,7 @@ ring period and level, basket position.
 
 from __future__ import annotations
 
+import copy
 import string
 from typing import Any
 
@@ -55,7 +56,8 @@ import numpy as np
 from gymnasium import spaces
 
 from muse_envs.objects import COLOURS
-from muse_envs.rendering import sized_renderer
+from muse_envs.rendering import check_gl_backend, sized_renderer
+from muse_envs.spaces import InstructionText
 from muse_envs.robot.hand import ACTION_DIM, HOME_WRIST, PROPRIO_DIM, Hand
 from muse_envs.scene.builder import BASKET_HEIGHT, BASKET_INNER_HALF, SceneConfig, build_scene
 from muse_envs.tasks.base import LIFT_COMMIT_DZ, Episode, Scorer, Task
@@ -63,23 +65,55 @@ from muse_envs.tasks.base import LIFT_COMMIT_DZ, Episode, Scorer, Task
 SENSOR_NAMES = ("thermal", "acoustic", "mmwave")
 INSTRUCTION_CHARSET = string.ascii_letters + string.digits + " .,-'!?"
 SETTLE_STEPS = 200  # 0.4 s of physics at reset: drapes the coverings' flaps and rests everything
+STATE_VERSION = 1  # MuseEnv.get_state()'s layout
+# Model fields an episode edits at reset (basket pose, colours, parked objects' collisions and gravity):
+# part of the state, since the model is shared by every episode of the env.
+EPISODE_MODEL_FIELDS = ("body_pos", "geom_rgba", "geom_contype", "geom_conaffinity", "body_gravcomp")
+
+
+IMAGE_SIZE_RANGE = (16, 1024)  # px per side of the RGB observation (SceneConfig checks it too)
 
 
 def parse_sensors(sensors: str | tuple | list | None) -> tuple[str, ...]:
     """Normalise the ``sensors`` argument to a tuple of sensor names, with a clear error."""
+    allowed = f"'none', 'all', one of {SENSOR_NAMES} or a list/tuple of them"
     if sensors is None or sensors == "none":
         return ()
     if sensors == "all":
         return SENSOR_NAMES
     if isinstance(sensors, str):
         sensors = (sensors,)
+    if not isinstance(sensors, (tuple, list)):
+        raise ValueError(f"sensors={sensors!r} ({type(sensors).__name__}) is not allowed; give {allowed}")
     out = []
     for s in sensors:
         if s not in SENSOR_NAMES:
-            raise ValueError(f"unknown sensor {s!r}; choose from {SENSOR_NAMES}, 'all' or 'none'")
+            raise ValueError(f"unknown sensor {s!r} in sensors={sensors!r}; give {allowed}")
         if s not in out:
             out.append(s)
     return tuple(out)
+
+
+def parse_image_size(image_size: Any) -> tuple[int, int]:
+    """``image_size`` (an int, or (H, W) ints, each 16..1024) as (H, W), with a clear error."""
+    lo, hi = IMAGE_SIZE_RANGE
+    sides = (image_size, image_size) if not isinstance(image_size, (tuple, list)) else tuple(image_size)
+    ok = len(sides) == 2 and all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+                                 and lo <= v <= hi for v in sides)
+    if not ok:
+        raise ValueError(f"image_size={image_size!r} is not allowed; give an int or (height, width) of ints, "
+                         f"each {lo}..{hi} px")
+    return int(sides[0]), int(sides[1])
+
+
+def _picklable(obj: Any) -> bool:
+    import pickle
+
+    try:
+        pickle.dumps(obj)
+    except Exception:  # noqa: BLE001 - any failure means "cannot be pickled"
+        return False
+    return True
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -92,20 +126,24 @@ class MuseEnv(gym.Env):
     def __init__(self, task: Task | str, sensors: str | tuple | list | None = "none",
                  image_size: int | tuple[int, int] = 128, render_mode: str | None = None,
                  render_camera: str = "overview", shadows: bool = False, **task_kwargs: Any):
+        # What rebuilds this env in another process (pickle / deepcopy go through get_state, see __getstate__).
+        self._init_args = {"task": task, "sensors": sensors, "image_size": image_size, "render_mode": render_mode,
+                           "render_camera": render_camera, "shadows": shadows, **task_kwargs}
         if isinstance(task, str):
             from muse_envs.tasks.families import TASKS
             if task not in TASKS:
-                raise ValueError(f"unknown task {task!r}; known: {sorted(TASKS)}")
+                raise ValueError(f"unknown task: task={task!r} is not allowed; choose one of {sorted(TASKS)}")
             task = TASKS[task](**task_kwargs)
         elif task_kwargs:
-            raise ValueError(f"task kwargs {sorted(task_kwargs)} given with a Task instance")
+            raise ValueError(f"task kwargs {sorted(task_kwargs)} given with a Task instance; give them to the Task")
+        check_gl_backend()  # fail here, with what to do, rather than at the first frame
+        if not isinstance(render_camera, str):
+            raise ValueError(f"render_camera={render_camera!r} is not allowed; give a camera name (str)")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if isinstance(image_size, (int, np.integer)):
-            image_size = (int(image_size), int(image_size))
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; give None or 'rgb_array'")
         self.task = task
         self.sensors = parse_sensors(sensors)
-        self.cfg = SceneConfig(image_size=tuple(image_size), shadows=shadows)
+        self.cfg = SceneConfig(image_size=parse_image_size(image_size), shadows=bool(shadows))
         self.scene = build_scene(task.slots(), self.cfg)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
@@ -136,7 +174,7 @@ class MuseEnv(gym.Env):
         obs_spaces: dict[str, spaces.Space] = {
             "rgb": spaces.Box(0, 255, (H, W, 3), np.uint8),
             "proprio": spaces.Box(*self.hand.proprio_bounds(), (PROPRIO_DIM,), np.float32),
-            "instruction": spaces.Text(max_length=200, charset=INSTRUCTION_CHARSET),
+            "instruction": InstructionText(max_length=200, charset=INSTRUCTION_CHARSET),
         }
         bounds = {"thermal": (-50.0, 200.0), "acoustic": (-100.0, 200.0), "mmwave": (-300.0, 100.0)}
         for s in self.sensors:
@@ -226,7 +264,11 @@ class MuseEnv(gym.Env):
         return b
 
     def _check_action(self, action) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":
+            raise ValueError(f"Action dtype {raw.dtype} is not allowed: expected real numbers (float or int), "
+                             f"found {action!r}")
+        a = raw.astype(np.float64, copy=False)
         if a.shape != (ACTION_DIM,):
             raise ValueError(f"Action shape mismatch: expected ({ACTION_DIM},), found {a.shape}")
         if not np.all(np.isfinite(a)):
@@ -244,10 +286,11 @@ class MuseEnv(gym.Env):
         self.hand.set_ctrl(d, self.wrist_target, self.finger_target)
         mujoco.mj_step(m, d, nstep=self.n_substeps)
         self.elapsed_steps += 1
+        touching = self.hand_contacts()  # once per step: the heat model and the scorer both use it
         if self.tools is not None:
-            self.tools.advance(self.cfg.control_dt)
-        was = self.scorer.info()["task_success"]
-        self._score()
+            self.tools.advance(self.cfg.control_dt, touching)
+        was = self.scorer.task_success
+        self._score(touching)
         info = self._info()
         reward = float(info["task_success"] and not was)
         terminated = bool(self.scorer.finished)
@@ -267,9 +310,8 @@ class MuseEnv(gym.Env):
         idx = self._geom_inst_index[other]
         return {self._inst_names[k] for k in np.unique(idx[idx >= 0])}
 
-    def _score(self) -> None:
+    def _score(self, touching: set[str]) -> None:
         d = self.data
-        touching = self.hand_contacts()
         lifted, in_basket = set(), set()
         bx, by = self.episode.basket_xy
         margin = 0.005
@@ -294,6 +336,84 @@ class MuseEnv(gym.Env):
         info["instruction"] = self.episode.instruction
         info["subtask"] = self.episode.subtask
         return info
+
+    # --- state cloning -------------------------------------------------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        """A copy of everything the next steps depend on; :meth:`set_state` on this env (or on another
+        made with the same ID and arguments) continues bit-identically: same observations, rewards, info
+        and sensor reads.
+
+        Holds: MuJoCo's whole ``MjData`` (state and the derived quantities the next observation is drawn
+        from), the model fields an episode edits at reset (``EPISODE_MODEL_FIELDS``), the episode (with
+        its hidden state: temperatures evolve), scorer, wrist / finger targets, step count, colours,
+        resting heights, the env's ``np_random`` and the sensor tools' state (``SensorTools.get_state``).
+        Plain Python / numpy / MjData values: ``copy.deepcopy`` and ``pickle`` work on it.
+        """
+        if self.episode is None:
+            raise RuntimeError("get_state() before reset(): there is no episode to copy")
+        m = self.model
+        return {
+            "version": STATE_VERSION,
+            "task": self.task.name,
+            "data": copy.copy(self.data),
+            "model": {f: getattr(m, f).copy() for f in EPISODE_MODEL_FIELDS},
+            "episode": copy.deepcopy(self.episode),
+            "scorer": copy.deepcopy({"results": self.scorer.results, "stage": self.scorer.stage,
+                                     "done_objects": self.scorer.done_objects}),
+            "wrist_target": self.wrist_target.copy(),
+            "finger_target": self.finger_target.copy(),
+            "elapsed_steps": self.elapsed_steps,
+            "colours": dict(self.colours),
+            "rest_z": dict(self.rest_z),
+            "np_random": copy.deepcopy(self.np_random.bit_generator.state),
+            "tools": None if self.tools is None else self.tools.get_state(),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`get_state` result (the state itself is not modified: restore it again at will)."""
+        if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
+            raise ValueError("set_state: not a MuseEnv.get_state() result of this version "
+                             f"(version {state.get('version') if isinstance(state, dict) else None!r}, "
+                             f"expected {STATE_VERSION})")
+        if state["task"] != self.task.name or state["data"].qpos.shape != self.data.qpos.shape:
+            raise ValueError(f"set_state: the state is of a {state['task']!r} env with nq="
+                             f"{state['data'].qpos.shape[0]}; this env is {self.task.name!r} with nq={self.model.nq}")
+        m = self.model
+        for f, v in state["model"].items():
+            getattr(m, f)[:] = v
+        mujoco.mj_copyData(self.data, m, state["data"])
+        self.episode = copy.deepcopy(state["episode"])
+        self.scorer = Scorer(self.episode)
+        sc = copy.deepcopy(state["scorer"])
+        self.scorer.results, self.scorer.stage, self.scorer.done_objects = sc["results"], sc["stage"], \
+            sc["done_objects"]
+        self.wrist_target = state["wrist_target"].copy()
+        self.finger_target = state["finger_target"].copy()
+        self.elapsed_steps = int(state["elapsed_steps"])
+        self.colours = dict(state["colours"])
+        self.rest_z = dict(state["rest_z"])
+        self.np_random.bit_generator.state = copy.deepcopy(state["np_random"])
+        if self.tools is not None and state["tools"] is not None:
+            self.tools.set_state(state["tools"])
+
+    def __getstate__(self) -> dict[str, Any]:
+        """pickle / deepcopy: the constructor arguments and :meth:`get_state` (GL contexts cannot be copied;
+        the copy builds its own renderers)."""
+        if not _picklable(self._init_args):
+            raise TypeError("MuseEnv cannot be pickled: its constructor arguments cannot (a custom Task or "
+                            "segmenter?). Clone it with env.unwrapped.get_state() / set_state(state) on an env "
+                            "made the same way.")
+        return {"init_args": self._init_args,
+                "state": None if self.episode is None else self.get_state(),
+                "spec": self.spec, "np_random_seed": self._np_random_seed}
+
+    def __setstate__(self, saved: dict[str, Any]) -> None:
+        self.__init__(**saved["init_args"])
+        self.spec = saved["spec"]
+        if saved["state"] is not None:
+            self.reset(seed=0)  # an episode to overwrite (and a seeded np_random)
+            self.set_state(saved["state"])
+            self._np_random_seed = saved["np_random_seed"]
 
     # --- observations --------------------------------------------------------------------------------
     def render_rgb(self, camera: str = "head_rgb") -> np.ndarray:

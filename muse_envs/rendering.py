@@ -9,10 +9,38 @@ pixels (2026-12-14, one core: 0.90-1.24 ms against 1.03-1.37 ms across the six I
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
 import mujoco
+
+
+def gl_backend() -> str:
+    """The module of the GL context class MuJoCo chose when it was imported (e.g. ``mujoco.egl``)."""
+    from mujoco.rendering.classic import gl_context
+
+    cls = getattr(gl_context, "GLContext", None)
+    return "none" if cls is None else cls.__module__
+
+
+def check_gl_backend() -> None:
+    """Raise a RuntimeError that says what to do when MuJoCo's GL backend cannot render here.
+
+    MuJoCo picks its backend from ``MUJOCO_GL`` once, when ``mujoco`` is first imported. ``import
+    muse_envs`` defaults it to ``egl``, but if ``mujoco`` was imported before (with ``MUJOCO_GL`` unset)
+    MuJoCo chose GLFW, which needs a display: without one the first frame dies with ``gladLoadGL error``.
+    """
+    backend = gl_backend()
+    if backend.startswith("mujoco.glfw") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RuntimeError(
+            "MuJoCo's GL backend is GLFW, which needs a display, and there is none (DISPLAY is unset): "
+            "`mujoco` was imported before `muse_envs` with MUJOCO_GL unset, so muse_envs's default "
+            "(MUJOCO_GL=egl) came too late. Export MUJOCO_GL=egl (or osmesa) before starting Python, or "
+            "import muse_envs before mujoco.")
+    if backend == "none":
+        raise RuntimeError("MuJoCo rendering is disabled (MUJOCO_GL=%r); MuseEnvs renders its observations: "
+                           "export MUJOCO_GL=egl" % os.environ.get("MUJOCO_GL"))
 
 
 @contextmanager
@@ -29,5 +57,6 @@ def offscreen_size(model: mujoco.MjModel, width: int, height: int) -> Iterator[N
 
 def sized_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` whose offscreen buffer is exactly ``height x width``."""
+    check_gl_backend()
     with offscreen_size(model, width, height):
         return mujoco.Renderer(model, height, width)

@@ -118,7 +118,7 @@ def test_sensor_argument_validation():
         parse_sensors(["sonar"])
     with pytest.raises(ValueError, match="unknown task"):
         MuseEnv("NoSuchTask")
-    with pytest.raises(ValueError, match="unknown subtask"):
+    with pytest.raises(ValueError, match="subtask=.lukewarm. is not allowed"):
         gym.make("MuseEnvs/ThermalPickPlace-v0", subtask="lukewarm")
 
 

@@ -420,6 +420,19 @@ class _SegmentationRenderer:
         self._last = (sig, state)
         return self._ids
 
+    def cache_state(self) -> tuple | None:
+        if self._ids is None or self._last is None:
+            return None
+        return self._ids.copy(), self._last[0].copy(), self._last[1].copy()
+
+    def set_cache_state(self, state: tuple | None) -> None:
+        """Restore :meth:`cache_state` (None: forget, the next frame is drawn whole)."""
+        if state is None:
+            self._ids, self._last = None, None
+        else:
+            ids, sig, pose = state
+            self._ids, self._last = ids.copy(), (sig.copy(), pose.copy())
+
     def _id_lut(self, sig: np.ndarray) -> np.ndarray:
         """Colour code (segid + 1) -> model geom id + 1 for this scene (0: nothing or not a geom)."""
         small = self._model.ngeom < 255  # ids fit a byte: the image stays uint8 for cv2.LUT
@@ -624,6 +637,14 @@ class ThermalCamera:
         centre), truncated at +-4.3 sigma (probability 2e-5 per pixel), rescaled to the exact sigma.
         """
         return np.frombuffer(rng.bytes(2 * self.static_c.size), dtype=np.uint16).reshape(self.config.shape)
+
+    def cache_state(self) -> tuple | None:
+        """A copy of the incremental segmentation's memory (the last geom-id image and what it showed);
+        a frame restored with :meth:`set_cache_state` redraws exactly what this one would."""
+        return self._seg.cache_state()
+
+    def set_cache_state(self, state: tuple | None) -> None:
+        self._seg.set_cache_state(state)
 
     def close(self) -> None:
         self._seg.close()

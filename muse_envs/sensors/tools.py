@@ -17,12 +17,20 @@ counts the actual renders).
 The env drives it: ``reset()`` at the end of ``env.reset`` (after settling), ``advance(dt)`` after every
 ``env.step`` (the thermal model evolves with the hand's contacts; the ringtone clock is the episode time,
 ``elapsed_steps * control_dt``), ``close()`` with the env. Noise generators are seeded from the env's
-``np_random`` at reset, so the same seed gives the same heatmaps.
+``np_random`` at reset, so the same seed gives the same heatmaps. ``get_state()`` / ``set_state()`` copy
+everything a later read depends on (clock, noise generators, the thermal offset, the radar's empty-table
+capture and the incremental caches of the radar and the thermal segmentation): ``MuseEnv.get_state``.
+
+The sensor maths runs with BLAS limited to one thread (``blas_single_thread``) whatever the user imported
+first: the renderers are many small matrix products, and on a busy 2-core machine OpenBLAS's thread pool
+made ``sensors="all"`` 5-6x slower when numpy was imported before ``muse_envs`` (issue 11).
 """
 
 from __future__ import annotations
 
-from typing import Callable
+import copy
+from contextlib import AbstractContextManager, nullcontext
+from typing import Any, Callable
 
 import numpy as np
 
@@ -37,6 +45,28 @@ from muse_envs.sensors.scene_sensors import (GatedRadarImager, RadarSceneModel, 
                                              scene_radar_config)
 
 SENSORS = ("thermal", "acoustic", "mmwave")
+
+
+_BLAS_CONTROLLER: Any = None
+
+
+def blas_single_thread() -> AbstractContextManager:
+    """A context in which the BLAS libraries numpy/scipy loaded use one thread (threadpoolctl).
+
+    ``OPENBLAS_NUM_THREADS=1`` (set by ``import muse_envs``) only works when numpy is not imported yet;
+    this works either way. The controller is built once (it inspects the loaded libraries); entering the
+    context costs a few microseconds. Without threadpoolctl it does nothing.
+    """
+    global _BLAS_CONTROLLER
+    if _BLAS_CONTROLLER is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+            _BLAS_CONTROLLER = ThreadpoolController()
+        except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+            _BLAS_CONTROLLER = False
+    if not _BLAS_CONTROLLER:
+        return nullcontext()
+    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
 
 
 def _check_sensor(sensor: str) -> str:
@@ -81,6 +111,7 @@ class SensorTools:
         self._rngs: dict[str, np.random.Generator] = {}
         self._seed_base: np.ndarray | None = None
         self._time_s = 0.0
+        self._thermal_offset: float | None = None  # this episode's global offset, once drawn
 
     # -- lifecycle --------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -97,14 +128,77 @@ class SensorTools:
         if self._radar_scene is not None:
             self._radar_scene.reset()
         self._thermal_model.reset(env.episode.hidden)
+        self._thermal_offset = None
         if self._thermal_cam is not None:
-            self._thermal_cam.reset(self._rngs["thermal"])  # the episode's global offset
+            self._thermal_offset = self._thermal_cam.reset(self._rngs["thermal"])  # the episode's global offset
 
-    def advance(self, dt: float) -> None:
-        """One env step of ``dt`` seconds has passed: evolve the temperatures, advance the clock."""
+    def advance(self, dt: float, touching: set[str] | None = None) -> None:
+        """One env step of ``dt`` seconds has passed: evolve the temperatures, advance the clock.
+        ``touching``: the instances the hand touches now (``env.hand_contacts()``, computed if not given)."""
         self._time_s = self.env.elapsed_steps * self.env.cfg.control_dt
-        self._thermal_model.step(dt, self.env.hand_contacts())
+        self._thermal_model.step(dt, self.env.hand_contacts() if touching is None else touching)
         self._cache.clear()
+
+    # -- state cloning (MuseEnv.get_state / set_state) --------------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        """Everything later reads depend on, as copies (the temperatures live in the episode's HiddenState,
+        which MuseEnv.get_state copies)."""
+        radar = None
+        if self._radar_scene is not None:
+            # The radar model's per-object profile caches reuse a profile while its pose moves less than a
+            # tolerance, so a restored env must start from the same caches to read the same bits.
+            # Its references to the env's objects (env, episode) are left out: set_state points them at
+            # the restoring env's own.
+            pinned = self._pinned()
+            radar = copy.deepcopy({k: v for k, v in vars(self._radar_scene).items()
+                                   if k != "_episode" and id(v) not in pinned}, memo=pinned)
+        return {
+            "time_s": self._time_s,
+            "thermal_model_time_s": self._thermal_model.time_s,
+            "thermal_offset": self._thermal_offset,
+            "thermal_segmentation": None if self._thermal_cam is None else self._thermal_cam.cache_state(),
+            "rngs": {s: g.bit_generator.state for s, g in self._rngs.items()},
+            "segmenter_rng": self._sim_segmenter.rng.bit_generator.state,
+            "radar_bg": None if self._radar_bg is None else self._radar_bg.copy(),
+            "radar_scene": radar,
+            "counts": dict(self.counts),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`get_state`'s result; the env's episode must already be restored."""
+        env = self.env
+        self._time_s = float(state["time_s"])
+        self._thermal_model.hidden = env.episode.hidden
+        self._thermal_model.time_s = float(state["thermal_model_time_s"])
+        self._thermal_offset = state["thermal_offset"]
+        self._rngs = {}
+        for s, st in state["rngs"].items():
+            g = np.random.default_rng()
+            g.bit_generator.state = st
+            self._rngs[s] = g
+        self._sim_segmenter.rng = np.random.default_rng()
+        self._sim_segmenter.rng.bit_generator.state = state["segmenter_rng"]
+        self._radar_bg = None if state["radar_bg"] is None else state["radar_bg"].copy()
+        if state["radar_scene"] is None:
+            if self._radar_scene is not None:
+                self._radar_scene.reset()  # as the source env would build it: fresh caches
+        else:
+            _, scene = self._radar_parts()
+            scene.__dict__.update(copy.deepcopy(state["radar_scene"], memo=self._pinned()))
+            scene._episode = env.episode
+        if state["thermal_segmentation"] is not None:
+            self._thermal_camera().set_cache_state(state["thermal_segmentation"])
+        elif self._thermal_cam is not None:
+            self._thermal_cam.set_cache_state(None)  # as a camera built later would start: no cache
+        self.counts = dict(state["counts"])
+        self._cache.clear()
+        self._cache_step = None
+
+    def _pinned(self) -> dict[int, Any]:
+        """deepcopy memo that keeps references to the env's shared objects as they are (not copied)."""
+        env = self.env
+        keep = (env, env.model, env.data, env.scene, env.hand, env.cfg)
+        return {id(o): o for o in keep}
 
     def close(self) -> None:
         self._sim_segmenter.close()
@@ -127,24 +221,33 @@ class SensorTools:
             self.counts[sensor] += 1
         self._sync_step()
         if sensor not in self._cache:
-            native = self._render_native(sensor, full=False)
-            self.renders[sensor] += 1
-            size = tuple(self.env.cfg.image_size)
-            if sensor not in self._warp_inverse:
-                self._warp_inverse[sensor] = np.linalg.inv(self._calibration(sensor).homography_for(size))
-            self._cache[sensor] = calib_mod.warp_to_rgb(native, self._calibration(sensor), size,
-                                                        self._warp_inverse[sensor])
+            with blas_single_thread():
+                self._cache[sensor] = self._read_uncached(sensor)
         return self._cache[sensor].copy()
+
+    def _read_uncached(self, sensor: str) -> np.ndarray:
+        native = self._render_native(sensor, full=False)
+        self.renders[sensor] += 1
+        size = tuple(self.env.cfg.image_size)
+        if sensor not in self._warp_inverse:
+            self._warp_inverse[sensor] = np.linalg.inv(self._calibration(sensor).homography_for(size))
+        return calib_mod.warp_to_rgb(native, self._calibration(sensor), size, self._warp_inverse[sensor])
 
     def read_native(self, sensor: str) -> np.ndarray:
         """The heatmap on the sensor's own grid (thermal 192 x 256; acoustic / radar beamformer grids),
         every pixel computed. Not cached and not counted: for calibration and diagnostics."""
-        return self._render_native(_check_sensor(sensor), full=True)
+        _check_sensor(sensor)
+        if self.env.episode is None:
+            raise RuntimeError("SensorTools.read_native: call env.reset() first")
+        with blas_single_thread():
+            return self._render_native(sensor, full=True)
 
     def segment(self, text: str) -> np.ndarray:
         """(H, W) bool mask of the objects ``text`` describes (ValueError if it describes nothing)."""
         if not isinstance(text, str) or not text.strip():
             raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
+        if self.env.episode is None:
+            raise RuntimeError("SensorTools.segment: call env.reset() first")
         self.counts["segment"] += 1
         return np.asarray(self.segmenter(self.env.render_rgb(), text), dtype=bool)
 
@@ -219,11 +322,17 @@ class SensorTools:
         noise = radar.noise_profile(rng)  # this frame's thermal noise
         return self._radar_imagers[full].heatmap_db(scene.residual_profile(radar) + noise - self._radar_bg)
 
+    def _thermal_camera(self) -> thermal_mod.ThermalCamera:
+        if self._thermal_cam is None:
+            self._thermal_cam = thermal_mod.ThermalCamera(self.env.model, self._thermal_config)
+        return self._thermal_cam
+
     def _render_thermal(self) -> np.ndarray:
         env = self.env
-        if self._thermal_cam is None:
-            self._thermal_cam = thermal_mod.ThermalCamera(env.model, self._thermal_config)
-            self._thermal_cam.reset(self._rngs["thermal"])
+        cam = self._thermal_camera()
+        if self._thermal_offset is None:
+            self._thermal_offset = cam.reset(self._rngs["thermal"])
+        cam.global_offset = self._thermal_offset
         hidden = env.episode.hidden
         temps = thermal_mod.geom_temperatures(env.scene, hidden, self._thermal_config.hand_temp_c)
-        return self._thermal_cam.render(env.data, temps, self._emissivity, hidden.room_temp_c, self._rngs["thermal"])
+        return cam.render(env.data, temps, self._emissivity, hidden.room_temp_c, self._rngs["thermal"])

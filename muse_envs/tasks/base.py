@@ -141,6 +141,10 @@ class Scorer:
                 continue
             return
 
+    @property
+    def task_success(self) -> bool:
+        return all(r.sensing and r.manipulation for r in self.results)
+
     def info(self) -> dict:
         sensing = all(r.sensing for r in self.results)
         manip = all(r.manipulation for r in self.results)
@@ -156,6 +160,21 @@ class Scorer:
         }
 
 
+N_CANDIDATES = (2, 3)  # allowed n_candidates (inclusive range)
+N_DISTRACTORS = (0, 2)  # allowed n_distractors (inclusive range)
+
+
+def _check_count(task: str, arg: str, value: object, bounds: tuple[int, int]) -> int | None:
+    """``value`` if it is None or an int within ``bounds``; else a ValueError naming ``arg`` and the range."""
+    if value is None:
+        return None
+    lo, hi = bounds
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+        raise ValueError(f"{task}: {arg}={value!r} is not allowed; give an int {lo}..{hi} "
+                         "(or None: sampled per episode)")
+    return int(value)
+
+
 class Task:
     """Base class. Subclasses set the class attributes and implement ``slots`` and ``sample``."""
 
@@ -166,14 +185,11 @@ class Task:
     def __init__(self, subtask: str | None = None, n_candidates: int | None = None,
                  n_distractors: int | None = None):
         if subtask is not None and subtask not in self.subtasks:
-            raise ValueError(f"{self.name}: unknown subtask {subtask!r}; choose one of {self.subtasks}")
-        if n_candidates is not None and n_candidates not in (2, 3):
-            raise ValueError(f"{self.name}: n_candidates must be 2 or 3, got {n_candidates}")
-        if n_distractors is not None and not 0 <= n_distractors <= 2:
-            raise ValueError(f"{self.name}: n_distractors must be 0..2, got {n_distractors}")
+            raise ValueError(f"{self.name}: subtask={subtask!r} is not allowed; choose one of {self.subtasks} "
+                             "(or None: sampled per episode)")
         self.subtask = subtask
-        self.n_candidates = n_candidates
-        self.n_distractors = n_distractors
+        self.n_candidates = _check_count(self.name, "n_candidates", n_candidates, N_CANDIDATES)
+        self.n_distractors = _check_count(self.name, "n_distractors", n_distractors, N_DISTRACTORS)
 
     def slots(self) -> dict[str, str]:
         raise NotImplementedError
