@@ -1,39 +1,42 @@
 """Speed of every env ID on one core: env steps/s with the RGB observation (128 x 128) beside the
-physics-only rate of the same model, measured side by side in one run.
+physics-only rate of the same model and the physics + frame floor, measured side by side in one run.
 
-    python -m benchmarks.perf [--steps 300] [--ids ...]
+    python -m benchmarks.perf [--steps 300] [--ids ...] [--sensors] [--vector]
 
 "physics" = the same control step (20 substeps of mj_step, random actions) without rendering or
 observation assembly; "env" = the full env.step() with its RGB observation. "render ms" is the env's RGB
-frame alone (a buffer of the frame's size, ``muse_envs.rendering``), alternated frame by frame with a
-renderer on the model's default 640 x 480 buffer ("640x480-buffer ms"), which must draw the same pixels.
-Mesa's llvmpipe rasterises in the calling thread (LP_NUM_THREADS=0, also muse_envs's default;
-benchmarks/render_threads.py compares the settings) so the figures are one-core figures.
+frame alone (a buffer of the frame's size, ``muse_envs.rendering``), in blocks alternated with a renderer
+on the model's default 640 x 480 buffer ("640x480-buffer ms"), which must draw the same pixels.
+"floor steps/s" = 1 / (physics step + render ms): what an env step cannot beat; "env/floor" is the env
+step's time over that floor (the target is <= 1.3). Mesa's llvmpipe rasterises in the calling thread
+(LP_NUM_THREADS=0, muse_envs's default; benchmarks/render_threads.py compares the settings).
+
+numpy is imported FIRST, before muse_envs and without OPENBLAS_NUM_THREADS, as most user scripts do: the
+figures must not depend on import order (muse_envs limits BLAS to one thread around the sensor maths with
+threadpoolctl; with numpy first, the old environment-variable default did not apply and ``sensors="all"``
+ran 5-6x slower on this 2-core machine).
 
 ``--sensors`` adds, per ID: ms per ``tools.read`` of each sensor at its default resolution (a fresh render
 each time: one read after every random-action step, so the radar's per-object caches and the thermal
 camera's incremental segmentation see a moving hand), and env steps/s with ``sensors="all"`` beside the
-RGB-only env, in the same run. The machine is shared: compare the two columns of one run (or runs
-alternated back to back), not figures from different runs. OpenBLAS is pinned to one
-thread too (OPENBLAS_NUM_THREADS=1): the beamformers' small matrix products run 10-100x SLOWER with
-OpenBLAS threads on a busy 2-core machine (measured: an acoustic beamform 0.8 ms on one thread, 125 ms
-with two threads while the other core was busy).
+RGB-only env, in the same run. ``--vector`` adds env steps/s of one env against
+``gymnasium.vector.AsyncVectorEnv`` with 2 workers at its defaults (shared memory), counting the steps of
+both. The machine is shared: compare the columns of one run (or runs alternated back to back), not
+figures from different runs.
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("LP_NUM_THREADS", "0")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np  # noqa: I001 - first on purpose (module docstring)
 
 import argparse  # noqa: E402
+import os  # noqa: E402
 import time  # noqa: E402
+
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import muse_envs  # noqa: E402
@@ -64,26 +67,37 @@ def measure(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
         u.hand.set_ctrl(u.data, u.wrist_target, u.hand.finger_targets(a[6:]))
         mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
     phys_rate = steps / (time.perf_counter() - t0)
-    # render only: the env's frame-sized buffer (muse_envs.rendering) alternated with a renderer on the
-    # model's default 640 x 480 offscreen buffer, which must give the same pixels
+    # render only: the env's frame-sized buffer (muse_envs.rendering) against a renderer on the model's
+    # default 640 x 480 offscreen buffer, which must give the same pixels; in alternated blocks (switching
+    # GL contexts every frame would add its own cost to both)
     u.render_rgb()
     h, w = u.cfg.image_size
     default = mujoco.Renderer(u.model, h, w)
     sized_s = default_s = 0.0
-    for _ in range(steps):
+    blocks = 4
+    for _ in range(blocks):
+        u.render_rgb()
         t0 = time.perf_counter()
-        img = u.render_rgb()
-        t1 = time.perf_counter()
+        for _ in range(steps // blocks):
+            img = u.render_rgb()
+        sized_s += time.perf_counter() - t0
         default.update_scene(u.data, "head_rgb")
-        ref = default.render()
-        default_s += time.perf_counter() - t1
-        sized_s += t1 - t0
+        default.render()
+        t0 = time.perf_counter()
+        for _ in range(steps // blocks):
+            default.update_scene(u.data, "head_rgb")
+            ref = default.render()
+        default_s += time.perf_counter() - t0
     if not np.array_equal(img, ref):
         raise AssertionError(f"{env_id}: the frame-sized buffer renders a different image")
     default.close()
     env.close()
-    return {"env_steps_per_s": env_rate, "physics_steps_per_s": phys_rate, "render_ms": sized_s / steps * 1e3,
-            "render_default_ms": default_s / steps * 1e3}
+    steps = blocks * (steps // blocks)
+    render_ms = sized_s / steps * 1e3
+    floor_rate = 1.0 / (1.0 / phys_rate + render_ms * 1e-3)
+    return {"env_steps_per_s": env_rate, "physics_steps_per_s": phys_rate, "render_ms": render_ms,
+            "render_default_ms": default_s / steps * 1e3, "floor_steps_per_s": floor_rate,
+            "env_over_floor": floor_rate / env_rate}
 
 
 SENSORS = ("thermal", "acoustic", "mmwave")
@@ -120,19 +134,44 @@ def measure_sensors(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
     return out
 
 
+def _make_rgb_env(env_id: str):
+    return lambda: gym.make(env_id)
+
+
+def measure_vector(env_id: str, steps: int, seed: int = 0, workers: int = 2) -> dict[str, float]:
+    """Env steps/s of one env against AsyncVectorEnv with ``workers`` processes (defaults: shared memory),
+    RGB only, random actions; the vector figure counts the steps of every worker."""
+    rng = np.random.default_rng(seed)
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    one = _steps_per_s(env.unwrapped, rng.uniform(-1, 1, (steps, 18)).astype(np.float32), seed)
+    env.close()
+    vec = gym.vector.AsyncVectorEnv([_make_rgb_env(env_id)] * workers)
+    vec.reset(seed=seed)
+    actions = rng.uniform(-1, 1, (steps, workers, 18)).astype(np.float32)
+    vec.step(actions[0])
+    t0 = time.perf_counter()
+    for a in actions:
+        vec.step(a)
+    rate = steps * workers / (time.perf_counter() - t0)
+    vec.close()
+    return {"one_env_steps_per_s": one, "async_steps_per_s": rate, "speedup": rate / one}
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS))
     p.add_argument("--sensors", action="store_true", help="also time the sensor reads and all-sensor env steps")
+    p.add_argument("--vector", action="store_true", help="also time AsyncVectorEnv with 2 workers against one env")
     a = p.parse_args(argv)
     rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="perf")]
-    print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'ratio':>6s} {'render ms':>10s} "
-          f"{'640x480-buffer ms':>18s}")
+    print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'render ms':>10s} "
+          f"{'640x480-buffer ms':>18s} {'floor steps/s':>14s} {'env/floor':>10s}")
     for env_id, r in rows:
         print(f"{env_id:34s} {r['env_steps_per_s']:12.0f} {r['physics_steps_per_s']:16.0f} "
-              f"{r['env_steps_per_s'] / r['physics_steps_per_s']:6.2f} {r['render_ms']:10.2f} "
-              f"{r['render_default_ms']:18.2f}")
+              f"{r['render_ms']:10.2f} {r['render_default_ms']:18.2f} {r['floor_steps_per_s']:14.0f} "
+              f"{r['env_over_floor']:10.2f}")
 
     if a.sensors:
         srows = [(i, measure_sensors(i, a.steps)) for i in tqdm(a.ids, desc="sensors")]
@@ -141,6 +180,13 @@ def main(argv: list[str] | None = None) -> None:
         for env_id, r in srows:
             print(f"{env_id:34s} {r['thermal_ms']:10.2f} {r['acoustic_ms']:11.2f} {r['mmwave_ms']:10.2f} "
                   f"{r['rgb_steps_per_s']:12.0f} {r['all_steps_per_s']:19.0f}")
+
+    if a.vector:
+        vrows = [(i, measure_vector(i, a.steps)) for i in tqdm(a.ids, desc="vector")]
+        print(f"\n{'env id':34s} {'1 env steps/s':>14s} {'2 async workers steps/s':>24s} {'speed-up':>9s}")
+        for env_id, r in vrows:
+            print(f"{env_id:34s} {r['one_env_steps_per_s']:14.0f} {r['async_steps_per_s']:24.0f} "
+                  f"{r['speedup']:9.2f}")
 
 
 if __name__ == "__main__":

@@ -106,6 +106,15 @@ def parse_image_size(image_size: Any) -> tuple[int, int]:
     return int(sides[0]), int(sides[1])
 
 
+# MjData counters of island sleeping that its pickling (mujoco 4.0.1) drops (they come back as if every body
+# were awake, and mj_step then fails with "contact between sleeping bodies").
+SLEEP_COUNTERS = ("nbody_awake", "nparent_awake", "ntree_awake", "nv_awake")
+
+
+def _data_scalars(data: mujoco.MjData) -> dict[str, int]:
+    return {f: int(getattr(data, f)) for f in SLEEP_COUNTERS}
+
+
 def _picklable(obj: Any) -> bool:
     import pickle
 
@@ -195,9 +204,10 @@ class MuseEnv(gym.Env):
     def _init_sensor_layer(self) -> None:
         # Imported here: the sensor layer imports the scene/perception modules, which import nothing of the
         # env, but keeping it out of module import keeps `import muse_envs.env` light.
-        from muse_envs.sensors.tools import SensorTools
+        from muse_envs.sensors.tools import SensorTools, blas_single_thread
 
         self.tools = SensorTools(self)
+        self._blas_single_thread = blas_single_thread
 
     def _find_colour_geoms(self) -> dict[str, np.ndarray]:
         out = {}
@@ -356,6 +366,7 @@ class MuseEnv(gym.Env):
             "version": STATE_VERSION,
             "task": self.task.name,
             "data": copy.copy(self.data),
+            "data_scalars": _data_scalars(self.data),  # SLEEP_COUNTERS: so that a pickled state restores
             "model": {f: getattr(m, f).copy() for f in EPISODE_MODEL_FIELDS},
             "episode": copy.deepcopy(self.episode),
             "scorer": copy.deepcopy({"results": self.scorer.results, "stage": self.scorer.stage,
@@ -382,6 +393,8 @@ class MuseEnv(gym.Env):
         for f, v in state["model"].items():
             getattr(m, f)[:] = v
         mujoco.mj_copyData(self.data, m, state["data"])
+        for f, v in state["data_scalars"].items():
+            setattr(self.data, f, v)
         self.episode = copy.deepcopy(state["episode"])
         self.scorer = Scorer(self.episode)
         sc = copy.deepcopy(state["scorer"])
@@ -431,8 +444,9 @@ class MuseEnv(gym.Env):
             "instruction": self.episode.instruction,
         }
         if self.sensors:
-            for s in self.sensors:
-                obs[s] = self.tools.read(s, count=False)
+            with self._blas_single_thread:  # once for all the sensors (each read would enter it too)
+                for s in self.sensors:
+                    obs[s] = self.tools.read(s, count=False)
         return obs
 
     def render(self):

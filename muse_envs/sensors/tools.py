@@ -29,7 +29,6 @@ made ``sensors="all"`` 5-6x slower when numpy was imported before ``muse_envs`` 
 from __future__ import annotations
 
 import copy
-from contextlib import AbstractContextManager, nullcontext
 from typing import Any, Callable
 
 import numpy as np
@@ -47,26 +46,49 @@ from muse_envs.sensors.scene_sensors import (GatedRadarImager, RadarSceneModel, 
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 
-_BLAS_CONTROLLER: Any = None
-
-
-def blas_single_thread() -> AbstractContextManager:
-    """A context in which the BLAS libraries numpy/scipy loaded use one thread (threadpoolctl).
+class _BlasSingleThread:
+    """Context manager: the loaded BLAS libraries (numpy's and scipy's OpenBLAS, MKL, ...) use one thread
+    inside, and what they had is restored on exit. Re-entrant (an inner use costs nothing).
 
     ``OPENBLAS_NUM_THREADS=1`` (set by ``import muse_envs``) only works when numpy is not imported yet;
-    this works either way. The controller is built once (it inspects the loaded libraries); entering the
-    context costs a few microseconds. Without threadpoolctl it does nothing.
+    this works either way. threadpoolctl finds the libraries once; entering then costs one
+    ``get_num_threads`` call per library (~1 us each) and a ``set_num_threads`` only where it is not 1.
     """
-    global _BLAS_CONTROLLER
-    if _BLAS_CONTROLLER is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-            _BLAS_CONTROLLER = ThreadpoolController()
-        except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-            _BLAS_CONTROLLER = False
-    if not _BLAS_CONTROLLER:
-        return nullcontext()
-    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
+
+    def __init__(self) -> None:
+        self._libs: list | None = None
+        self._depth = 0
+        self._restore: list[tuple[Any, int]] = []
+
+    def _blas_libs(self) -> list:
+        if self._libs is None:
+            try:
+                from threadpoolctl import ThreadpoolController
+            except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+                self._libs = []
+            else:
+                self._libs = [c for c in ThreadpoolController().lib_controllers if c.user_api == "blas"]
+        return self._libs
+
+    def __enter__(self) -> None:
+        if self._depth == 0:
+            self._restore = []
+            for lib in self._blas_libs():
+                n = lib.get_num_threads()
+                if n != 1:
+                    lib.set_num_threads(1)
+                    self._restore.append((lib, n))
+        self._depth += 1
+
+    def __exit__(self, *exc: object) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            for lib, n in self._restore:
+                lib.set_num_threads(n)
+            self._restore = []
+
+
+blas_single_thread = _BlasSingleThread()  # `with blas_single_thread:` around the sensor maths
 
 
 def _check_sensor(sensor: str) -> str:
@@ -221,7 +243,7 @@ class SensorTools:
             self.counts[sensor] += 1
         self._sync_step()
         if sensor not in self._cache:
-            with blas_single_thread():
+            with blas_single_thread:
                 self._cache[sensor] = self._read_uncached(sensor)
         return self._cache[sensor].copy()
 
@@ -239,7 +261,7 @@ class SensorTools:
         _check_sensor(sensor)
         if self.env.episode is None:
             raise RuntimeError("SensorTools.read_native: call env.reset() first")
-        with blas_single_thread():
+        with blas_single_thread:
             return self._render_native(sensor, full=True)
 
     def segment(self, text: str) -> np.ndarray:

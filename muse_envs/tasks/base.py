@@ -181,6 +181,7 @@ class Task:
     name: str = ""
     modality: str = "rgb"
     subtasks: tuple[str, ...] = ()
+    uses_distractors: bool = False  # whether its scenes take n_distractors extra objects
 
     def __init__(self, subtask: str | None = None, n_candidates: int | None = None,
                  n_distractors: int | None = None):
@@ -190,6 +191,9 @@ class Task:
         self.subtask = subtask
         self.n_candidates = _check_count(self.name, "n_candidates", n_candidates, N_CANDIDATES)
         self.n_distractors = _check_count(self.name, "n_distractors", n_distractors, N_DISTRACTORS)
+        if n_distractors is not None and not self.uses_distractors:
+            raise ValueError(f"{self.name}: n_distractors={n_distractors!r} is not allowed: its scenes have no "
+                             "distractors (python -m muse_envs.docs lists the kwargs of every ID)")
 
     def slots(self) -> dict[str, str]:
         raise NotImplementedError

@@ -69,6 +69,7 @@ class ThermalPickPlace(Task):
     """Pick up the drink of the stated temperature (hot / cold / room) and place it into the basket."""
 
     name = "ThermalPickPlace"
+    uses_distractors = True
     modality = "thermal"
     subtasks = tuple(f"{t}_{d}" for d in ("can", "bottle") for t in ("hot", "cold", "room"))
 
@@ -112,6 +113,7 @@ class AcousticSearch(Task):
     """Pick up the covering (towel / clothes) over the ringing phone and place it into the basket."""
 
     name = "AcousticSearch"
+    uses_distractors = True
     modality = "acoustic"
     subtasks = ("towel", "clothes")
 
