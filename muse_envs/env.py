@@ -17,7 +17,7 @@ it was.
 |--------------|---------------------------------------|-----------------------------------------------------|
 | rgb          | Box(0, 255, (H, W, 3), uint8)         | head RGB camera (RealSense colour, 42.5 deg fovy)   |
 | proprio      | Box((36,), float32), finite bounds    | wrist + finger joint positions, then velocities     |
-| instruction  | Text(max_length=200)                  | the natural-language instruction                    |
+| instruction  | InstructionText(max_length=200): a Text | the natural-language instruction (a str)          |
 | thermal      | Box(-50, 200, (H, W), float32)        | deg C on the RGB grid (only with sensors)           |
 | acoustic     | Box(-100, 200, (H, W), float32)       | dB SPL on the RGB grid (only with sensors)          |
 | mmwave       | Box(-300, 100, (H, W), float32)       | dB on the RGB grid (only with sensors)              |
@@ -38,7 +38,13 @@ ring period and level, basket position.
 ``task`` (a Task or its registered name), ``sensors`` ("none", "all" or a subset of
 ("thermal", "acoustic", "mmwave")), ``image_size`` (int or (H, W)), ``render_mode`` ("rgb_array"),
 ``render_camera`` (default "overview"), ``shadows`` (False), plus task kwargs (``subtask``,
-``n_candidates``, ``n_distractors``).
+``n_candidates``, ``n_distractors``; ``python -m muse_envs.docs`` lists them per ID). A bad value raises
+``ValueError`` naming the argument, the value and what is allowed.
+
+## State
+``get_state()`` / ``set_state(state)`` clone everything the next steps depend on (physics, the model
+fields a reset edits, episode, scorer, targets, RNGs, sensor state); ``copy.deepcopy`` and ``pickle``
+work through them.
 
 ## Version History
 - v0: initial release.

@@ -115,7 +115,8 @@ def test_sb3_check_env_accepts_it_with_sensors():
     from stable_baselines3.common.env_checker import check_env
 
     env = InstructionTokens(gym.make("MuseEnvs/ThermalPickPlace-v0", image_size=40, sensors=("thermal",)))
-    check_env(env)  # warns that the (H, W) heatmap is neither an image nor a vector; PPO flattens it
+    with pytest.warns(UserWarning, match="unconventional shape"):  # (H, W) heatmaps: SB3 flattens them
+        check_env(env)
     env.close()
 
 
