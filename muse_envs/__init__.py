@@ -12,7 +12,8 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 # The sensor renderers are many small matrix products: on a 2-core machine OpenBLAS's thread pool makes
 # them up to 100x slower under load (one acoustic beamform 125 ms vs 0.8 ms). One thread unless the user
-# chose otherwise; this only takes effect if numpy was not imported before muse_envs.
+# chose otherwise; this only takes effect if numpy was not imported before muse_envs, so the sensor reads
+# also hold BLAS to one thread themselves (threadpoolctl, muse_envs.sensors.tools.blas_single_thread).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # Mesa's llvmpipe (the CPU rasteriser behind EGL here) hands every frame to worker threads and waits for
 # them; for our 128 px observations and 256 x 192 thermal windows that handoff costs more than the drawing.

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from benchmarks.experts import _load
+from benchmarks.perf import measure, measure_vector
 
 
 def test_truncated_last_line_is_dropped_and_rerun(tmp_path):
@@ -21,3 +22,10 @@ def test_corruption_before_the_end_is_refused(tmp_path):
     p.write_text("garbage\n" + json.dumps({"env_id": "a", "seed": 0}) + "\n")
     with pytest.raises(ValueError, match="r.jsonl:1"):
         _load(p)
+
+
+def test_perf_reports_the_floor_and_the_async_speed_up():
+    r = measure("MuseEnvs/PickPlace-v0", steps=8)
+    assert r["floor_steps_per_s"] > 0 and r["env_over_floor"] > 0
+    v = measure_vector("MuseEnvs/PickPlace-v0", steps=4)
+    assert v["one_env_steps_per_s"] > 0 and v["async_steps_per_s"] > 0 and v["speedup"] > 0
