@@ -121,7 +121,8 @@ def test_sb3_check_env_accepts_it_with_sensors():
 
 
 def test_record_video_filter_and_flatten_observation(tmp_path):
-    pytest.importorskip("moviepy")
+    import moviepy  # noqa: F401 - a dependency (RecordVideo needs it): missing, this test fails
+
     from gymnasium.wrappers import FilterObservation, FlattenObservation, RecordVideo
 
     env = RecordVideo(gym.make("MuseEnvs/PickPlace-v0", render_mode="rgb_array", image_size=32),
