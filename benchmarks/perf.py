@@ -7,8 +7,9 @@ physics-only rate of the same model and the physics + frame floor, measured side
 observation assembly; "env" = the full env.step() with its RGB observation. "render ms" is the env's RGB
 frame alone (a buffer of the frame's size, ``muse_envs.rendering``), in blocks alternated with a renderer
 on the model's default 640 x 480 buffer ("640x480-buffer ms"), which must draw the same pixels.
-"floor steps/s" = 1 / (physics step + render ms): what an env step cannot beat; "env/floor" is the env
-step's time over that floor (the target is <= 1.3). Mesa's llvmpipe rasterises in the calling thread
+"floor steps/s" = the same control step followed by the frame, nothing else: what an env step cannot
+beat; "env/floor" is the env step's time over that floor (the target is <= 1.3). The columns are timed in
+interleaved blocks, so load drifting on a shared machine hits them alike. Mesa's llvmpipe rasterises in the calling thread
 (LP_NUM_THREADS=0, muse_envs's default; benchmarks/render_threads.py compares the settings).
 
 numpy is imported FIRST, before muse_envs and without OPENBLAS_NUM_THREADS, as most user scripts do: the
@@ -52,52 +53,60 @@ def _steps_per_s(u, actions: np.ndarray, seed: int) -> float:
     return len(actions) / (time.perf_counter() - t0)
 
 
-def measure(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
+def _physics_step(u, a: np.ndarray) -> None:
+    """The env's control step without observation, scoring or sensors: targets, then 20 mj_step."""
+    u.wrist_target = u.hand.integrate_wrist(u.wrist_target, a[:6])
+    u.hand.set_ctrl(u.data, u.wrist_target, u.hand.finger_targets(a[6:]))
+    mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
+
+
+def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str, float]:
+    """RGB-only env steps/s, and in interleaved blocks (so that the load drifting on a shared machine
+    hits every column alike): physics only, physics + frame (the floor), the frame alone in its own
+    buffer and on the 640 x 480 buffer (same pixels required)."""
     env = gym.make(env_id)
     u = env.unwrapped
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, (steps, 18)).astype(np.float32)
+    n = max(1, steps // blocks)
+    actions = rng.uniform(-1, 1, (n, 18)).astype(np.float32)
     env.reset(seed=seed)
-    env_rate = _steps_per_s(u, actions, seed)  # full observation
-    # physics only, same model and the same kind of actions
-    env.reset(seed=seed)
-    t0 = time.perf_counter()
-    for a in actions:
-        u.wrist_target = u.hand.integrate_wrist(u.wrist_target, a[:6])
-        u.hand.set_ctrl(u.data, u.wrist_target, u.hand.finger_targets(a[6:]))
-        mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
-    phys_rate = steps / (time.perf_counter() - t0)
-    # render only: the env's frame-sized buffer (muse_envs.rendering) against a renderer on the model's
-    # default 640 x 480 offscreen buffer, which must give the same pixels; in alternated blocks (switching
-    # GL contexts every frame would add its own cost to both)
-    u.render_rgb()
     h, w = u.cfg.image_size
     default = mujoco.Renderer(u.model, h, w)
-    sized_s = default_s = 0.0
-    blocks = 4
+    u.render_rgb()
+    default.update_scene(u.data, "head_rgb")
+    default.render()
+    t = {"env": 0.0, "physics": 0.0, "floor": 0.0, "render": 0.0, "render_default": 0.0}
     for _ in range(blocks):
-        u.render_rgb()
         t0 = time.perf_counter()
-        for _ in range(steps // blocks):
+        for a in actions:
+            _, _, term, _, _ = u.step(a)
+            if term:
+                u.reset(seed=seed)
+        t1 = time.perf_counter()
+        for a in actions:
+            _physics_step(u, a)
+        t2 = time.perf_counter()
+        for a in actions:
+            _physics_step(u, a)
+            u.render_rgb()
+        t3 = time.perf_counter()
+        for _ in actions:
             img = u.render_rgb()
-        sized_s += time.perf_counter() - t0
-        default.update_scene(u.data, "head_rgb")
-        default.render()
-        t0 = time.perf_counter()
-        for _ in range(steps // blocks):
+        t4 = time.perf_counter()
+        for _ in actions:
             default.update_scene(u.data, "head_rgb")
             ref = default.render()
-        default_s += time.perf_counter() - t0
-    if not np.array_equal(img, ref):
-        raise AssertionError(f"{env_id}: the frame-sized buffer renders a different image")
+        t5 = time.perf_counter()
+        for k, (x, y) in zip(t, ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))):
+            t[k] += y - x
+        if not np.array_equal(img, ref):
+            raise AssertionError(f"{env_id}: the frame-sized buffer renders a different image")
     default.close()
     env.close()
-    steps = blocks * (steps // blocks)
-    render_ms = sized_s / steps * 1e3
-    floor_rate = 1.0 / (1.0 / phys_rate + render_ms * 1e-3)
-    return {"env_steps_per_s": env_rate, "physics_steps_per_s": phys_rate, "render_ms": render_ms,
-            "render_default_ms": default_s / steps * 1e3, "floor_steps_per_s": floor_rate,
-            "env_over_floor": floor_rate / env_rate}
+    total = n * blocks
+    return {"env_steps_per_s": total / t["env"], "physics_steps_per_s": total / t["physics"],
+            "render_ms": t["render"] / total * 1e3, "render_default_ms": t["render_default"] / total * 1e3,
+            "floor_steps_per_s": total / t["floor"], "env_over_floor": t["env"] / t["floor"]}
 
 
 SENSORS = ("thermal", "acoustic", "mmwave")

@@ -238,6 +238,10 @@ class SimSegmenter:
         self._cache_key, self._cache_ids = key, ids
         return ids
 
+    def forget(self) -> None:
+        """Drop the cached render (after the env's state was replaced: MuseEnv.set_state)."""
+        self._cache_key, self._cache_ids = None, None
+
     def mask_of(self, instances) -> np.ndarray:
         """(H, W) bool: the visible pixels of the given instance names (no noise)."""
         ids = self._instance_ids()

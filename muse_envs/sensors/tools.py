@@ -200,6 +200,7 @@ class SensorTools:
             self._rngs[s] = g
         self._sim_segmenter.rng = np.random.default_rng()
         self._sim_segmenter.rng.bit_generator.state = state["segmenter_rng"]
+        self._sim_segmenter.forget()  # its cache key holds id(episode), which a new episode may reuse
         self._radar_bg = None if state["radar_bg"] is None else state["radar_bg"].copy()
         if state["radar_scene"] is None:
             if self._radar_scene is not None:
