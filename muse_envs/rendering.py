@@ -59,4 +59,9 @@ def sized_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Ren
     """A ``mujoco.Renderer`` whose offscreen buffer is exactly ``height x width``."""
     check_gl_backend()
     with offscreen_size(model, width, height):
-        return mujoco.Renderer(model, height, width)
+        try:
+            return mujoco.Renderer(model, height, width)
+        except mujoco.FatalError as e:  # e.g. "gladLoadGL error": a backend chosen that cannot render here
+            raise RuntimeError(f"MuJoCo could not make a GL context with its backend {gl_backend()!r} ({e}). "
+                               "Export MUJOCO_GL=egl (or osmesa) before starting Python, or import muse_envs "
+                               "before mujoco.") from e
