@@ -328,7 +328,8 @@ class MuseVLAModel(nn.Module):
             t = torch.randint(0, self.cfg.diffusion_steps, (B,), device=a0.device)
             ab = self.alpha_bar[t][:, None, None]
             xt = ab.sqrt() * a0 + (1 - ab).sqrt() * eps
-            return F.mse_loss(self.expert(xt, t.float(), cog, state_n), eps)
+            target = eps if self.cfg.dit_prediction == "epsilon" else a0
+            return F.mse_loss(self.expert(xt, t.float(), cog, state_n), target)
         # flow matching (pi0): x_t = t * eps + (1 - t) * a, target velocity eps - a; t ~ Beta(1.5, 1)
         t = torch.distributions.Beta(1.5, 1.0).sample((B,)).to(a0.device) * 0.999 + 0.001
         tt = t[:, None, None]
@@ -421,8 +422,12 @@ class MuseVLAModel(nn.Module):
             ts = torch.linspace(cfg.diffusion_steps - 1, 0, n).round().long()
             for i, t in enumerate(ts):
                 ab = self.alpha_bar[t]
-                eps = self.expert(x, t.float().view(1), cog, state_n)
-                x0 = ((x - (1 - ab).sqrt() * eps) / ab.sqrt()).clamp(-1, 1)
+                out = self.expert(x, t.float().view(1), cog, state_n)
+                if cfg.dit_prediction == "epsilon":
+                    x0 = ((x - (1 - ab).sqrt() * out) / ab.sqrt()).clamp(-1, 1)
+                else:
+                    x0 = out.clamp(-1, 1)
+                eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
                 ab_prev = self.alpha_bar[ts[i + 1]] if i + 1 < n else torch.tensor(1.0)
                 x = ab_prev.sqrt() * x0 + (1 - ab_prev).sqrt() * eps
         else:

@@ -134,6 +134,9 @@ class MuseVLAPolicy(TrainablePolicy):
             tok = TextTokenizer.from_json(ckpt.tokenizer_json)
         except Exception as e:  # tokenizers raises its own exception types
             raise CheckpointError(f"{ckpt.folder}/tokenizer.json: not a valid tokenizer ({e})") from None
+        if tok.vocab_size > cfg.vocab_size:
+            raise CheckpointError(f"{ckpt.folder}/tokenizer.json: {tok.vocab_size} tokens do not fit the model's "
+                                  f"vocab_size {cfg.vocab_size} in config.json (files from different runs?)")
         p = cls(cfg, tokenizer=tok)
         assign_tensors(p.model, ckpt.tensors, f"{ckpt.folder}/model.safetensors")
         return p

@@ -100,7 +100,6 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     if cfg.sensor_input != "none":
         keys += list(SENSORS)
     a = ds.load_all(keys, episodes=eps)
-    a["episode_local"] = np.searchsorted(np.asarray(eps), a["episode"])  # row of episode_start / episode_len
     if tokenizer is None:
         texts = list(dict.fromkeys(list(a["instruction"]) + list(a["description"]))) + default_corpus()
         tokenizer = TextTokenizer.train(texts, vocab_size=cfg.vocab_size)
@@ -150,7 +149,7 @@ def set_normalisation(model, data: TrainData) -> None:
 def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.random.Generator,
                augment: bool) -> dict[str, torch.Tensor]:
     a = data.arrays
-    rows, _pad_mask = chunk_index(a["episode_start"], a["episode_len"], a["episode_local"][idx], idx, cfg.chunk)
+    rows, _pad_mask = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
     rgb = a["rgb"][idx]
     imgs, types = [], []
     for j, i in enumerate(idx):
@@ -201,6 +200,7 @@ def evaluate(model, cfg: MuseVLAConfig, data: TrainData, n: int = 256, seed: int
         return {}
     rng = np.random.default_rng(seed)
     idx = rng.choice(data.val_idx, size=min(n, len(data.val_idx)), replace=False)
+    was_training = model.training
     model.eval()
     torch.manual_seed(seed)
     out: dict[str, list[float]] = {}
@@ -209,7 +209,7 @@ def evaluate(model, cfg: MuseVLAConfig, data: TrainData, n: int = 256, seed: int
         _, logs = model.loss(b)
         for key, v in logs.items():
             out.setdefault(f"val_{key}", []).append(v)
-    model.train()
+    model.train(was_training)
     return {k: float(np.mean(v)) for k, v in out.items()}
 
 
@@ -277,7 +277,10 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     resume_ckpt = None
     if (out / "config.json").exists():
         resume_ckpt = read_checkpoint(out)
-        if resume_ckpt.config != cfg.to_dict():
+        # how the run is executed (threads, checkpoint cadence) may change on resume; what it trains may not
+        runtime = ("threads", "checkpoint_every")
+        same = {k: v for k, v in resume_ckpt.config.items() if k not in runtime}
+        if same != {k: v for k, v in cfg.to_dict().items() if k not in runtime}:
             raise ValueError(f"{out}: holds a checkpoint of another config; choose another --out or delete it")
     tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
     data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed)
@@ -349,7 +352,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
             bar.write(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in rec.items()}))
     bar.close()
     ds.close()
-    policy.model = ema
+    policy.model = ema.eval()
     return policy
 
 
@@ -361,8 +364,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--ids", nargs="*", default=None, help="train on these env IDs' episodes only")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: the preset's; 1 is faster when other jobs share the cores)")
     a = p.parse_args(argv)
-    over = {} if a.steps is None else {"steps": a.steps}
+    over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads)) if v is not None}
     train(a.policy, a.data, a.out, a.config, a.ids, **over)
 
 
