@@ -17,6 +17,8 @@ def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics",
                 "scene-sensors": "benchmarks.scene_sensors", "render-threads": "benchmarks.render_threads",
+                "train": "policies.musevla.train",
+                "policy-efficiency": "benchmarks.policy_efficiency",
                 "collect": "benchmarks.collect"}
     if not argv or argv[0] not in commands:
         print(__doc__)
