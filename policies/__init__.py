@@ -29,6 +29,7 @@ REGISTRY: dict[str, str | type[Policy]] = {
     "random": "policies.random_policy:RandomPolicy",
     "template": "policies.template:TemplatePolicy",
     "musevla": "policies.musevla.policy:MuseVLAPolicy",
+    "musevla-oracle": "policies.musevla.policy:OracleGroundingPolicy",
     "sb3": "policies.sb3:SB3Policy",
 }
 

@@ -24,6 +24,7 @@ both.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -226,3 +227,48 @@ class MuseVLAPolicy(TrainablePolicy):
         n = sum(p.numel() for p in self.model.parameters())
         return f"MuseVLAPolicy({self.variant}, {n / 1e6:.2f}M params, {self.cfg.image_size} px)"
 
+
+
+class OracleGroundingPolicy(MuseVLAPolicy):
+    """Diagnostic: a trained MuseVLA (or RawAdapt) checkpoint fed the TRUE sensor token and description of
+    the env's current stage instead of generating them (privileged: it reads the episode and the scorer's
+    stage). The gap between it and the same checkpoint's own rollouts separates sensing errors (pass 1)
+    from action errors (pass 2).
+
+        policies.make("musevla-oracle", checkpoint="runs/musevla_small", env=env)
+    """
+
+    name = "musevla-oracle"
+    privileged = True
+
+    def __init__(self, checkpoint: str | Path | None = None, env: Any = None, policy: MuseVLAPolicy | None = None,
+                 seed: int = 0):
+        if env is None or not hasattr(env, "unwrapped"):
+            raise ValueError("musevla-oracle needs the env it acts in (env=...): it reads the true stage labels")
+        if policy is None:
+            if checkpoint is None:
+                raise ValueError("musevla-oracle needs checkpoint=<folder> (or policy=<MuseVLAPolicy>)")
+            import policies
+
+            policy = policies.load(checkpoint)
+        if not policy.cfg.generates_token:
+            raise ValueError(f"musevla-oracle grounds with the true token: {policy.variant} takes no token")
+        self.__dict__.update(policy.__dict__)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.env = env
+
+    def config_dict(self) -> dict:
+        raise TypeError("musevla-oracle is a diagnostic mode of a checkpoint; save the underlying MuseVLAPolicy")
+
+    def _grounding(self, cache, past_len):
+        from policies.labels import stage_labels
+        from policies.musevla.tokenizer import EOS, SENSOR_IDS, SEP
+
+        u = self.env.unwrapped
+        token, desc = stage_labels(u.episode, min(u.scorer.stage, len(u.episode.stages) - 1))
+        ids = [SEP, SENSOR_IDS[token]]
+        if self.cfg.generates_description:
+            ids += self.tokenizer.encode(desc)[:self.cfg.max_desc_tokens]
+        ids.append(EOS)
+        cache, past_len = self.model.teacher_force(cache, past_len, ids)
+        return token, (desc if self.cfg.generates_description else None), cache, past_len

@@ -229,3 +229,21 @@ def test_normalisation_comes_from_the_training_split(demos):
     n = m.norm_actions(a)
     assert n.min() >= -1.0 and n.max() <= 1.0 and n.min() < -0.9 and n.max() > 0.9
     torch.testing.assert_close(m.denorm_actions(n), a, rtol=1e-5, atol=1e-5)
+
+
+def test_oracle_grounding_uses_the_true_stage_labels():
+    """The diagnostic feeds the env's true token and description (and says it is privileged)."""
+    from policies.labels import stage_labels
+
+    base = policies.make("musevla", variant="musevla", preset="tiny")
+    env = gym.make(ENV, image_size=32)
+    oracle = policies.make("musevla-oracle", policy=base, env=env)
+    assert oracle.privileged and not base.privileged
+    rec = run_episode(env, oracle, seed=2, max_steps=6)
+    token, desc = stage_labels(env.unwrapped.episode, 0)
+    env.close()
+    assert rec["policy_stats"]["tokens"] == [token] * 3
+    assert rec["policy_stats"]["descriptions"] == [desc] * 3
+    assert rec["tool_counts"]["segment"] == 3 and rec["tool_counts"]["thermal"] == 3
+    with pytest.raises(ValueError, match="takes no token"):
+        policies.make("musevla-oracle", policy=policies.make("musevla", variant="musevla-rgb", preset="tiny"), env=env)
