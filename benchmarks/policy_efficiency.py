@@ -259,13 +259,14 @@ def markdown(rows: list[dict[str, Any]], real_sensors: int = 3) -> str:
     has_train = all("train_peak_mb" in r for r in rows)
     n = pick[0]["n_sensors"]
     lines = [f"Per variant, {n} sensors available ({pick[0]['preset']} preset, 1 torch thread, median of "
-             f"{pick[0]['runs']} runs):", "",
-             "| variant | sensor input | head | params | images | pass 1 ms | pass 2 ms | chunk ms | act ms | "
+             f"{pick[0]['runs']} runs; images = RGB + sensor images; desc tokens = generated description "
+             "length; act = chunk / exec_steps):", "",
+             "| variant | sensor input | head | params | images | desc tokens | pass 1 ms | pass 2 ms | chunk ms | act ms | "
              "GFLOP/chunk | chunk peak MB |" + (" train-step peak MB |" if has_train else ""),
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if has_train else "")]
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if has_train else "")]
     for r in pick:
         lines.append(f"| {r['variant']} | {r['sensor_input']} | {r['action_head']} | {r['params'] / 1e6:.2f}M | "
-                     f"{r['images']} | {r['pass1_ms']:.1f} | {r['pass2_ms']:.1f} | {r['chunk_ms']:.1f} | "
+                     f"{r['images']} | {r['desc_tokens']} | {r['pass1_ms']:.1f} | {r['pass2_ms']:.1f} | {r['chunk_ms']:.1f} | "
                      f"{r['act_ms']:.2f} | {r['chunk_gflops']:.3f} | {r['chunk_peak_mb']:.2f} |"
                      + (f" {r['train_peak_mb']:.0f} |" if has_train else ""))
     lines += ["", "Peak activation memory of one chunk (MB, torch.profiler) against the sensors available:", ""]
@@ -275,6 +276,9 @@ def markdown(rows: list[dict[str, Any]], real_sensors: int = 3) -> str:
         lines += _pivot(rows, "train_peak_mb", ".0f")
     lines += ["", "Latency per chunk (ms, pass 1 + pass 2, median) against the sensors available:", ""]
     lines += _pivot(rows, "chunk_ms", ".1f")
+    lines += ["", "Fastest chunk (ms, the least disturbed of the runs; on a shared machine closer to the cost itself):",
+              ""]
+    lines += _pivot(rows, "chunk_ms_min", ".1f")
     lines += ["", "FLOPs per chunk (GFLOP) against the sensors available:", ""]
     lines += _pivot(rows, "chunk_gflops", ".3f")
     return "\n".join(lines)

@@ -74,4 +74,4 @@ def test_markdown_and_json_cli(capsys):
     rows = [json.loads(line) for line in lines]
     assert [r["n_sensors"] for r in rows] == [1, 2] and all(r["variant"] == "musevla" for r in rows)
     text = pe.markdown(rows)
-    assert "| musevla | grounded_selected | dit |" in text and "n=1 | n=2" in text
+    assert "| musevla | grounded_selected | dit |" in text and "n=1 | n=2" in text and "Fastest chunk" in text
