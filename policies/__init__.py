@@ -1,7 +1,7 @@
 """MuseEnvs policies behind one interface (:mod:`policies.base`) and one registry.
 
     import policies
-    policies.available()                         # ['musevla', 'random', 'scripted', 'template']
+    policies.available()       # ['musevla', 'musevla-oracle', 'random', 'sb3', 'scripted', 'template']
     p = policies.make("random", seed=0)          # a fresh policy from its config
     p = policies.make("scripted", env=env)       # the privileged expert needs the env
     p = policies.load("runs/musevla_small")      # a checkpoint folder (policies.checkpoint)
