@@ -82,10 +82,10 @@ def sensor_images(cfg: MuseVLAConfig, rgb: np.ndarray, token: str | None, heat: 
     sensor = TOKEN_SENSOR[token]
     if sensor is None:
         return rgb[None].copy(), np.array([IMAGE_TYPES["rgb"]])
+    if cfg.sensor_input == "grounded_selected" and mask is None:  # nothing grounded: the RGB frame
+        return rgb[None].copy(), np.array([IMAGE_TYPES["rgb"]])
     col = colorize(sensor, heat[sensor])
     if cfg.sensor_input == "grounded_selected":
-        if mask is None:  # nothing grounded: the RGB frame (the fallback)
-            return rgb[None].copy(), np.array([IMAGE_TYPES["rgb"]])
         col = np.where(mask[..., None], col, rgb)
     return col[None], np.array([IMAGE_TYPES[sensor]])
 

@@ -198,10 +198,11 @@ def test_every_variant_acts_through_the_interface(variant):
         assert len(rec["policy_stats"]["tokens"]) == chunks
 
 
-def test_description_that_grounds_nothing_falls_back_to_rgb(monkeypatch):
+@pytest.mark.parametrize("words", ["the unicorns", ""])
+def test_description_that_grounds_nothing_falls_back_to_rgb(monkeypatch, words):
     policy = policies.make("musevla", variant="musevla", preset="tiny")
     monkeypatch.setattr(policy.model, "generate",
-                        lambda cache, n: (SENSOR_IDS["<Thermal>"], policy.tokenizer.encode("the unicorns"), cache, n))
+                        lambda cache, n: (SENSOR_IDS["<Thermal>"], policy.tokenizer.encode(words), cache, n))
     env = gym.make(ENV, image_size=32)
     obs, _ = env.reset(seed=0)
     policy.reset(obs["instruction"], env.unwrapped.tools)
