@@ -314,7 +314,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     ema_decay = 0.995
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {variant}", disable=not progress, dynamic_ncols=True)
     run_logs: dict[str, list[float]] = {}
-    t0 = time.time()
+    t0 = time.time() - (log[-1]["wall_s"] if log else 0.0)  # wall_s counts the training time of every session
     while step < cfg.steps:
         idx = np_rng.choice(data.train_idx, size=cfg.batch_size)
         batch = make_batch(cfg, data, idx, np_rng, augment=True)
