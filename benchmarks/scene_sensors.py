@@ -5,8 +5,8 @@
 Prints, per base task, on how many seeds the target ranks right in its modality (mean heatmap inside each
 candidate's mask: hot/occupied strongest, cold/empty weakest, room in between), and the mmWave contrast of
 the occupied box over the best empty one per hidden item (median, 10th percentile, right box count), and
-each radar object's total echo level against the reference can (all its geoms' scatterers, mean over
-views): what the per-area reflectivity model makes of the hand, a box and the hidden items.
+each radar object's echo against the reference can as the radar sees it in one scene (its facets' and
+image paths' coherent sum): what the physical-optics model makes of the hand, a box and the hidden items.
 
 ``--gate-top-cut-cm C`` lowers the top of the radar map's gated slab (``scene_sensors.WORKSPACE_Z_M``, table
 top to box top) by C cm, so each pixel keeps only the range bins under the lids (the spec's "range bins
@@ -22,7 +22,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse  # noqa: E402
 
-import mujoco  # noqa: E402
 
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
@@ -30,32 +29,36 @@ from tqdm import tqdm  # noqa: E402
 import gymnasium as gym  # noqa: E402
 
 from muse_envs.sensors.evaluation import MODALITY, box_contrast, count_right  # noqa: E402
-from muse_envs.sensors.geometry import sample_geom_surface  # noqa: E402
-from muse_envs.sensors.materials import material  # noqa: E402
-from muse_envs.sensors.radar import REF_AREA_M2  # noqa: E402
 from muse_envs.sensors import scene_sensors  # noqa: E402
-from muse_envs.sensors.scene_sensors import OBJECT_SPACING_M  # noqa: E402
+from muse_envs.tasks.families import HIDDEN_ITEMS  # noqa: E402
 
 
-def echo_levels_db() -> dict[str, float]:
-    """Total diffuse echo power of each object's colliding geoms re the reference can (dB): sum over
-    scatterers of |amplitude|^2, divided by 4 (a convex surface shows a quarter of its area on average)."""
+ITEMS = HIDDEN_ITEMS  # the RadarThenPick items (the catalog's bottle is not one; sensor_physics has it)
+
+
+def echo_levels_db(seed: int = 0) -> dict[str, float]:
+    """Each radar object's echo re the reference can as the radar sees it in a RadarThenPick scene (seed
+    0): the coherent sum of its facets' and image paths' echoes at the array centre, exact two-way paths
+    and wall losses, range-compensated to ref_range_m, i.e. |sum a_i 10^(-L_i / 20) e^{-j k (d_tx + d_rx)}
+    R^2 / (d_tx d_rx)|^2 with R the object's own range."""
     env = gym.make("MuseEnvs/RadarThenPick-v0")
     u = env.unwrapped
-    u.reset(seed=0)
-    m = u.model
-    hand = set(u.hand.geom_ids.tolist())
-    groups = {"hand": [g for g in hand if m.geom_contype[g] or m.geom_conaffinity[g]]}
-    for inst in ("can_h0", "tape_h0", "shovel_h0", "box_0"):
-        groups[inst] = [g for g in u.scene.instance_geoms[inst]
-                        if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH and (u._contype0[g] or u._conaff0[g])]
+    u.reset(seed=seed)
+    rm = scene_sensors.radar_model(u)
+    k = 2 * np.pi / rm.config.wavelength_m
+    frame = rm._frame()
+    near = rm._near(frame)
+    names = list(u.episode.placements) + ["basket", "hand"]
     out = {}
-    for name, geoms in groups.items():
-        power = 0.0
-        for g in geoms:
-            _, _, area = sample_geom_surface(int(m.geom_type[g]), m.geom_size[g], OBJECT_SPACING_M)
-            power += 10 ** (material(u.scene.geom_material[g]).radar_rel_db / 10) * area.sum() / REF_AREA_M2 / 4
-        out[name] = 10 * np.log10(power)
+    for gi, members in enumerate(rm._groups):
+        sc = rm._group_scatterers(members, np.flatnonzero(near[gi]), frame)
+        if not len(sc):
+            continue
+        d1 = np.linalg.norm(sc.positions - rm.pose.origin, axis=1)
+        d2 = np.linalg.norm(sc.rx - rm.pose.origin, axis=1)
+        r = float(np.median(d1))
+        field = np.sum(sc.amplitude * 10 ** (-sc.two_way_loss_db / 20) * np.exp(-1j * k * (d1 + d2)) * r * r / (d1 * d2))
+        out[names[gi] if gi < len(names) else str(gi)] = float(10 * np.log10(max(abs(field) ** 2, 1e-30)))
     env.close()
     return out
 
@@ -74,13 +77,13 @@ def main(argv: list[str] | None = None) -> None:
         print(f"radar gate slab: {lo:.3f}-{hi - a.gate_top_cut_cm / 100:.3f} m (top cut {a.gate_top_cut_cm} cm)")
     seeds = range(a.seeds)
     ranks = {env_id: count_right(env_id, seeds) for env_id in tqdm(MODALITY, desc="ranking")}
-    contrasts = {item: box_contrast(item, seeds) for item in tqdm(("can", "shovel", "tape"), desc="radar")}
+    contrasts = {item: box_contrast(item, seeds) for item in tqdm(ITEMS, desc="radar")}
     for env_id, n in ranks.items():
         print(f"{env_id:32s} {MODALITY[env_id]:8s} target ranks right on {n}/{a.seeds} seeds")
     for item, c in contrasts.items():
         print(f"mmwave occupied-minus-best-empty box, {item:6s}: median {np.median(c):5.1f} dB, "
               f"p10 {np.percentile(c, 10):5.1f} dB, right box {(c > 0).sum()}/{len(c)}")
-    print("radar echo level re the reference can: " +
+    print("radar echo level re the reference can (seed 0 scene): " +
           ", ".join(f"{k} {v:.1f} dB" for k, v in echo_levels_db().items()))
 
 

@@ -29,10 +29,11 @@ from tqdm import tqdm  # noqa: E402
 from muse_envs.sensors.acoustic import (AcousticSource, MicArrayConfig, MicrophoneArray,  # noqa: E402
                                         insertion_loss_db)
 from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers  # noqa: E402
-from muse_envs.sensors.geometry import sample_geom_surface  # noqa: E402
+from muse_envs.sensors.geometry import sample_geom_facets  # noqa: E402
 from muse_envs.sensors.materials import material  # noqa: E402
-from muse_envs.sensors.radar import (MmWaveRadar, RadarConfig, Scatterers, surface_scatterers,  # noqa: E402
-                                     two_way_wall_loss_db)
+from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, two_way_wall_loss_db  # noqa: E402
+from muse_envs.sensors.scattering import POLARISATION_SENSOR, one_way_loss_db  # noqa: E402
+from muse_envs.sensors.scene_sensors import SCATTERING  # noqa: E402
 
 G = mujoco.mjtGeom
 SPACING_M = 0.01  # spec: 1 cm scatterers
@@ -128,18 +129,29 @@ def _part_world(part: Part, origin: np.ndarray, rot: np.ndarray) -> tuple[np.nda
     return origin + rot @ np.asarray(part.pos, dtype=np.float64), rot @ part.rot
 
 
+def _facet_scatterers(pts: np.ndarray, nrm: np.ndarray, tan: np.ndarray, du: np.ndarray, dv: np.ndarray,
+                      mat: str, rng: np.random.Generator) -> Scatterers:
+    """World facets of one material as the scene's physical-optics + diffuse echoes (sensors.scattering),
+    seen from :func:`table_pose` (zero normals: each amplitude holds its facet's pattern)."""
+    pose = table_pose()
+    phase = 2 * np.pi * rng.random(len(pts))
+    amp = SCATTERING.monostatic(pts, nrm, tan, du, dv, np.full(len(pts), SCATTERING.index[mat]), phase,
+                                pose.origin, pose.rotation @ POLARISATION_SENSOR)
+    return Scatterers(pts, np.zeros_like(pts), amp, 0.0)
+
+
 def _scatter_parts(parts: list[Part], origin: np.ndarray, rot: np.ndarray, rng: np.random.Generator) -> Scatterers:
     out = []
+    lam = RadarConfig().wavelength_m
     for part in parts:
-        pts, nrm, area = sample_geom_surface(part.geom_type, np.array(part.size), SPACING_M)
+        pts, nrm, tan, du, dv = sample_geom_facets(part.geom_type, np.array(part.size), SPACING_M, lam)
         centre, r = _part_world(part, origin, rot)
-        out.append(surface_scatterers(centre + pts @ r.T, nrm @ r.T, area, material(part.material).radar_rel_db,
-                                      int(rng.integers(2 ** 31)), geom_area_m2=area.sum()))
+        out.append(_facet_scatterers(centre + pts @ r.T, nrm @ r.T, tan @ r.T, du, dv, part.material, rng))
     return Scatterers.concat(*out)
 
 
 def table_scatterers(rng: np.random.Generator) -> Scatterers:
-    """The table top as 1 cm random-phase clutter (spec), minus the footprints the boxes stand on."""
+    """The table top as 1 cm facets (spec spacing), minus the footprints the boxes stand on."""
     x = np.arange(-0.40, 0.40 + 1e-9, SPACING_M)
     y = np.arange(-0.22, 0.26 + 1e-9, SPACING_M)
     gx, gy = (g.reshape(-1) for g in np.meshgrid(x, y))
@@ -147,9 +159,10 @@ def table_scatterers(rng: np.random.Generator) -> Scatterers:
     for c in box_centres():  # the box bottom covers the table under it
         free &= ~((np.abs(gx - c[0]) < BOX_OUTER[0] / 2) & (np.abs(gy - c[1]) < BOX_OUTER[1] / 2))
     pts = np.column_stack([gx[free], gy[free], np.zeros(free.sum())])
-    nrm = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
-    return surface_scatterers(pts, nrm, np.full(len(pts), SPACING_M ** 2), material("table").radar_rel_db,
-                              int(rng.integers(2 ** 31)))
+    n = len(pts)
+    side = np.full(n, SPACING_M)
+    return _facet_scatterers(pts, np.tile([0.0, 0.0, 1.0], (n, 1)), np.tile([1.0, 0.0, 0.0], (n, 1)), side, side,
+                             "table", rng)
 
 
 def box_scene(item: str, occupied: int, rng: np.random.Generator,
@@ -157,7 +170,9 @@ def box_scene(item: str, occupied: int, rng: np.random.Generator,
     """(scene, empty table): three closed boxes on the table, ``item`` in box ``occupied`` (0..2).
 
     Each box gets a random yaw of +-5 deg and +-5 mm shift, the item +-1 cm and +-10 deg inside; wall
-    losses (cardboard 1 dB one way, spec DEFAULT) come from segments_cross_boxes over all 18 wall slabs.
+    losses (the corrugated board's one-way transmission at normal incidence) come from
+    segments_cross_boxes over all 18 wall slabs. Monostatic facets only: no image paths (the env's scene
+    model, ``scene_sensors.RadarSceneModel``, has them).
     """
     table = table_scatterers(rng)
     walls, wall_poses, parts = box_walls(), [], []
@@ -173,7 +188,7 @@ def box_scene(item: str, occupied: int, rng: np.random.Generator,
             parts.append(_scatter_parts(item_parts(item), floor + shift, item_rot, rng))
     inside = Scatterers.concat(*parts)
     centres, rots, halves = (np.array(x) for x in zip(*wall_poses))
-    one_way = np.full(len(centres), material("cardboard").radar_one_way_loss_db)
+    one_way = np.full(len(centres), one_way_loss_db(material("cardboard").radar, np.array([1.0]))[0])
     inside.two_way_loss_db = two_way_wall_loss_db(pose.origin, inside.positions, centres, rots, halves, one_way)
     return Scatterers.concat(table, inside), table
 

@@ -17,6 +17,9 @@ import mujoco
 import numpy as np
 
 Samples = tuple[np.ndarray, np.ndarray, np.ndarray]  # points (N, 3) m, normals (N, 3), areas (N,) m^2
+# Facets: points (N, 3), normals (N, 3), tangents (N, 3) (a unit vector in the surface along the facet's first
+# side), side lengths du (N,) along the tangent and dv (N,) along normal x tangent; du * dv is the area.
+Facets = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def _cells(length: float, spacing: float) -> tuple[np.ndarray, float]:
@@ -26,8 +29,20 @@ def _cells(length: float, spacing: float) -> tuple[np.ndarray, float]:
     return -length / 2 + step * (np.arange(n) + 0.5), step
 
 
-def _box(half: np.ndarray, spacing: float) -> Samples:
-    pts, nrm, area = [], [], []
+def _curved_step(spacing: float, radius: float, wavelength_m: float | None) -> float:
+    """Cell size along a curved direction of radius ``radius``: ``spacing``, or less when a wavelength is given.
+
+    A flat facet stands for a curved strip only while the strip's sagitta w^2 / (8 r) costs little two-way
+    phase: 2 k w^2 / (8 r) <= pi / 4 gives w <= sqrt(r lambda / 2) (9 mm on a can, 4.5 mm on an 8 mm finger
+    at 5 mm wavelength); the physical-optics facets (``sensors.scattering``) are sampled so.
+    """
+    if wavelength_m is None:
+        return spacing
+    return min(spacing, float(np.sqrt(radius * wavelength_m / 2)))
+
+
+def _box(half: np.ndarray, spacing: float) -> Facets:
+    pts, nrm, tan, du, dv = [], [], [], [], []
     for axis in range(3):
         a, b = [i for i in range(3) if i != axis]
         ca, sa = _cells(2 * half[a], spacing)
@@ -38,101 +53,138 @@ def _box(half: np.ndarray, spacing: float) -> Samples:
             p[:, a], p[:, b], p[:, axis] = ga, gb, sign * half[axis]
             n = np.zeros_like(p)
             n[:, axis] = sign
-            pts.append(p), nrm.append(n), area.append(np.full(len(ga), sa * sb))
-    return np.concatenate(pts), np.concatenate(nrm), np.concatenate(area)
+            t = np.zeros_like(p)
+            t[:, a] = 1.0
+            pts.append(p), nrm.append(n), tan.append(t)
+            du.append(np.full(len(ga), sa)), dv.append(np.full(len(ga), sb))
+    return tuple(np.concatenate(x) for x in (pts, nrm, tan, du, dv))  # type: ignore[return-value]
 
 
-def _cylinder_side(radius: float, half_len: float, spacing: float) -> Samples:
-    n_phi = max(3, int(np.ceil(2 * np.pi * radius / spacing)))
+def _cylinder_side(radius: float, half_len: float, spacing: float, wavelength_m: float | None) -> Facets:
+    n_phi = max(3, int(np.ceil(2 * np.pi * radius / _curved_step(spacing, radius, wavelength_m))))
     phi = 2 * np.pi * (np.arange(n_phi) + 0.5) / n_phi
     z, dz = _cells(2 * half_len, spacing)
     gp, gz = (g.reshape(-1) for g in np.meshgrid(phi, z, indexing="ij"))
     n = np.stack([np.cos(gp), np.sin(gp), np.zeros_like(gp)], axis=1)
     p = n * radius
     p[:, 2] = gz
-    return p, n, np.full(len(gp), 2 * np.pi * radius / n_phi * dz)
+    t = np.stack([-np.sin(gp), np.cos(gp), np.zeros_like(gp)], axis=1)
+    return p, n, t, np.full(len(gp), 2 * np.pi * radius / n_phi), np.full(len(gp), dz)
 
 
-def _disc(radius: float, z: float, sign: float, spacing: float) -> Samples:
-    """A flat disc at height z with normal sign * z: concentric rings of near-square cells."""
+def _disc(radius: float, z: float, sign: float, spacing: float) -> Facets:
+    """A flat disc at height z with normal sign * z: concentric rings of near-square cells (tangent along
+    the ring; the centre cell is a square of the same area)."""
     n_r = max(1, int(np.ceil(radius / spacing - 1e-9)))
     edges = np.linspace(0.0, radius, n_r + 1)
-    pts, area = [], []
+    pts, tan, du, dv = [], [], [], []
     for r0, r1 in zip(edges[:-1], edges[1:]):
         rm = (r0 + r1) / 2
         n_phi = max(1, int(round(2 * np.pi * rm / spacing)))
         phi = 2 * np.pi * (np.arange(n_phi) + 0.5) / n_phi
         rr = 0.0 if r0 == 0 and n_phi == 1 else rm
         pts.append(np.stack([rr * np.cos(phi), rr * np.sin(phi), np.full(n_phi, z)], axis=1))
-        area.append(np.full(n_phi, np.pi * (r1 ** 2 - r0 ** 2) / n_phi))
+        tan.append(np.stack([-np.sin(phi), np.cos(phi), np.zeros(n_phi)], axis=1))
+        area = np.pi * (r1 ** 2 - r0 ** 2) / n_phi
+        side = np.sqrt(area) if rr == 0.0 else r1 - r0
+        du.append(np.full(n_phi, area / side)), dv.append(np.full(n_phi, side))
     p = np.concatenate(pts)
     n = np.zeros_like(p)
     n[:, 2] = sign
-    return p, n, np.concatenate(area)
+    return p, n, np.concatenate(tan), np.concatenate(du), np.concatenate(dv)
 
 
-def _sphere_bands(radius: float, spacing: float, polar_lo: float, polar_hi: float) -> Samples:
+def _sphere_bands(radius: float, spacing: float, polar_lo: float, polar_hi: float,
+                  wavelength_m: float | None = None) -> Facets:
     """Sphere surface between two polar angles, in latitude bands of exact (Archimedes) area."""
-    n_b = max(1, int(np.ceil(radius * (polar_hi - polar_lo) / spacing - 1e-9)))
+    step = _curved_step(spacing, radius, wavelength_m)
+    n_b = max(1, int(np.ceil(radius * (polar_hi - polar_lo) / step - 1e-9)))
     edges = np.linspace(polar_lo, polar_hi, n_b + 1)
-    pts, area = [], []
+    pts, tan, du, dv = [], [], [], []
     for t0, t1 in zip(edges[:-1], edges[1:]):
         tm = (t0 + t1) / 2
-        n_phi = max(1, int(round(2 * np.pi * radius * np.sin(tm) / spacing)))
+        n_phi = max(1, int(round(2 * np.pi * radius * np.sin(tm) / step)))
         phi = 2 * np.pi * (np.arange(n_phi) + 0.5) / n_phi
-        st = np.sin(tm)
-        pts.append(np.stack([st * np.cos(phi), st * np.sin(phi), np.full(n_phi, np.cos(tm))], axis=1))
-        area.append(np.full(n_phi, 2 * np.pi * radius ** 2 * (np.cos(t0) - np.cos(t1)) / n_phi))
+        # A band touching a pole with one cell is the polar cap: centred on the pole.
+        tc = (0.0 if t0 == 0 else np.pi) if n_phi == 1 and (t0 == 0 or t1 == np.pi) else tm
+        st = np.sin(tc)
+        pts.append(np.stack([st * np.cos(phi), st * np.sin(phi), np.full(n_phi, np.cos(tc))], axis=1))
+        tan.append(np.stack([-np.sin(phi), np.cos(phi), np.zeros(n_phi)], axis=1))
+        area = 2 * np.pi * radius ** 2 * (np.cos(t0) - np.cos(t1)) / n_phi
+        side = radius * (t1 - t0)
+        du.append(np.full(n_phi, area / side)), dv.append(np.full(n_phi, side))
     n = np.concatenate(pts)
-    return n * radius, n, np.concatenate(area)
+    return n * radius, n, np.concatenate(tan), np.concatenate(du), np.concatenate(dv)
 
 
-def _shifted(samples: Samples, dz: float) -> Samples:
-    p, n, a = samples
-    return p + np.array([0.0, 0.0, dz]), n, a
+def _shifted(samples: Facets, dz: float) -> Facets:
+    p, *rest = samples
+    return (p + np.array([0.0, 0.0, dz]), *rest)  # type: ignore[return-value]
 
 
-def _concat(*parts: Samples) -> Samples:
+def _concat(*parts: Facets) -> Facets:
     return tuple(np.concatenate(x) for x in zip(*parts))  # type: ignore[return-value]
 
 
-def _ellipsoid(radii: np.ndarray, spacing: float) -> Samples:
+def _ellipsoid(radii: np.ndarray, spacing: float, wavelength_m: float | None) -> Facets:
     # Sample the unit sphere finely enough that the longest semi-axis keeps the spacing, then map it by
     # A = diag(radii): normals by A^-T, cell areas by det(A) |A^-T n| (the surface area scale factor).
-    p, n, a = _sphere_bands(1.0, spacing / radii.max(), 0.0, np.pi)
+    # Facets: square cells of that area, tangent along the mapped longitude direction.
+    step = _curved_step(spacing, float(radii.min()), wavelength_m)
+    p, n, t, du, dv = _sphere_bands(1.0, step / radii.max(), 0.0, np.pi)
     inv_t = n / radii
     scale = np.prod(radii) * np.linalg.norm(inv_t, axis=1)
-    return p * radii, inv_t / np.linalg.norm(inv_t, axis=1, keepdims=True), a * scale
+    normal = inv_t / np.linalg.norm(inv_t, axis=1, keepdims=True)
+    tan = t * radii
+    tan -= np.einsum("ij,ij->i", tan, normal)[:, None] * normal
+    tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-12)
+    side = np.sqrt(du * dv * scale)
+    return p * radii, normal, tan, side, side
 
 
-def sample_geom_surface(geom_type: int, size: np.ndarray, spacing_m: float) -> Samples:
-    """Deterministic surface samples of a MuJoCo primitive in its local frame.
+def sample_geom_facets(geom_type: int, size: np.ndarray, spacing_m: float,
+                       wavelength_m: float | None = None) -> Facets:
+    """Deterministic surface facets of a MuJoCo primitive in its local frame.
 
-    Returns points (N, 3) m, outward unit normals (N, 3) and the area (N,) m^2 each point stands for.
-    Supports BOX, CYLINDER, CAPSULE, SPHERE, ELLIPSOID (``mujoco.mjtGeom`` values).
+    Returns points (N, 3) m (facet centres), outward unit normals (N, 3), unit tangents (N, 3) and the
+    side lengths du, dv (N,) m along the tangent and along normal x tangent (du * dv = the facet's area).
+    With ``wavelength_m`` the curved directions of cylinders, capsules, spheres and ellipsoids are sampled
+    at most sqrt(r lambda / 2) apart (:func:`_curved_step`), so each facet is flat to within lambda / 16 of
+    two-way path. Supports BOX, CYLINDER, CAPSULE, SPHERE, ELLIPSOID (``mujoco.mjtGeom`` values).
     """
     if not spacing_m > 0:
         raise ValueError(f"spacing_m must be > 0, got {spacing_m!r}")
     size = np.asarray(size, dtype=np.float64).reshape(-1)
     g = mujoco.mjtGeom
+    lam = wavelength_m
     if geom_type == g.mjGEOM_BOX:
         out = _box(size[:3], spacing_m)
     elif geom_type == g.mjGEOM_SPHERE:
-        out = _sphere_bands(size[0], spacing_m, 0.0, np.pi)
+        out = _sphere_bands(size[0], spacing_m, 0.0, np.pi, lam)
     elif geom_type == g.mjGEOM_CYLINDER:
         r, h = size[0], size[1]
-        out = _concat(_cylinder_side(r, h, spacing_m), _disc(r, h, 1.0, spacing_m), _disc(r, -h, -1.0, spacing_m))
+        out = _concat(_cylinder_side(r, h, spacing_m, lam), _disc(r, h, 1.0, spacing_m), _disc(r, -h, -1.0, spacing_m))
     elif geom_type == g.mjGEOM_CAPSULE:
         r, h = size[0], size[1]
-        out = _concat(_cylinder_side(r, h, spacing_m),
-                      _shifted(_sphere_bands(r, spacing_m, 0.0, np.pi / 2), h),
-                      _shifted(_sphere_bands(r, spacing_m, np.pi / 2, np.pi), -h))
+        out = _concat(_cylinder_side(r, h, spacing_m, lam),
+                      _shifted(_sphere_bands(r, spacing_m, 0.0, np.pi / 2, lam), h),
+                      _shifted(_sphere_bands(r, spacing_m, np.pi / 2, np.pi, lam), -h))
     elif geom_type == g.mjGEOM_ELLIPSOID:
-        out = _ellipsoid(size[:3], spacing_m)
+        out = _ellipsoid(size[:3], spacing_m, lam)
     else:
         raise ValueError(f"sample_geom_surface: unsupported geom type {geom_type!r}; supported: BOX, "
                          f"CYLINDER, CAPSULE, SPHERE, ELLIPSOID")
     return out
+
+
+def sample_geom_surface(geom_type: int, size: np.ndarray, spacing_m: float) -> Samples:
+    """Deterministic surface samples of a MuJoCo primitive in its local frame.
+
+    Returns points (N, 3) m, outward unit normals (N, 3) and the area (N,) m^2 each point stands for:
+    :func:`sample_geom_facets` without the facets' shape.
+    """
+    p, n, _, du, dv = sample_geom_facets(geom_type, size, spacing_m)
+    return p, n, du * dv
 
 
 def segments_cross_boxes(origin: np.ndarray, points: np.ndarray, box_centers: np.ndarray,

@@ -142,7 +142,7 @@ def occluder_frames(origin: np.ndarray, rotation: np.ndarray, centres: np.ndarra
 
 
 @numba.njit(cache=True)
-def echo_terms(points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, loss_db: np.ndarray,
+def echo_terms(points: np.ndarray, rx_points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, loss_db: np.ndarray,
                origin: np.ndarray, rotation: np.ndarray, antennas: np.ndarray, k_c: float, slope_hz_s: float,
                bandwidth_hz: float, ref_range_m: float, obliquity_power: float, oversample: int, n_table: int,
                kernels: np.ndarray, bin_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,7 +156,8 @@ def echo_terms(points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, l
     radar (zero normal: omnidirectional). Its gain is amplitude x cos(incidence)^(obliquity_power / 2)
     x 10^(-loss / 20). Per channel, the exact two-way path d_tx + d_rx from the 8 antennas (``antennas``
     (8, 3) sensor frame: 4 TX then 4 RX), amplitude ref_range^2 / (d_tx d_rx) and carrier phase -k_c d;
-    per scatterer the mean-delay phase pi S taubar^2 + pi B taubar and the kernel sample at the mean
+    the TX distances are taken from ``points``, the RX distances from ``rx_points`` (the same points but
+    for image paths, whose echo returns from the mirror image); per scatterer the mean-delay phase pi S taubar^2 + pi B taubar and the kernel sample at the mean
     beat frequency (nearest of ``oversample`` samples per bin). Computed in float64, returned as
     complex64.
     """
@@ -199,9 +200,16 @@ def echo_terms(points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, l
         p0, p1, p2 = sens[s, 0], sens[s, 1], sens[s, 2]
         ob = np.sqrt(cosk[s]) if obliquity_power == 1.0 else cosk[s] ** (obliquity_power / 2)
         gain = amplitude[i] * ob * 10.0 ** (-loss_db[i] / 20.0)
+        dx, dy, dz = rx_points[i, 0] - origin[0], rx_points[i, 1] - origin[1], rx_points[i, 2] - origin[2]
+        r0 = dx * rotation[0, 0] + dy * rotation[1, 0] + dz * rotation[2, 0]
+        r1 = dx * rotation[0, 1] + dy * rotation[1, 1] + dz * rotation[2, 1]
+        r2 = dx * rotation[0, 2] + dy * rotation[1, 2] + dz * rotation[2, 2]
         for q in range(8):
-            ex, ey = p0 - antennas[q, 0], p1 - antennas[q, 1]
-            d[q] = np.sqrt(ex * ex + ey * ey + p2 * p2)
+            if q < 4:
+                ex, ey, ez = p0 - antennas[q, 0], p1 - antennas[q, 1], p2
+            else:
+                ex, ey, ez = r0 - antennas[q, 0], r1 - antennas[q, 1], r2
+            d[q] = np.sqrt(ex * ex + ey * ey + ez * ez)
             a[q] = np.exp(-1j * k_c * d[q]) * (ref_range_m / d[q])
         mean = 0.0
         for t in range(4):

@@ -1,57 +1,122 @@
 """Physical material table shared by the scene and the three sensor renderers.
 
-Every geom in a MuseEnvs scene names one of these materials. The numbers come from
-``shared/specs/sensors.md``; where the spec gives a range we take a value inside it and say why.
+Every geom in a MuseEnvs scene names one of these materials. The thermal and acoustic numbers come from
+``shared/specs/sensors.md``; where the spec gives a range we take a value inside it and say why. The radar
+numbers are physical properties at 60 GHz with their sources beside them; the spec's per-material
+"relative levels" are figures the scattering model is checked against (tests/sensors/test_scattering.py),
+not inputs.
 
 - ``emissivity``: long-wave infrared (8-14 um) emissivity, for the thermal camera.
-- ``radar_rel_db``: echo level of a surface of this material relative to a metal can (0 dB) at 60 GHz
-  (spec "DEFAULT relative levels"). Converted to a field amplitude per unit surface area by the radar.
-- ``radar_one_way_loss_db``: one-way transmission loss of a wall of this material, or ``None`` when the
-  material is opaque at 60 GHz (metal, water behind a thin wall): an opaque surface hides what lies behind it.
+- ``radar``: a :class:`~muse_envs.sensors.scattering.RadarSurface`: the layer stack (complex permittivity
+  eps' - j eps'' and thickness of each layer from the air side in), what backs it (metal, air for a slab,
+  or a half-space) and the RMS surface height. Reflection, transmission (a wall's loss) and the coherent /
+  diffuse split all follow from it (``sensors.scattering``). Opaque stacks hide what lies behind them.
 - ``acoustic_layers``: insertion-loss layers a covering of this material adds over a sound source
   (0 for anything that is not a fabric covering).
-- ``time_constant_s``: Newton-cooling time constant of an object made of it (drinks only; ``None`` means the
-  object is assumed in equilibrium with the room).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from muse_envs.sensors.scattering import (Layer, RadarSurface, itu_p2040_permittivity, loss_tangent_permittivity,
+                                          water_permittivity)
+
+F_HZ = 60e9  # the radar's carrier (RadarConfig: 58-62 GHz sweep)
+
 
 @dataclass(frozen=True)
 class Material:
     name: str
     emissivity: float
-    radar_rel_db: float
-    radar_one_way_loss_db: float | None
+    radar: RadarSurface
     acoustic_layers: int = 0
 
+    @property
+    def radar_opaque(self) -> bool:
+        return self.radar.opaque
+
+
+# ---- 60 GHz permittivities (eps' - j eps'') -------------------------------------------------------------
+# ITU-R P.2040-3 (2023) Table 3, eps' = a f^b, sigma = c f^d (f in GHz), valid 1-100 GHz for these:
+GLASS = itu_p2040_permittivity(6.31, 0.0, 0.0036, 1.3394, F_HZ)  # 6.31 - 0.26j
+WOOD = itu_p2040_permittivity(1.99, 0.0, 0.0047, 1.0718, F_HZ)  # 1.99 - 0.11j
+CHIPBOARD = itu_p2040_permittivity(2.58, 0.0, 0.0217, 0.7800, F_HZ)  # 2.58 - 0.16j (a table top's core)
+# ITU-R P.2040 "marble" (7.074, sigma = 0.0055 f^0.9262): a dense fired mineral, standing in for glazed
+# stoneware / porcelain (no 60 GHz datasheet found): DEFAULT.
+CERAMIC = itu_p2040_permittivity(7.074, 0.0, 0.0055, 0.9262, F_HZ)
+# Liquid water at 20 C, Liebe-Hufford-Manabe double-Debye model: 10.9 - 19.7j at 60 GHz.
+WATER = water_permittivity(F_HZ, 20.0)
+# Polypropylene: eps' 2.25, tan delta ~5e-4 at mm-wave (J. W. Lamb, "Miscellaneous data on materials for
+# millimetre and submillimetre optics", Int. J. Infrared Millim. Waves 17, 1996).
+POLYPROPYLENE = loss_tangent_permittivity(2.25, 5e-4)
+# ABS (the hand's shells): eps' 2.5-2.6, tan delta 0.005-0.01 at 30-100 GHz in published 3D-print / moulding
+# material measurements; we take 2.55 and 0.008.
+ABS = loss_tangent_permittivity(2.55, 0.008)
+# Duct tape wound into a roll: polyethylene-coated cloth with rubber adhesive. PE eps' 2.3 (tan delta 3e-4,
+# Lamb 1996); natural-rubber adhesive eps' ~2.4-2.6, tan delta ~0.005-0.01; the roll as a half-space of
+# eps' 2.4, tan delta 0.008 (its 2 cm of wound tape absorb what enters it).
+TAPE = loss_tangent_permittivity(2.4, 0.008)
+# Paper / kraft liner: dry paper at 10-100 GHz measures eps' ~2-3 and tan delta ~0.05-0.1 (density ~0.7
+# g/cm^3); DEFAULT eps' 2.5, tan delta 0.06 (no 60 GHz datasheet for the liner found).
+PAPER = loss_tangent_permittivity(2.5, 0.06)
+# C-flute corrugating medium: a 0.2 mm paper sheet with take-up factor 1.43 in a 4.4 mm layer fills 6.5 % of
+# it; effective permittivity of that layer by volume mixing with air.
+FLUTE = 1 + 0.065 * (PAPER - 1)
+# Dry cotton fabric (fibre eps' ~3, ~70 % air in a terry weave): eps' 1.7, tan delta 0.03 (mm-wave textile
+# antenna substrate measurements give 1.6-1.8 and 0.02-0.05).
+COTTON = loss_tangent_permittivity(1.7, 0.03)
+# Polyurethane foam (open cell, ~30 kg/m^3): eps' 1.05, negligible loss.
+FOAM = loss_tangent_permittivity(1.05, 0.001)
+
+# ---- RMS surface heights ----------------------------------------------------------------------------------
+# Beckmann coherent power fraction exp(-(4 pi h cos(theta) / lambda)^2): at lambda = 5 mm anything under
+# ~40 um is a mirror (g < 0.01); only cloth pile and foam cells scatter diffusely.
+H_LACQUERED_CAN = 0.4e-6  # drawn and lacquered aluminium, Ra 0.2-0.5 um
+H_SHEET_METAL = 1.0e-6  # cold-rolled / stamped steel or aluminium sheet, Ra 0.4-1.6 um
+H_GLASS = 0.01e-6  # float / moulded glass, nm-scale
+H_MOULDED_PLASTIC = 1.0e-6  # injection-moulded parts, Ra ~0.1-1 um
+H_KRAFT_LINER = 5.0e-6  # Parker Print-Surf roughness of kraft liner board, 4-7 um
+H_SANDED_WOOD = 5.0e-6  # sanded hardwood, Rq 3-8 um
+H_MELAMINE = 1.0e-6  # melamine-faced board, Ra < 1 um
+H_TERRY_PILE = 1.0e-3  # terry / knit pile: loops 3-5 mm tall, RMS height ~1 mm
+H_FOAM_CELLS = 0.3e-3  # open-cell foam, cells ~0.5 mm
+H_TAPE = 2.0e-6  # PE film outside; the roll's sides show the wound layers' edges
+
+PEC = RadarSurface((), "pec", H_LACQUERED_CAN)
+# Corrugated board of the boxes' 5 mm walls (objects.BOX_WALL): liner / C-flute / liner.
+CORRUGATED = (Layer(PAPER, 0.3e-3), Layer(FLUTE, 4.4e-3), Layer(PAPER, 0.3e-3))
 
 MATERIALS: dict[str, Material] = {
-    # Printed aluminium can body: spec 0.85-0.94; we take 0.93 (a fully printed, lacquered body).
-    "printed_can": Material("printed_can", 0.93, 0.0, None),
-    # Bare aluminium (can lid, shovel blade): spec 0.05-0.09. A metal reflector at 60 GHz.
-    "bare_metal": Material("bare_metal", 0.07, 0.0, None),
-    # Water-filled glass bottle: glass 0.94-0.97; radar -5 dB (water behind a thin wall reflects and blocks).
-    "glass_water": Material("glass_water", 0.95, -5.0, None),
-    # Ceramic mug with a drink in it: ceramic 0.90-0.94 -> 0.93; radar behaves like water behind a wall.
-    "ceramic_water": Material("ceramic_water", 0.93, -5.0, None),
-    "cardboard": Material("cardboard", 0.92, -16.0, 1.0),
-    # Cotton towels and clothes: emissivity 0.77-0.90 -> 0.85; cloth <= -15 dB, 0.5 dB one way.
-    "cotton": Material("cotton", 0.85, -18.0, 0.5, acoustic_layers=1),
-    # Folded cloth (the thick centre of a towel): two layers for the acoustic insertion loss.
-    "cotton_folded": Material("cotton_folded", 0.85, -18.0, 1.0, acoustic_layers=2),
-    "plastic": Material("plastic", 0.94, -13.0, 0.3),
-    "wood": Material("wood", 0.90, -13.0, None),
-    "tape": Material("tape", 0.93, -12.0, None),
-    # Phone: glass front and a metal frame; a strong reflector, emissivity of its glass.
-    "phone": Material("phone", 0.92, -3.0, None),
-    # Robot hand covers (plastic shells over metal): radar -6 dB per spec ("hand").
-    "robot": Material("robot", 0.94, -6.0, None),
-    # Table top (laminated wood) and the basket (woven plastic).
-    "table": Material("table", 0.90, -13.0, None),
-    "foam": Material("foam", 0.90, -20.0, 0.2),
+    # Printed aluminium can body: spec 0.85-0.94; we take 0.93 (a fully printed, lacquered body). The print
+    # and lacquer (a few um) are electrically invisible at 60 GHz: a perfect conductor.
+    "printed_can": Material("printed_can", 0.93, PEC),
+    # Bare aluminium (can lid, shovel blade): spec 0.05-0.09. A perfect conductor.
+    "bare_metal": Material("bare_metal", 0.07, RadarSurface((), "pec", H_SHEET_METAL)),
+    # Water-filled glass bottle: glass 0.94-0.97; a 2.5 mm glass wall over water (a half-space: water
+    # absorbs ~80 dB/cm at 60 GHz).
+    "glass_water": Material("glass_water", 0.95, RadarSurface((Layer(GLASS, 2.5e-3),), WATER, H_GLASS)),
+    # Ceramic mug with a drink in it: ceramic 0.90-0.94 -> 0.93; a 4 mm glazed wall over the drink.
+    "ceramic_water": Material("ceramic_water", 0.93, RadarSurface((Layer(CERAMIC, 4e-3),), WATER, H_GLASS)),
+    "cardboard": Material("cardboard", 0.92, RadarSurface(CORRUGATED, "air", H_KRAFT_LINER)),
+    # Cotton towels and clothes: emissivity 0.77-0.90 -> 0.85; one 4 mm layer of terry.
+    "cotton": Material("cotton", 0.85, RadarSurface((Layer(COTTON, 4e-3),), "air", H_TERRY_PILE), acoustic_layers=1),
+    # Folded cloth (the thick centre of a towel): two layers for the acoustic insertion loss, 8 mm of cotton.
+    "cotton_folded": Material("cotton_folded", 0.85, RadarSurface((Layer(COTTON, 8e-3),), "air", H_TERRY_PILE),
+                              acoustic_layers=2),
+    # Moulded polypropylene (bottle caps, the woven basket): a 2 mm sheet.
+    "plastic": Material("plastic", 0.94, RadarSurface((Layer(POLYPROPYLENE, 2e-3),), "air", H_MOULDED_PLASTIC)),
+    # Solid wood (trowel handle, toy blocks): thick enough to be a half-space (~4 dB/cm of absorption).
+    "wood": Material("wood", 0.90, RadarSurface((), WOOD, H_SANDED_WOOD)),
+    "tape": Material("tape", 0.93, RadarSurface((), TAPE, H_TAPE)),
+    # Phone: a 0.7 mm cover glass over the display stack, frame and board (a conductor behind it).
+    "phone": Material("phone", 0.92, RadarSurface((Layer(GLASS, 0.7e-3),), "pec", H_GLASS)),
+    # Robot hand covers: 2 mm ABS shells over the metal links.
+    "robot": Material("robot", 0.94, RadarSurface((Layer(ABS, 2e-3),), "pec", H_MOULDED_PLASTIC)),
+    # Table top: melamine-faced chipboard (a half-space at 60 GHz: ~5 dB/cm of absorption).
+    "table": Material("table", 0.90, RadarSurface((), CHIPBOARD, H_MELAMINE)),
+    # Sponge: 3 cm of open-cell foam.
+    "foam": Material("foam", 0.90, RadarSurface((Layer(FOAM, 0.03),), "air", H_FOAM_CELLS)),
 }
 
 

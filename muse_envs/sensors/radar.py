@@ -41,14 +41,13 @@ import numpy as np
 from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers, power_to_db
 from muse_envs.sensors.geometry import segments_cross_boxes
 from muse_envs.sensors.kernels import echo_terms
+from muse_envs.sensors.scattering import REF_RCS_M2 as _REF_RCS_M2
 
 C_M_S = 299_792_458.0  # speed of light, m/s
 
-# Echo amplitude reference: a 355 ml can (radius 33 mm, height 122 mm) seen broadside has a projected area
-# of 0.066 x 0.122 m. With echo power ~ reflectivity x area x cos(incidence) (RadarConfig.obliquity_power
-# = 1) the lit half of a metal cylinder sums to exactly its projected area, so a metal surface of this
-# projected area has total echo power 1: the spec's "metal can = 0 dB" reference.
-REF_AREA_M2 = 0.066 * 0.122
+# Echo amplitude reference: a unit amplitude is the reference can's broadside RCS (scattering.REF_RCS_M2,
+# 2 pi a L^2 / lambda = 0.62 m^2 for the 355 ml can at 60 GHz), so the map reads dB re that can.
+REF_RCS_M2 = _REF_RCS_M2
 # Beat-frequency Taylor terms 0..1 (see the module docstring). Fixed: kernels.echo_terms computes exactly
 # these two orders, and the kernel tables below hold one row per order.
 TAYLOR_ORDER = 1
@@ -77,8 +76,9 @@ class RadarConfig:
     # 30 dB. After beamforming the 16-channel array gain adds 12 dB.
     snr_db: float = 30.0
     ref_range_m: float = 0.5
-    # Echo power of a lit surface patch ~ cos(incidence)^obliquity_power: 1 = the patch's projected area
-    # (the power it intercepts); it is what makes REF_AREA_M2 the can's 0 dB. 0 = isotropic points.
+    # Echo power of a point scatterer WITH a normal ~ cos(incidence)^obliquity_power (1 = its projected
+    # area; 0 = isotropic). The scene's physical-optics facets have zero normals: their amplitude already
+    # holds their pattern (sensors.scattering), so this applies only to points given with normals.
     obliquity_power: float = 1.0
     # Range bins are combined by the max over kept bins of each pixel's beam power: the box contents sit
     # in other range bins than most of the table clutter along the same look direction, so max keeps the
@@ -152,15 +152,19 @@ class Scatterers:
     """Point scatterers of a scene, in world coordinates.
 
     ``positions`` (N, 3) m; ``normals`` (N, 3) outward unit normals, or zero rows for omnidirectional
-    points (no culling, no obliquity); ``amplitude`` (N,) linear field amplitude (complex: its phase is the
-    point's fixed scattering phase, e.g. random for a diffuse surface; see ``surface_scatterers``);
-    ``two_way_loss_db`` (N,) extra round-trip loss of walls between the radar and the point.
+    points (no culling, no obliquity: what the scene's physical-optics facets are, their amplitude already
+    holding their pattern); ``amplitude`` (N,) complex field amplitude in units of sqrt(REF_RCS_M2);
+    ``two_way_loss_db`` (N,) extra round-trip loss of walls between the radar and the point;
+    ``rx_positions`` (N, 3) the point the echo returns from towards the receivers, which differs from
+    ``positions`` only for an image path (radar -> facet -> mirror face -> radar: the facet's mirror
+    image; ``sensors.scattering.image_facets``). None means the same as ``positions``.
     """
 
     positions: np.ndarray
     normals: np.ndarray
     amplitude: np.ndarray
     two_way_loss_db: np.ndarray
+    rx_positions: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
@@ -168,48 +172,28 @@ class Scatterers:
         self.normals = np.asarray(self.normals, dtype=np.float64).reshape(-1, 3)
         self.amplitude = np.asarray(self.amplitude, dtype=np.complex128).reshape(-1)
         self.two_way_loss_db = np.broadcast_to(np.asarray(self.two_way_loss_db, dtype=np.float64), (n,)).copy()
-        for name in ("normals", "amplitude"):
+        if self.rx_positions is not None:
+            self.rx_positions = np.asarray(self.rx_positions, dtype=np.float64).reshape(-1, 3)
+        for name in ("normals", "amplitude") + (("rx_positions",) if self.rx_positions is not None else ()):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"Scatterers.{name} has {len(getattr(self, name))} rows, positions has {n}")
 
     def __len__(self) -> int:
         return len(self.positions)
 
+    @property
+    def rx(self) -> np.ndarray:
+        """(N, 3) the receive-side points (``positions`` unless an image path says otherwise)."""
+        return self.positions if self.rx_positions is None else self.rx_positions
+
     @classmethod
     def concat(cls, *parts: Scatterers) -> Scatterers:
         """One scatterer set from several (e.g. table + boxes + items)."""
         if not parts:
             return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+        rx = None if all(p.rx_positions is None for p in parts) else np.concatenate([p.rx for p in parts])
         return cls(*(np.concatenate([getattr(p, f) for p in parts])
-                     for f in ("positions", "normals", "amplitude", "two_way_loss_db")))
-
-
-def surface_scatterers(points: np.ndarray, normals: np.ndarray, areas: np.ndarray, rel_db: float,
-                       phase_seed: int, two_way_loss_db: float | np.ndarray = 0.0,
-                       geom_area_m2: float | None = None) -> Scatterers:
-    """Diffuse-surface scatterers: amplitude 10^(rel_db/20) sqrt(area / A_norm) e^{j psi}.
-
-    ``rel_db`` is the material's ``radar_rel_db``: the spec's relative levels (metal can 0 dB, water -5,
-    hand -6, tape -12, wood/plastic -13, cardboard -16, cloth -15) are its air-boundary power reflectivities
-    in dB (metal 1, water 0.28, skin 0.22, wood 0.05, textile 0.03), i.e. a property per unit AREA, with
-    the can as the area reference. So by default (``geom_area_m2`` None) A_norm = REF_AREA_M2 and a
-    surface's echo power grows with its area: a can-sized surface of the material echoes at rel_db (the
-    reference can's total area / 4, its mean projected area by Cauchy's formula, is 0.0080 m^2 =
-    REF_AREA_M2), a 1 cm^2 metal neck far below it, a whole hand (15 geoms of skin) at about the spec's
-    -6 dB. Passing ``geom_area_m2`` instead normalises one geom to echo at rel_db whatever its size
-    (A_norm = geom_area_m2 / 4): what the unit tests of a single reference object use.
-
-    Each point gets a fixed random phase psi drawn from ``phase_seed`` (spec: random-phase clutter), so
-    echo POWER adds up by area; modelling the coherent specular glint would need lambda/4 = 1.25 mm
-    sampling. Use one seed per object so its scatterer set is fixed.
-    """
-    areas = np.asarray(areas, dtype=np.float64)
-    a_norm = REF_AREA_M2 if geom_area_m2 is None else geom_area_m2 / 4
-    if not a_norm > 0:
-        raise ValueError(f"surface_scatterers: geom_area_m2 must be > 0, got {geom_area_m2!r}")
-    psi = 2 * np.pi * np.random.default_rng(phase_seed).random(len(areas))
-    amp = 10 ** (rel_db / 20) * np.sqrt(areas / a_norm) * np.exp(1j * psi)
-    return Scatterers(points, normals, amp, two_way_loss_db)
+                     for f in ("positions", "normals", "amplitude", "two_way_loss_db")), rx_positions=rx)
 
 
 def two_way_wall_loss_db(origin: np.ndarray, points: np.ndarray, box_centers: np.ndarray,
@@ -289,7 +273,7 @@ class MmWaveRadar:
         time, and the first-order term -j 2 pi B D of each channel's path difference D from the mean.
         """
         c = self.config
-        return echo_terms(scatterers.positions, scatterers.normals, scatterers.amplitude, scatterers.two_way_loss_db,
+        return echo_terms(scatterers.positions, np.ascontiguousarray(scatterers.rx), scatterers.normals, scatterers.amplitude, scatterers.two_way_loss_db,
                           np.asarray(pose.origin, dtype=np.float64), np.asarray(pose.rotation, dtype=np.float64),
                           self._antennas, self._k_c, c.slope_hz_s, c.bandwidth_hz, c.ref_range_m,
                           float(c.obliquity_power), KERNEL_OVERSAMPLE, self._n_table, self._kernels,

@@ -23,10 +23,11 @@ from muse_envs.objects import BOX_OUTER
 from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
-from muse_envs.sensors.geometry import sample_geom_surface
+from muse_envs.sensors.geometry import sample_geom_facets
 from muse_envs.sensors.kernels import covering_layer_count, occluder_frames, place_samples, wall_losses
-from muse_envs.sensors.materials import material
-from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, surface_scatterers
+from muse_envs.sensors.materials import MATERIALS, material
+from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
+from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel, face_mirror
 
 G = mujoco.mjtGeom
 # Cached radar profiles are reused while every relevant geom stays within this of its cached pose
@@ -37,16 +38,15 @@ POSE_TOL = 1e-5
 SLAB_INSET_M = 1e-4
 TILE_M = 0.1  # table tiles (10 x 10 cm, 25 cells) whose shadow losses are cached separately
 
-# Surface sampling of object geoms: 2 cm. Every point is a diffuse random-phase scatterer carrying its
-# cell's area, so the echo POWER of a surface is its area whatever the spacing; 2 cm is still finer than
-# the range resolution (3.75 cm) and much finer than the azimuth cell (~14 deg, ~12 cm at 0.5 m), so each
-# resolution cell holds many points. The spec's numpy model used 1 cm; 2 cm quarters the scatterer count
-# (a three-box scene: ~8200 lit points at 1 cm, ~2300 at 2 cm), which is what the read-time budget allows.
+# Surface facets of object geoms: 2 cm on flat faces, and at most sqrt(r lambda / 2) across curved ones
+# (geometry.sample_geom_facets: 9 mm on a can, 4.5 mm on a finger) so each facet is flat to lambda / 16 of
+# two-way path. Each facet carries its exact physical-optics integral (sensors.scattering): on a flat face
+# at 0.6 m the quadratic phase over a 2 cm facet is 2 k (1 cm)^2 / (2 R) = 0.2 rad, so the facets' sum
+# follows the surface integral in the near field too (tests/sensors/test_scattering.py checks it against a
+# lambda / 8-sampled integral on a box scene).
 OBJECT_SPACING_M = 0.02
-# The table top: 2 cm. Each point carries its cell's area, and the points have independent random phases,
-# so the clutter POWER per range-azimuth cell (3.75 cm x ~14 deg) is the same as at 1 cm; 4x fewer points
-# keeps the read inside its time budget. (After the empty-table background is subtracted only the table
-# points whose path a wall or an item changed contribute at all; see RadarSceneModel.)
+# The table top: 2 cm facets of the same kind (its own facets' sum is the table's PO integral; after the
+# empty-table background is subtracted only the table cells whose path a wall or an item changed remain).
 TABLE_SPACING_M = 0.02
 # Table points farther than the range gate's far edge plus this margin are dropped: the Hann-windowed range
 # DFT's sidelobes are below -31 dB two bins (7.5 cm) away, so they cannot reach the gated bins.
@@ -151,11 +151,22 @@ def _gain(loss_db: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _GeomSamples:
-    """One geom's scatterers in its local frame, fixed for the life of the env."""
+    """One geom's surface facets in its local frame, fixed for the life of the env."""
 
-    points: np.ndarray  # (n, 3) m, geom frame
+    points: np.ndarray  # (n, 3) m, geom frame (facet centres)
     normals: np.ndarray  # (n, 3), geom frame
-    amplitude: np.ndarray  # (n,) complex, from the material's radar_rel_db and a per-geom phase seed
+    tangents: np.ndarray  # (n, 3), geom frame
+    du: np.ndarray  # (n,) m facet side along the tangent
+    dv: np.ndarray  # (n,) m facet side along normal x tangent
+    phase: np.ndarray  # (n,) rad: the fixed phase of each facet's diffuse part (one seed per geom)
+
+
+# The radar surfaces of every material (reflection and transmission tables, roughness), built once.
+SCATTERING = ScatteringModel({name: m.radar for name, m in MATERIALS.items()})
+# Wall mirrors of a box (objects._build_box): the inner face of each wall geom, (part, axis, sign); the
+# floor's top face mirrors every facet above it (its own walls too), the walls only the items in the box.
+BOX_FLOOR = ("bottom", 2, 1.0)
+BOX_WALLS = (("front", 1, 1.0), ("back", 1, -1.0), ("left", 0, 1.0), ("right", 0, -1.0))
 
 
 class RadarSceneModel:
@@ -188,11 +199,11 @@ class RadarSceneModel:
         model = env.model
         self._samples: dict[int, _GeomSamples] = {}
         self._half = np.array([_geom_half_extent(model, g) for g in range(model.ngeom)])  # (ngeom, 3)
-        loss = []
-        for g in range(model.ngeom):
-            one_way = material(env.scene.geom_material[g]).radar_one_way_loss_db
-            loss.append(np.inf if one_way is None else float(one_way))
-        self._one_way_db = np.array(loss)  # (ngeom,)
+        # Each geom's radar surface (index into SCATTERING) and, for the wall-loss test, its slab axis (the
+        # thinnest one: a wall's loss is that of its layer stack along the ray's incidence on that face).
+        self._mat = np.array([SCATTERING.index[env.scene.geom_material[g]] for g in range(model.ngeom)])
+        self._slab_axis = np.argmin(self._half, axis=1)
+        self._pol = self.pose.rotation @ POLARISATION_SENSOR  # the radar's E field direction, world
         names = [model.geom(g).name for g in range(model.ngeom)]
         self._basket = [g for g, n in enumerate(names) if n.startswith(BASKET_PREFIX)]
         self._hand = [int(g) for g in env.hand.geom_ids] if hasattr(env.hand, "geom_ids") else \
@@ -230,21 +241,22 @@ class RadarSceneModel:
         keep = r <= self.config.range_gate_m[1] + RANGE_MARGIN_M
         pts = pts[keep]
         nrm = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
-        area = np.full(len(pts), spacing * spacing)
-        # Extended surface: no geom_area_m2 (a patch of the reference can's projected area echoes at rel_db).
-        return surface_scatterers(pts, nrm, area, material("table").radar_rel_db, phase_seed=7919)
+        tan = np.tile([1.0, 0.0, 0.0], (len(pts), 1))
+        side = np.full(len(pts), spacing)
+        phase = 2 * np.pi * np.random.default_rng(7919).random(len(pts))
+        amp = SCATTERING.monostatic(pts, nrm, tan, side, side, np.full(len(pts), SCATTERING.index["table"]), phase,
+                                    self.pose.origin, self._pol)
+        # Omnidirectional points (zero normals): each facet's amplitude already holds its pattern.
+        return Scatterers(pts, np.zeros_like(pts), amp, 0.0)
 
     def _geom_samples(self, g: int) -> _GeomSamples:
         s = self._samples.get(g)
         if s is None:
             model = self.env.model
-            pts, nrm, area = sample_geom_surface(int(model.geom_type[g]), model.geom_size[g], self.object_spacing_m)
-            rel = material(self.env.scene.geom_material[g]).radar_rel_db
-            # Echo power by area x reflectivity (surface_scatterers): a geom is as loud as its surface, so an
-            # object of many geoms (the hand's 15, a box's 7) is not 10 log10(n) dB too loud, and the
-            # trowel's 1 cm^2 metal neck not as loud as a whole can.
-            sc = surface_scatterers(pts, nrm, area, rel, phase_seed=100_003 + g)
-            s = _GeomSamples(sc.positions, sc.normals, sc.amplitude)
+            pts, nrm, tan, du, dv = sample_geom_facets(int(model.geom_type[g]), model.geom_size[g],
+                                                       self.object_spacing_m, self.config.wavelength_m)
+            phase = 2 * np.pi * np.random.default_rng(100_003 + g).random(len(pts))
+            s = _GeomSamples(pts, nrm, tan, du, dv, phase)
             self._samples[g] = s
         return s
 
@@ -267,15 +279,61 @@ class RadarSceneModel:
         for g in self._geoms:
             self._geom_samples(int(g))
         self._stacks: dict[bytes, tuple] = {}
+        # Image paths: every placed instance's and the basket's facets via the table top, each box's floor
+        # and (for the other instances' facets) its inner walls; not the hand's (its images would double its
+        # cost per read, and it is no part of what a box holds).
+        self._geom_group = np.zeros(len(self._geoms), dtype=np.int64)
+        for gi, members in enumerate(self._groups):
+            self._geom_group[members] = gi
+        hand = set(self._hand)
+        self._image_ok = np.array([int(g) not in hand for g in self._geoms], dtype=bool)
+        rows = []  # (selected geom, axis, sign, is wall, group)
+        for inst in env.episode.placements:
+            for part, axis, sign in (BOX_FLOOR,) + BOX_WALLS:
+                name = f"{inst}_{part}"
+                g = next((int(x) for x in env.scene.instance_geoms[inst] if model.geom(int(x)).name == name), None)
+                if g is not None and g in pos:
+                    rows.append((pos[g], axis, sign, part != BOX_FLOOR[0], int(self._geom_group[pos[g]])))
+        self._mirror_rows = np.array(rows, dtype=float).reshape(-1, 5)
         self._table_loss, self._table_ref, self._table_ov, self._table_prof = None, None, None, None
         self._table_sum: np.ndarray | None = None
 
     # -- occlusion --------------------------------------------------------------------------------
     def _occluders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """World centres (M, 3), rotations (M, 3, 3), half sizes (M, 3), one-way loss (M,) of all geoms."""
+        """World centres (M, 3), rotations (M, 3, 3), half sizes (M, 3), one-way loss (M,) of all geoms.
+
+        The one-way loss of a slab geom (cardboard, cloth, plastic) is its material's layer-stack
+        transmission (``ScatteringModel.one_way_db``) at the incidence of the radar's ray to the geom's
+        centre on its slab face (the thinnest axis), for the radar's polarisation; opaque geoms: inf."""
         d = self.env.data
         gs = self._geoms
-        return (d.geom_xpos[gs], d.geom_xmat[gs].reshape(-1, 3, 3), self._half[gs], self._one_way_db[gs])
+        centres, rots = d.geom_xpos[gs], d.geom_xmat[gs].reshape(-1, 3, 3)
+        ray = centres - self.pose.origin
+        ray = ray / np.linalg.norm(ray, axis=1, keepdims=True)
+        slab_n = rots[np.arange(len(gs)), :, self._slab_axis[gs]]
+        one_way = SCATTERING.one_way_db(self._mat[gs], slab_n, ray, self._pol)
+        return centres, rots, self._half[gs], one_way
+
+    def _mirrors(self, centres: np.ndarray, rots: np.ndarray, halves: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Mirror faces now (``scattering.image_facets``): rows (K, 12), surface (K,), group (K,), is-wall
+        (K,), and the selected geom each belongs to (K,; -1 for the table top, first)."""
+        tg = self.env.model.geom(TABLE_GEOM)
+        hx, hy = TABLE_HALF
+        table_row = np.r_[tg.pos, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, hx, hy, 0.0]
+        mr = self._mirror_rows
+        k = len(mr)
+        geom, axis = mr[:, 0].astype(int), mr[:, 1].astype(int)
+        other = np.array([[1, 2], [0, 2], [0, 1]])[axis]  # (K, 2) the face's in-plane axes
+        rows = np.arange(k)
+        r = rots[geom]
+        n = mr[:, 2:3] * r[rows, :, axis]
+        c = centres[geom] + halves[geom, axis][:, None] * n
+        u = r[rows, :, other[:, 0]]
+        face = np.column_stack([c, n, u, halves[geom, other[:, 0]], halves[geom, other[:, 1]], np.zeros(k)])
+        mats = np.r_[SCATTERING.index["table"], self._mat[self._geoms[geom]]]
+        return (np.vstack([table_row, face]), mats, np.r_[-1, mr[:, 4]].astype(np.int64),
+                np.r_[False, mr[:, 3] > 0], np.r_[-1, geom])
 
     def _frame(self) -> tuple[np.ndarray, ...]:
         """The occluders now: :meth:`_occluders` plus their angular rectangles and depth spans (M, 6: u_min,
@@ -300,38 +358,86 @@ class RadarSceneModel:
                            np.ascontiguousarray(r), np.ascontiguousarray(table), np.ascontiguousarray(one_way))
 
     # -- scatterers -------------------------------------------------------------------------------
-    def _stacked_samples(self, members: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Geom-frame samples of the selected geoms ``members``, stacked: points (n, 3), normals (n, 3),
-        amplitude (n,) and the row of each point's geom in ``members`` (n,). Built once per member set."""
+    def _stacked_samples(self, members: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Geom-frame facets of the selected geoms ``members``, stacked: points (n, 3), normals (n, 3),
+        tangents (n, 3), du (n,), dv (n,), diffuse phases (n,), and the row of each facet's geom in
+        ``members`` (n,). Built once per member set."""
         key = np.asarray(members, dtype=np.int64).tobytes()
         hit = self._stacks.get(key)
         if hit is None:
             parts = [self._samples[int(self._geoms[k])] for k in members]
-            rows = np.concatenate([np.full(len(sm.points), i) for i, sm in enumerate(parts)]) if parts else \
-                np.zeros(0, dtype=int)
-            hit = (np.concatenate([sm.points for sm in parts]) if parts else np.zeros((0, 3)),
-                   np.concatenate([sm.normals for sm in parts]) if parts else np.zeros((0, 3)),
-                   np.concatenate([sm.amplitude for sm in parts]) if parts else np.zeros(0, dtype=complex),
-                   rows)
+            if parts:
+                rows = np.concatenate([np.full(len(sm.points), i) for i, sm in enumerate(parts)])
+                hit = tuple(np.ascontiguousarray(np.concatenate([getattr(sm, f) for sm in parts]))
+                            for f in ("points", "normals", "tangents", "du", "dv", "phase")) + (rows,)
+            else:
+                hit = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0),
+                       np.zeros(0, dtype=int))
             self._stacks[key] = hit
         return hit
 
     def _group_scatterers(self, members: np.ndarray, occluders: np.ndarray | None = None,
                           frame: tuple[np.ndarray, ...] | None = None) -> Scatterers:
-        """Lit scatterers of the selected geoms ``members`` (indices into the selected geoms), with losses."""
+        """Echoing facets of the selected geoms ``members`` (indices into the selected geoms), with losses:
+        each lit facet's monostatic PO + diffuse amplitude, and its image paths via the mirror faces of the
+        geoms in ``members`` and ``occluders`` (all geoms when None) and the table top."""
         d = self.env.data
-        local, local_n, amp, rows = self._stacked_samples(members)
+        local, local_n, local_t, du, dv, phase, rows = self._stacked_samples(members)
         if len(local) == 0:
             return Scatterers.concat()
-        g = self._geoms[np.asarray(members, dtype=int)]
-        points, normals, front = place_samples(local, local_n, rows, d.geom_xpos[g], d.geom_xmat[g], self.pose.origin)
+        if frame is None:
+            frame = self._frame()
+        members = np.asarray(members, dtype=int)
+        g = self._geoms[members]
+        xmat = d.geom_xmat[g]
+        points, normals, front = place_samples(local, local_n, rows, d.geom_xpos[g], xmat, self.pose.origin)
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
-        points, normals, amplitude = points[front], normals[front], amp[front]
-        return Scatterers(points, normals, amplitude, self._losses(points, occluders, frame))
+        points, normals = points[front], normals[front]
+        rows_f = rows[front]
+        rot = xmat.reshape(-1, 3, 3)[rows_f]
+        tangents = np.einsum("nij,nj->ni", rot, local_t[front])
+        du_f, dv_f = du[front], dv[front]
+        loss = self._losses(points, occluders, frame)
+        sel = members[rows_f]  # each facet's selected geom
+        mats = self._mat[self._geoms[sel]]
+        amp = SCATTERING.monostatic(points, normals, tangents, du_f, dv_f, mats, phase[front], self.pose.origin,
+                                    self._pol)
+        lit = np.isfinite(loss)
+        parts = [Scatterers(points[lit], np.zeros((int(lit.sum()), 3)), amp[lit], loss[lit])]
+        ok = lit & self._image_ok[sel]
+        if ok.any():
+            mir, mir_mat, mir_group, mir_wall, mir_geom = self._mirrors(frame[0], frame[1], frame[2])
+            if occluders is not None:
+                allowed = np.zeros(len(self._geoms) + 1, dtype=bool)
+                allowed[members] = True
+                allowed[np.asarray(occluders, dtype=int)] = True
+                allowed[-1] = True  # the table (mir_geom -1)
+                keep = allowed[mir_geom]
+                mir, mir_mat, mir_group, mir_wall = mir[keep], mir_mat[keep], mir_group[keep], mir_wall[keep]
+            idx = np.flatnonzero(ok)
+            src, txp, rxp, iamp = SCATTERING.images(points[idx], normals[idx], tangents[idx], du_f[idx], dv_f[idx],
+                                                     mats[idx], self._geom_group[sel[idx]], self.pose.origin,
+                                                     self._pol, mir, mir_mat, mir_group, mir_wall)
+            if len(src):
+                parts.append(Scatterers(txp, np.zeros_like(txp), iamp, loss[idx][src], rx_positions=rxp))
+        return Scatterers.concat(*parts)
 
     def object_scatterers(self) -> Scatterers:
-        """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses."""
-        return self._group_scatterers(np.arange(len(self._geoms)))
+        """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses:
+        each group with the occluders (and mirrors) :meth:`residual_profile` gives it."""
+        frame = self._frame()
+        near = self._near(frame)
+        return Scatterers.concat(*(self._group_scatterers(members, np.flatnonzero(near[gi]), frame)
+                                   for gi, members in enumerate(self._groups)))
+
+    def _near(self, frame: tuple[np.ndarray, ...]) -> np.ndarray:
+        """(G, M) bool: the selected geoms whose angular rectangle overlaps (and may occlude or mirror
+        for) each group."""
+        rects = frame[4]
+        overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
+                   & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
+                   & (rects[None, :, 4] < rects[:, None, 5]))  # (M, M): column geom may occlude row geom
+        return self._member @ overlap  # (G, M) bool (logical or of ands)
 
     def table_scatterers(self) -> Scatterers:
         """The empty table (what the background capture sees), no losses."""
@@ -373,11 +479,8 @@ class RadarSceneModel:
         if self._cache_prof is None or self._cache_prof.shape[1] != n_bins:
             self._cache_prof = np.zeros((len(self._groups), n_bins, 16), dtype=np.complex64)
             self._cache_valid[:] = False
-        overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
-                   & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
-                   & (rects[None, :, 4] < rects[:, None, 5]))  # (M, M): column geom may occlude row geom
         # All groups at once: near[g] = the geoms that may occlude group g, key[g] = those and its own.
-        near = self._member @ overlap  # (G, M) bool (logical or of ands)
+        near = self._near(frame)
         key = near | self._member
         moved = np.abs(poses[None, :, :] - self._cache_pose).max(axis=2) > POSE_TOL  # (G, M)
         hit = self._cache_valid & (key == self._cache_key).all(axis=1) & ~(key & moved).any(axis=1)

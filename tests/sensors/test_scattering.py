@@ -1,0 +1,221 @@
+"""60 GHz scattering physics (sensors.scattering): closed-form radar cross sections in the far field, the
+material stacks against the spec's reflectivities, and the fast facet model against a brute-force
+lambda/8-sampled physical-optics integral in the near field."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from muse_envs.sensors.geometry import sample_geom_facets
+from muse_envs.sensors.materials import MATERIALS
+from muse_envs.sensors.scattering import (REF_RCS_M2, Layer, RadarSurface, ScatteringModel, face_mirror,
+                                          layered_response, normal_reflectivity_db, one_way_loss_db)
+
+G = mujoco.mjtGeom
+MODEL = ScatteringModel({"pec": RadarSurface((), "pec", 0.0), **{n: m.radar for n, m in MATERIALS.items()}})
+LAM = 2 * np.pi / MODEL.k
+POL = np.array([0.0, 0.0, 1.0])
+
+
+def _facets(geom_type, size, rot=np.eye(3), centre=np.zeros(3), spacing=None):
+    p, n, t, du, dv = sample_geom_facets(geom_type, np.array(size, dtype=float), spacing or LAM / 2, LAM)
+    return p @ rot.T + centre, n @ rot.T, t @ rot.T, du, dv
+
+
+def _rcs(facets, direction, mat="pec", mirrors=None, distance=2000.0):
+    """Monostatic RCS (m^2) of facets seen from far along the unit ``direction`` (target -> radar), with
+    image paths via ``mirrors`` (rows of face_mirror, surface ``mat``)."""
+    p, n, t, du, dv = facets
+    radar = distance * np.asarray(direction, dtype=float)
+    mats = np.full(len(p), MODEL.index[mat])
+    amp = MODEL.monostatic(p, n, t, du, dv, mats, np.zeros(len(p)), radar, POL)
+    tx, rx = p, p
+    if mirrors is not None:
+        m = np.atleast_2d(mirrors)
+        src, itx, irx, iamp = MODEL.images(p, n, t, du, dv, mats, np.zeros(len(p), dtype=np.int64), radar, POL, m,
+                                           np.full(len(m), MODEL.index[mat]), np.full(len(m), -1),
+                                           np.zeros(len(m), dtype=bool))
+        tx, rx, amp = np.vstack([p, itx]), np.vstack([p, irx]), np.r_[amp, iamp]
+    d1, d2 = np.linalg.norm(tx - radar, axis=1), np.linalg.norm(rx - radar, axis=1)
+    field = np.sum(amp * np.exp(-1j * MODEL.k * (d1 + d2)) * distance ** 2 / (d1 * d2))
+    return float(np.abs(field) ** 2 * REF_RCS_M2)
+
+
+def _db(x):
+    return 10 * np.log10(x)
+
+
+# ------------------------------------------------------------------------------------------ closed forms
+def test_flat_plate_normal_incidence_and_sinc_pattern():
+    a, b = 0.10, 0.06
+    plate = _facets(G.mjGEOM_BOX, (a / 2, b / 2, 1e-4), spacing=0.02)
+    want = 4 * np.pi * (a * b) ** 2 / LAM ** 2
+    assert _db(_rcs(plate, [0, 0, 1])) == pytest.approx(_db(want), abs=1.5)
+    # Off normal in the x-z plane: sigma = sigma0 cos^2(theta) sinc^2(k a sin(theta)) (PO); test the main
+    # lobe and the first sidelobe's peak, where sinc^2 is -13.3 dB.
+    for th in np.radians([0.5, 1.0, 1.5, 3.5]):
+        x = MODEL.k * a * np.sin(th)
+        pattern = (np.sin(x) / x) ** 2 * np.cos(th) ** 2
+        got = _rcs(plate, [np.sin(th), 0, np.cos(th)])
+        assert _db(got) == pytest.approx(_db(want * pattern), abs=1.5), np.degrees(th)
+
+
+def test_cylinder_broadside():
+    a, half = 0.033, 0.061
+    cyl = _facets(G.mjGEOM_CYLINDER, (a, half), spacing=0.02)
+    want = 2 * np.pi * a * (2 * half) ** 2 / LAM
+    assert _db(_rcs(cyl, [1, 0, 0])) == pytest.approx(_db(want), abs=1.5)
+    assert want == pytest.approx(REF_RCS_M2, rel=1e-3)  # the reference can is this cylinder
+
+
+def test_sphere():
+    """pi a^2 from every direction. Flat facets on a doubly curved surface leave spurious facet-edge terms:
+    over 13 directions 0-90 deg the sum ripples around pi a^2 (measured -1.3 to +4.5 dB at the scene's
+    sqrt(r lambda / 2) facets), so the median is held to 1.5 dB and each direction to 5 dB."""
+    a = 0.03
+    sph = _facets(G.mjGEOM_SPHERE, (a,), spacing=0.02)
+    err = np.array([_db(_rcs(sph, [np.sin(t), 0.0, np.cos(t)])) - _db(np.pi * a ** 2)
+                    for t in np.radians(np.arange(0, 91, 7.5))])
+    assert abs(np.median(err)) <= 1.5 and np.abs(err).max() <= 5.0, err
+
+
+def test_dihedral_double_bounce():
+    """Two metal plates a (along the fold) x b at 90 deg, seen perpendicular to the fold at 45 deg from
+    each: sigma = 8 pi a^2 b^2 / lambda^2 (the double bounce, through the image of the radar)."""
+    a, b = 0.08, 0.06
+    # Face A: the floor (normal +z) is the mirror; the wall (normal +x) carries the PO facets.
+    wall = _facets(G.mjGEOM_BOX, (1e-4, a / 2, b / 2), centre=np.array([0.0, 0.0, b / 2]), spacing=0.01)
+    keep = wall[1][:, 0] > 0.5  # the wall's front face only
+    wall = tuple(x[keep] for x in wall)
+    floor = face_mirror(np.array([b / 2, 0.0, 0.0]), np.eye(3), np.array([b / 2, a / 2, 0.0]), 2, 1.0)
+    d = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
+    want = 8 * np.pi * a ** 2 * b ** 2 / LAM ** 2
+    assert _db(_rcs(wall, d, mirrors=floor)) == pytest.approx(_db(want), abs=1.5)
+    # Without the image path the wall alone, 45 deg off its normal, is far weaker.
+    assert _rcs(wall, d) < want / 1000
+
+
+# ------------------------------------------------------------------------------------------ near field
+def _box_scene(spacing):
+    """An open cardboard box (16 x 22 x 14 cm, 5 mm walls, objects.BOX_*) with a metal can standing inside
+    off centre: facets at ``spacing`` on flat faces (curved ones at most sqrt(r lambda / 2)), their
+    surfaces, groups (box 0, can 1) and the floor / inner-wall mirrors."""
+    hx, hy, hz, w = 0.08, 0.11, 0.07, 0.0025
+    walls = [((hx, hy, w), (0, 0, w), ("bottom", 2, 1.0)), ((hx, w, hz), (0, -hy + w, hz), ("front", 1, 1.0)),
+             ((hx, w, hz), (0, hy - w, hz), ("back", 1, -1.0)), ((w, hy - 2 * w, hz), (-hx + w, 0, hz), ("left", 0, 1.0)),
+             ((w, hy - 2 * w, hz), (hx - w, 0, hz), ("right", 0, -1.0))]
+    parts, mirrors, wall_flags = [], [], []
+    for half, pos, (_, axis, sign) in walls:
+        f = _facets(G.mjGEOM_BOX, half, centre=np.array(pos, dtype=float), spacing=spacing)
+        parts.append(f + ("cardboard", 0))
+        mirrors.append(face_mirror(np.array(pos, dtype=float), np.eye(3), np.array(half), axis, sign))
+        wall_flags.append(axis != 2)
+    can = _facets(G.mjGEOM_CYLINDER, (0.033, 0.061), centre=np.array([0.02, 0.03, 0.005 + 0.061]),
+                  spacing=spacing)
+    parts.append(can + ("printed_can", 1))
+    cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
+    mats = np.concatenate([np.full(len(p[0]), MODEL.index[p[5]]) for p in parts])
+    groups = np.concatenate([np.full(len(p[0]), p[6]) for p in parts])
+    return cat, mats, groups, np.array(mirrors), np.array(wall_flags)
+
+
+def _near_field(spacing, radar):
+    """Complex two-way field at a co-located radar point: monostatic facets plus image paths, exact
+    spherical paths, 1 / (d_tx d_rx) spreading."""
+    (p, n, t, du, dv), mats, groups, mirrors, walls = _box_scene(spacing)
+    amp = MODEL.monostatic(p, n, t, du, dv, mats, np.zeros(len(p)), radar, POL)
+    # Only the coherent part: the diffuse part's random phases differ between samplings by construction.
+    src, tx, rx, iamp = MODEL.images(p, n, t, du, dv, mats, groups, radar, POL, mirrors,
+                                     np.full(len(mirrors), MODEL.index["cardboard"]), np.zeros(len(mirrors)),
+                                     walls)
+    tx, rx, amp = np.vstack([p, tx]), np.vstack([p, rx]), np.r_[amp, iamp]
+    d1, d2 = np.linalg.norm(tx - radar, axis=1), np.linalg.norm(rx - radar, axis=1)
+    return np.sum(amp * np.exp(-1j * MODEL.k * (d1 + d2)) / (d1 * d2))
+
+
+def test_facets_match_a_lambda_over_8_po_integral_in_the_near_field():
+    """The scene's 2 cm facets (each its closed-form flat-facet PO integral) against the same surfaces
+    sampled at lambda / 8 = 0.62 mm (each sample a point of the PO integrand), radar 0.6 m away looking
+    down at 45 deg, at 9 positions across the box, one frequency (60 GHz).
+
+    The box's mean echo power over the positions agrees within 1.5 dB (measured +0.8 dB). A single
+    position's total is one coherent sum of many terms and moves more (measured per-position errors
+    -2.5 ... +4.5 dB, r.m.s. 2.2 dB at 2 cm facets; 1.5 cm: r.m.s. 2.6, 1 cm: 1.9, 5 mm: 1.1): the r.m.s.
+    is held to 3 dB.
+    """
+    errs, fast_p, slow_p = [], [], []
+    for x in np.linspace(-0.12, 0.12, 9):
+        radar = np.array([x, -0.42, 0.07 + 0.42])
+        fast, slow = abs(_near_field(0.02, radar)) ** 2, abs(_near_field(LAM / 8, radar)) ** 2
+        errs.append(_db(fast) - _db(slow))
+        fast_p.append(fast), slow_p.append(slow)
+    assert abs(_db(np.mean(fast_p)) - _db(np.mean(slow_p))) <= 1.5
+    assert np.sqrt(np.mean(np.square(errs))) <= 3.0, np.round(errs, 2)
+
+
+# ------------------------------------------------------------------------------------------ materials
+# The spec's air-boundary power reflectivities (shared/specs/sensors.md, "Reflectivity at an air
+# boundary"): metal 1, water 0.28, skin 0.22, glass ~0.2, ABS 0.05, wood 0.05, textile 0.03. The model's
+# permittivities are not chosen from these; they are checked against them as half-spaces at normal
+# incidence, within 3 dB (measured: water -3.2 vs -5.5, skin -4.2 vs -6.6, glass -7.3 vs -7.0, ABS -12.8
+# vs -13.0, wood -15.3 vs -13.0, cotton -17.6 vs -15.2 dB).
+SKIN = complex(7.98, -10.9)  # Gabriel, Lau & Gabriel 1996 parametric model, dry skin, 60 GHz (test data only)
+
+
+@pytest.mark.parametrize("name, eps, spec", [
+    ("metal", None, 1.0), ("water", "WATER", 0.28), ("skin", SKIN, 0.22), ("glass", "GLASS", 0.2),
+    ("abs", "ABS", 0.05), ("wood", "WOOD", 0.05), ("textile", "COTTON", 0.03)])
+def test_half_space_reflectivity_matches_the_spec(name, eps, spec):
+    import muse_envs.sensors.materials as mats
+    if eps is None:
+        surface = RadarSurface((), "pec", 0.0)
+    else:
+        surface = RadarSurface((), getattr(mats, eps) if isinstance(eps, str) else eps, 0.0)
+    assert normal_reflectivity_db(surface) == pytest.approx(10 * np.log10(spec), abs=3.0)
+
+
+def test_wall_losses_follow_from_the_stack():
+    """Spec: a corrugated box wall ~1 dB one way, cloth ~0.5 dB, thin plastic < 0.3 dB (normal incidence).
+    Measured: cardboard 1.6 dB (0.9 dB at 45 deg), a 4 mm cotton layer 0.9 dB, 2 mm polypropylene 0.26 dB."""
+    card = one_way_loss_db(MATERIALS["cardboard"].radar, np.array([1.0]))[0]
+    cloth = one_way_loss_db(MATERIALS["cotton"].radar, np.array([1.0]))[0]
+    plastic = one_way_loss_db(MATERIALS["plastic"].radar, np.array([1.0]))[0]
+    assert 0.5 <= card <= 2.0 and 0.25 <= cloth <= 1.5 and plastic < 0.3, (card, cloth, plastic)
+    assert np.isinf(one_way_loss_db(MATERIALS["wood"].radar, np.array([1.0]))[0])  # opaque half-space
+
+
+def test_fresnel_limits():
+    """Metal reflects -1 at every angle; TE and TM agree at normal incidence; a lossless slab conserves
+    power (|Gamma|^2 + |T|^2 = 1); TM has its Brewster minimum near atan(sqrt(eps))."""
+    ct = np.linspace(0.05, 1.0, 40)
+    te, tm, _, _ = layered_response(RadarSurface((), "pec", 0.0), ct)
+    np.testing.assert_allclose(te, -1.0, atol=1e-9)
+    np.testing.assert_allclose(tm, -1.0, atol=1e-9)
+    slab = RadarSurface((Layer(complex(2.25, 0.0), 2e-3),), "air", 0.0)
+    te, tm, t_te, t_tm = layered_response(slab, ct)
+    np.testing.assert_allclose(np.abs(te) ** 2 + np.abs(t_te) ** 2, 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.abs(tm) ** 2 + np.abs(t_tm) ** 2, 1.0, atol=1e-9)
+    assert te[-1] == pytest.approx(tm[-1])
+    half = RadarSurface((), complex(4.0, 0.0), 0.0)
+    th = np.radians(np.linspace(1, 89, 881))
+    _, tm, _, _ = layered_response(half, np.cos(th))
+    assert np.degrees(th[np.argmin(np.abs(tm))]) == pytest.approx(np.degrees(np.arctan(2.0)), abs=0.2)
+
+
+def test_roughness_splits_coherent_and_diffuse():
+    """Beckmann: a rough plate's coherent echo drops by exp(-(4 pi h cos(theta) / lambda)^2) in power, and
+    the diffuse part carries the rest with the Lambertian 4 |Gamma|^2 cos^2(theta) dA per facet."""
+    h = 0.3e-3
+    model = ScatteringModel({"smooth": RadarSurface((), "pec", 0.0), "rough": RadarSurface((), "pec", h)})
+    p, n, t, du, dv = _facets(G.mjGEOM_BOX, (0.05, 0.05, 1e-4), spacing=0.01)
+    front = n[:, 2] > 0
+    p, n, t, du, dv = p[front], n[front], t[front], du[front], dv[front]
+    radar = np.array([0.0, 0.0, 1000.0])
+    zero = np.zeros(len(p))
+    smooth = model.monostatic(p, n, t, du, dv, np.zeros(len(p), dtype=int), zero, radar, POL)
+    rough_coh = model.monostatic(p, n, t, du, dv, np.ones(len(p), dtype=int), zero, radar, POL)
+    g = (4 * np.pi * h / LAM) ** 2
+    diffuse = np.sqrt(4 * (1 - np.exp(-g)) * du * dv / REF_RCS_M2)
+    np.testing.assert_allclose(rough_coh, smooth * np.exp(-g / 2) + diffuse, rtol=1e-6)
