@@ -16,11 +16,13 @@ MODALITY = {"MuseEnvs/ThermalPickPlace-v0": "thermal", "MuseEnvs/AcousticSearch-
 MIN_MASK_PX = 10
 
 
-def candidate_means(env, sensor: str) -> tuple[dict[str, float], str]:
-    """({candidate: mean heatmap inside its own mask}, target) for the first stage of the episode."""
+def candidate_means(env, sensor: str, heat: np.ndarray | None = None) -> tuple[dict[str, float], str]:
+    """({candidate: mean heatmap inside its own mask}, target) for the first stage of the episode;
+    ``heat`` an RGB-grid map to measure instead of ``env.tools.read(sensor)``."""
     seg = SimSegmenter(env)
     stage = env.episode.stages[0]
-    heat = env.tools.read(sensor)
+    if heat is None:
+        heat = env.tools.read(sensor)
     means = {}
     for c in stage.candidates:
         m = seg.mask_of([c])

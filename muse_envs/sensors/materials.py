@@ -87,6 +87,10 @@ PEC = RadarSurface((), "pec", H_LACQUERED_CAN)
 # Corrugated board of the boxes' 5 mm walls (objects.BOX_WALL): liner / C-flute / liner.
 CORRUGATED = (Layer(PAPER, 0.3e-3), Layer(FLUTE, 4.4e-3), Layer(PAPER, 0.3e-3))
 
+# A box's floor lying on the table: the corrugated board over the table's chipboard (a half-space): what a
+# ray reflects from when it reaches the table through the floor (the image paths of the items in a box).
+BOX_FLOOR_ON_TABLE = RadarSurface(CORRUGATED, CHIPBOARD, H_KRAFT_LINER)
+
 MATERIALS: dict[str, Material] = {
     # Printed aluminium can body: spec 0.85-0.94; we take 0.93 (a fully printed, lacquered body). The print
     # and lacquer (a few um) are electrically invisible at 60 GHz: a perfect conductor.

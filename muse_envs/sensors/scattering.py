@@ -282,6 +282,23 @@ def facet_amplitudes(points: np.ndarray, normals: np.ndarray, tangents: np.ndarr
 
 
 @numba.njit(cache=True)
+def _under_a_floor(x: float, y: float, z: float, mirrors: np.ndarray, mirror_group: np.ndarray,
+                   mirror_walls: np.ndarray) -> bool:
+    """Whether a point on the table plane lies under one of the box floors (mirrors of a group, not walls)."""
+    for j in range(mirrors.shape[0]):
+        if mirror_group[j] < 0 or mirror_walls[j]:
+            continue
+        mx, my, mz = mirrors[j, 3], mirrors[j, 4], mirrors[j, 5]
+        ux, uy, uz = mirrors[j, 6], mirrors[j, 7], mirrors[j, 8]
+        vx, vy, vz = my * uz - mz * uy, mz * ux - mx * uz, mx * uy - my * ux
+        dx, dy, dz = x - mirrors[j, 0], y - mirrors[j, 1], z - mirrors[j, 2]
+        if (abs(dx * ux + dy * uy + dz * uz) <= mirrors[j, 9] and abs(dx * vx + dy * vy + dz * vz) <= mirrors[j, 10]
+                and abs(dx * mx + dy * my + dz * mz) < 0.02):
+            return True
+    return False
+
+
+@numba.njit(cache=True)
 def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
                  dv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray, pol: np.ndarray,
                  k: float, tables: np.ndarray, k2h2: np.ndarray, ref_rcs_m2: float, mirrors: np.ndarray,
@@ -291,9 +308,11 @@ def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, 
 
     ``mirrors`` (M, 12): centre (3), unit normal (3, the reflecting side), unit u axis (3), half sizes
     along u and along n x u, and a spare column; ``mirror_mat`` (M,) surface index; ``mirror_group`` (M,)
-    the group (object) the face belongs to; ``mirror_walls`` (M,) True for a box's inner wall, which
-    mirrors only the facets of other groups (an item in the box), while floors and the table mirror every
-    facet off their own plane. Returns (source facet index (P,), TX-side point (P, 3), RX-side point
+    the group (object) the face belongs to (-1: the table top); ``mirror_walls`` (M,) True for a box's
+    inner wall, which mirrors only the facets of other groups (an item in the box), while floors and the
+    table mirror every facet off their own plane. The table does not mirror where a box floor (a group's
+    non-wall mirror within 2 cm of its plane) lies on it: there the floor's own stack (board on the table)
+    is the reflector. Returns (source facet index (P,), TX-side point (P, 3), RX-side point
     (P, 3), amplitude (P,)) for the two orderings of every valid pair: radar -> facet -> face -> radar
     (TX side the facet, RX side its mirror image) and the reverse.
     """
@@ -329,6 +348,8 @@ def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, 
             dv_ = (xx - cx) * vx + (xy - cy) * vy + (xz - cz) * vz
             if abs(du_) > hu or abs(dv_) > hv:
                 continue
+            if mirror_group[j] < 0 and _under_a_floor(xx, xy, xz, mirrors, mirror_group, mirror_walls):
+                continue  # a box floor lies on the table there: that floor's stack mirrors instead
             # a: facet -> radar; b: facet -> the radar's mirror image (= the facet's image -> radar, mirrored).
             ax, ay, az = origin[0] - points[i, 0], origin[1] - points[i, 1], origin[2] - points[i, 2]
             ra = np.sqrt(ax * ax + ay * ay + az * az)

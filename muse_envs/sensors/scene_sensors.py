@@ -25,7 +25,7 @@ from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
 from muse_envs.sensors.geometry import sample_geom_facets
 from muse_envs.sensors.kernels import covering_layer_count, occluder_frames, place_samples, wall_losses
-from muse_envs.sensors.materials import MATERIALS, material
+from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
 from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel, face_mirror
 
@@ -162,7 +162,7 @@ class _GeomSamples:
 
 
 # The radar surfaces of every material (reflection and transmission tables, roughness), built once.
-SCATTERING = ScatteringModel({name: m.radar for name, m in MATERIALS.items()})
+SCATTERING = ScatteringModel({**{name: m.radar for name, m in MATERIALS.items()}, "box_floor": BOX_FLOOR_ON_TABLE})
 # Wall mirrors of a box (objects._build_box): the inner face of each wall geom, (part, axis, sign); the
 # floor's top face mirrors every facet above it (its own walls too), the walls only the items in the box.
 BOX_FLOOR = ("bottom", 2, 1.0)
@@ -331,7 +331,9 @@ class RadarSceneModel:
         c = centres[geom] + halves[geom, axis][:, None] * n
         u = r[rows, :, other[:, 0]]
         face = np.column_stack([c, n, u, halves[geom, other[:, 0]], halves[geom, other[:, 1]], np.zeros(k)])
-        mats = np.r_[SCATTERING.index["table"], self._mat[self._geoms[geom]]]
+        # A box's floor mirrors as board lying on the table; its walls as board in air.
+        mats = np.r_[SCATTERING.index["table"],
+                     np.where(mr[:, 3] > 0, self._mat[self._geoms[geom]], SCATTERING.index["box_floor"])]
         return (np.vstack([table_row, face]), mats, np.r_[-1, mr[:, 4]].astype(np.int64),
                 np.r_[False, mr[:, 3] > 0], np.r_[-1, geom])
 

@@ -21,12 +21,12 @@ from muse_envs.sensors.radar import MmWaveRadar
 from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, covering_layers, mic_pose,
                                              scene_radar_config)
 
-# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 23/50
-# (seeds 0-9: radar 4/10), i.e. the radar is at chance (1/2 to 1/3 per scene): with the physical-optics
+# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 25/50
+# (seeds 0-9: radar 5/10), i.e. the radar is at chance (1/2 to 1/3 per scene): with the physical-optics
 # model a closed cardboard box's own edges, corners and box-table dihedral echo at levels that vary by
 # tens of dB with its pose, and an item behind the lid does not stand above that spread (see the contrast
 # figures below). The radar floors sit a margin under what it reaches.
-REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 17}
+REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 19}
 REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 2}
 
 
@@ -146,8 +146,9 @@ def test_opaque_items_hide_and_walls_attenuate():
     item = u.episode.hidden.box_contents[box][0]
     centres = np.array([u.data.geom_xpos[g] for g in u.scene.instance_geoms[item]])
     losses = rm._losses(centres)
-    # Behind the closed lid or front wall: cardboard, 1 dB one way, so at least 2 dB round trip.
-    assert np.all(losses >= 2.0) and np.isfinite(losses).all(), losses
+    # Behind the closed lid or front wall: the corrugated board's transmission at the ray's incidence
+    # (1.6 dB one way at normal incidence, 0.7 dB at the lid's ~46 deg), so at least 1 dB round trip.
+    assert np.all(losses >= 1.0) and np.isfinite(losses).all(), losses
     # A point just behind the item along the radar's ray is hidden by it (metal / water / wood: opaque).
     c = u.data.xpos[u.scene.instance_body[item]] + np.array([0.0, 0.0, 0.02])
     ray = (c - rm.pose.origin) / np.linalg.norm(c - rm.pose.origin)
@@ -158,18 +159,19 @@ def test_opaque_items_hide_and_walls_attenuate():
 # Occupied box minus the best empty one (dB) in RadarThenPick scenes (one occupied box of 2-3), as median /
 # 10th percentile / right box (python -m benchmarks.scene_sensors), range-compensated map gated to the box
 # volume (scene_sensors.WORKSPACE_Z_M), physical-optics + Beckmann facets with item-floor / item-wall /
-# box-table image paths (sensors.scattering):
-#   seeds 0-49: can -1.6 / -7.0 / 19 of 50, shovel -1.8 / -7.7 / 20, tape roll -1.5 / -7.4 / 16
-#   seeds 0-9:  can -4.8 / 1 of 10, shovel -3.1 / 2, tape roll -4.2 / 1
+# box-table image paths (sensors.scattering). The ray tracer beside it (python -m benchmarks.radar_reference,
+# 20 scenes per item, clean maps) agrees: the occupied box is the loudest on 4-5 of 20 there too.
+#   seeds 0-49: can -0.3 / -6.1 / 24 of 50, shovel -1.5 / -7.3 / 20, tape roll -1.0 / -6.7 / 19
+#   seeds 0-9:  can -4.0 / 2 of 10, shovel -3.1 / 3, tape roll -4.3 / 1
 # (the diffuse area x reflectivity rule this replaced gave can 4.8 / 1.2 / 47, shovel 1.4 / -2.0 / 35,
 # tape 0.4 / -1.7 / 26 over 50 seeds). At 5 mm wavelength cardboard, the can and the table are mirrors; what
 # a closed box returns is its edges, corners and its front wall's dihedral with the table, which depend on
-# its yaw and place by tens of dB (seed 0: -13 to -44 dB re the can for three empty-looking boxes), and an
+# its yaw and place by tens of dB (seed 0: -13 to -43 dB re the can for three boxes), and an
 # item seen through the lid at 46 deg, mostly off its specular directions, is weaker than that spread; it
 # also hides the box's inner back-wall / floor corner behind it. The occupied box is at chance. Floors: a
 # margin under the measured medians (the right-box counts are at chance and get no floor of their own).
-CONTRAST_10 = {"can": -7.0, "shovel": -5.5}  # median floor dB
-CONTRAST_50 = {"can": -3.0, "shovel": -3.0, "tape": -3.0}
+CONTRAST_10 = {"can": -6.5, "shovel": -5.5}  # median floor dB
+CONTRAST_50 = {"can": -2.0, "shovel": -3.0, "tape": -2.5}
 
 
 @pytest.mark.parametrize("item", list(CONTRAST_10))
