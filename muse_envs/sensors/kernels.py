@@ -67,9 +67,10 @@ def wall_losses(points: np.ndarray, origin: np.ndarray, rotation: np.ndarray, re
 
 
 @numba.njit(cache=True)
-def place_samples(local: np.ndarray, local_n: np.ndarray, rows: np.ndarray, xpos: np.ndarray,
-                  xmat: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World points (N, 3), normals (N, 3) and the front-facing mask (N,) of geom-frame samples.
+def place_samples(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, rows: np.ndarray, xpos: np.ndarray,
+                  xmat: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """World points (N, 3), normals (N, 3), tangents (N, 3) and the front-facing mask (N,) of geom-frame
+    facets (points ``local``, normals ``local_n``, tangents ``local_t``).
 
     ``rows`` (N,) each sample's geom in ``xpos`` (G, 3) / ``xmat`` (G, 9, row-major rotation); a sample
     faces the radar at ``origin`` when its normal points back towards it (back faces cannot echo).
@@ -77,21 +78,24 @@ def place_samples(local: np.ndarray, local_n: np.ndarray, rows: np.ndarray, xpos
     n = local.shape[0]
     pts = np.empty((n, 3))
     nrm = np.empty((n, 3))
+    tan = np.empty((n, 3))
     front = np.empty(n, dtype=np.bool_)
     for i in range(n):
         g = rows[i]
         R = xmat[g]
         lx, ly, lz = local[i, 0], local[i, 1], local[i, 2]
         nx, ny, nz = local_n[i, 0], local_n[i, 1], local_n[i, 2]
+        tx, ty, tz = local_t[i, 0], local_t[i, 1], local_t[i, 2]
         dot = 0.0
         for a in range(3):
             p = xpos[g, a] + R[3 * a] * lx + R[3 * a + 1] * ly + R[3 * a + 2] * lz
             q = R[3 * a] * nx + R[3 * a + 1] * ny + R[3 * a + 2] * nz
             pts[i, a] = p
             nrm[i, a] = q
+            tan[i, a] = R[3 * a] * tx + R[3 * a + 1] * ty + R[3 * a + 2] * tz
             dot += q * (p - origin[a])
         front[i] = dot < 0.0
-    return pts, nrm, front
+    return pts, nrm, tan, front
 
 
 @numba.njit(cache=True)

@@ -441,27 +441,35 @@ class ScatteringModel:
                    pol: np.ndarray) -> np.ndarray:
         """(M,) one-way loss (dB) through slabs of surfaces ``mats`` with unit normals ``slab_normals``
         (M, 3) along unit ray directions ``directions`` (M, 3); inf for opaque surfaces."""
-        mats = np.asarray(mats, dtype=int)
-        out = np.full(len(mats), np.inf)
-        slab = ~self.opaque[mats]
-        if not slab.any():
-            return out
-        n, d = slab_normals[slab], directions[slab]
-        ct = np.abs(np.einsum("ij,ij->i", n, d))
-        te_dir = np.cross(n, d)
-        tn = np.linalg.norm(te_dir, axis=1)
-        e = pol[None, :] - (d @ pol)[:, None] * d
-        e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)
-        te = np.where(tn > 1e-9, (np.einsum("ij,ij->i", e, te_dir) / np.maximum(tn, 1e-12)) ** 2, 0.5)
-        x = ct * (N_COS - 1)
-        i = np.minimum(x.astype(int), N_COS - 2)
-        f = x - i
-        t2 = self._t2[mats[slab]]  # (m, 2, N_COS)
-        rows = np.arange(len(i))
-        te_p = t2[rows, 0, i] * (1 - f) + t2[rows, 0, i + 1] * f
-        tm_p = t2[rows, 1, i] * (1 - f) + t2[rows, 1, i + 1] * f
-        out[slab] = -10 * np.log10(np.maximum(te * te_p + (1 - te) * tm_p, 1e-30))
-        return out
+        return slab_losses(np.ascontiguousarray(mats, dtype=np.int64), np.ascontiguousarray(slab_normals, dtype=np.float64),
+                           np.ascontiguousarray(directions, dtype=np.float64), np.asarray(pol, dtype=np.float64),
+                           self._t2, self.opaque)
+
+
+@numba.njit(cache=True)
+def slab_losses(mats: np.ndarray, normals: np.ndarray, dirs: np.ndarray, pol: np.ndarray, t2: np.ndarray,
+                opaque: np.ndarray) -> np.ndarray:
+    """(M,) one-way loss (dB) of each slab at its ray's incidence from the |T|^2 tables t2 (S, 2, N_COS)
+    (TE, TM), the radar's field split into TE / TM on each plane of incidence; inf for opaque surfaces."""
+    m = mats.shape[0]
+    out = np.empty(m)
+    n_cos = t2.shape[2]
+    for i in range(m):
+        s = mats[i]
+        if opaque[s]:
+            out[i] = np.inf
+            continue
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        dx, dy, dz = dirs[i, 0], dirs[i, 1], dirs[i, 2]
+        ct = abs(nx * dx + ny * dy + nz * dz)
+        te = _te_fraction(nx, ny, nz, dx, dy, dz, pol)
+        x = ct * (n_cos - 1)
+        j = min(int(x), n_cos - 2)
+        f = x - j
+        p_te = t2[s, 0, j] * (1 - f) + t2[s, 0, j + 1] * f
+        p_tm = t2[s, 1, j] * (1 - f) + t2[s, 1, j + 1] * f
+        out[i] = -10.0 * np.log10(max(te * p_te + (1 - te) * p_tm, 1e-30))
+    return out
 
 
 def face_mirror(centre: np.ndarray, rotation: np.ndarray, half: np.ndarray, axis: int, sign: float) -> np.ndarray:

@@ -392,12 +392,11 @@ class RadarSceneModel:
         members = np.asarray(members, dtype=int)
         g = self._geoms[members]
         xmat = d.geom_xmat[g]
-        points, normals, front = place_samples(local, local_n, rows, d.geom_xpos[g], xmat, self.pose.origin)
+        points, normals, tangents, front = place_samples(local, local_n, local_t, rows, d.geom_xpos[g], xmat,
+                                                         self.pose.origin)
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
-        points, normals = points[front], normals[front]
+        points, normals, tangents = points[front], normals[front], tangents[front]
         rows_f = rows[front]
-        rot = xmat.reshape(-1, 3, 3)[rows_f]
-        tangents = np.einsum("nij,nj->ni", rot, local_t[front])
         du_f, dv_f = du[front], dv[front]
         loss = self._losses(points, occluders, frame)
         sel = members[rows_f]  # each facet's selected geom
