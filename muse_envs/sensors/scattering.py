@@ -232,13 +232,14 @@ def _sinc(x: float) -> float:
 @numba.njit(cache=True)
 def _po_facet(px: float, py: float, pz: float, n: np.ndarray, t: np.ndarray, du: float, dv: float,
               ax: float, ay: float, az: float, bx: float, by: float, bz: float, k: float, lam: float,
-              tables: np.ndarray, mat: int, k2h2: float, pol: np.ndarray) -> tuple[complex, float]:
-    """(coherent PO amplitude sqrt(sigma) in m, Beckmann g) of one flat facet for unit directions a
-    (towards the transmitter) and b (towards the receiver); 0 unless the facet faces both."""
+              tables: np.ndarray, mat: int, k2h2: float, pol: np.ndarray) -> tuple[complex, float, complex]:
+    """(coherent PO amplitude sqrt(sigma) in m, Beckmann g, the co-polarised Gamma at the bisector's
+    incidence) of one flat facet for unit directions a (towards the transmitter) and b (towards the
+    receiver); zeros unless the facet faces both."""
     ca = n[0] * ax + n[1] * ay + n[2] * az
     cb = n[0] * bx + n[1] * by + n[2] * bz
     if ca <= 0.0 or cb <= 0.0:
-        return 0j, 0.0
+        return 0j, 0.0, 0j
     hx, hy, hz = ax + bx, ay + by, az + bz
     hn = np.sqrt(hx * hx + hy * hy + hz * hz)
     cos_loc = (ca + cb) / max(hn, 1e-12)
@@ -249,7 +250,7 @@ def _po_facet(px: float, py: float, pz: float, n: np.ndarray, t: np.ndarray, du:
     gam = _gamma_co(tables, mat, cos_loc, te)
     g = k2h2 * (ca + cb) ** 2
     amp = (2.0 * np.sqrt(np.pi) / lam) * gam * 0.5 * (ca + cb) * du * dv * _sinc(0.5 * qu * du) * _sinc(0.5 * qv * dv)
-    return amp * np.exp(-0.5 * g), g
+    return amp * np.exp(-0.5 * g), g, gam
 
 
 @numba.njit(cache=True)
@@ -268,13 +269,12 @@ def facet_amplitudes(points: np.ndarray, normals: np.ndarray, tangents: np.ndarr
         r = np.sqrt(ax * ax + ay * ay + az * az)
         ax, ay, az = ax / r, ay / r, az / r
         m = mats[i]
-        coh, g = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
-                           ax, ay, az, ax, ay, az, k, lam, tables, m, k2h2[m], pol)
-        if coh == 0j and g == 0.0:
-            continue
+        coh, g, gam = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
+                                ax, ay, az, ax, ay, az, k, lam, tables, m, k2h2[m], pol)
+        if gam == 0j:
+            continue  # faces away
         c = normals[i, 0] * ax + normals[i, 1] * ay + normals[i, 2] * az
-        te = _te_fraction(normals[i, 0], normals[i, 1], normals[i, 2], ax, ay, az, pol)
-        gam = _gamma_co(tables, m, c, te)
+        # Monostatic: the bisector is a itself, so the facet's Gamma is the diffuse part's too.
         rho_d = (gam.real * gam.real + gam.imag * gam.imag) * (1.0 - np.exp(-g))
         diff = np.sqrt(4.0 * rho_d * c * c * du[i] * dv[i]) * np.exp(1j * phases[i])
         out[i] = (coh + diff) * norm
@@ -359,8 +359,8 @@ def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, 
             rb = np.sqrt(bx * bx + by * by + bz * bz)
             bx, by, bz = bx / rb, by / rb, bz / rb
             m = mats[i]
-            coh, g = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
-                               ax, ay, az, bx, by, bz, k, lam, tables, m, k2h2[m], pol)
+            coh, g, _ = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
+                                  ax, ay, az, bx, by, bz, k, lam, tables, m, k2h2[m], pol)
             if coh == 0j:
                 continue
             # The face's own reflection at its specular point: incidence along the image -> radar ray.
