@@ -4,8 +4,9 @@
   body now, its :class:`Ringtone`, and the fabric layers lying over it NOW, so lifting a towel off the
   phone raises the level).
 - :class:`RadarSceneModel` / :func:`radar_scatterers`: every visible surface (the placed objects, a finite
-  table patch, the basket and the hand) as point scatterers, sampled once per geom in its local frame and
-  moved with ``data.geom_xpos`` / ``geom_xmat`` at each read, with the two-way loss of the walls and cloth
+  table patch, the basket and the hand) as physical-optics facets (``sensors.scattering``), sampled once
+  per geom in its local frame and moved with ``data.geom_xpos`` / ``geom_xmat`` at each read, with their
+  image paths via the table and the boxes' floors and walls, and the two-way loss of the walls and cloth
   between the radar and each point (opaque items hide what lies behind them).
 - :class:`GatedRadarImager`: the env's radar map, range-compensated and gated per pixel to the box
   volume above the table (WORKSPACE_Z_M), beamformed only at the pixels the RGB warp reads.
@@ -177,10 +178,17 @@ class RadarSceneModel:
     renderer-free code, so its extent ``TABLE_HALF`` is sampled directly). The floor (1.3 m+ away, beyond
     the 0.9 m range gate) and the parking shelf (outside every frustum) are left out.
 
+    Echoes: each geom is cut into physical-optics facets (``geometry.sample_geom_facets``), and each lit
+    facet's amplitude (coherent PO integral x Beckmann factor, plus its diffuse part) follows from its
+    material's 60 GHz layer stack and roughness at its incidence (``scattering.ScatteringModel``); the
+    placed objects' and the basket's facets also echo via the table top, each box's floor (board lying on
+    the table) and, for the items in a box, its inner walls (image paths; not the hand's).
+
     Wall losses: ``radar.two_way_wall_loss_db`` over the oriented bounding boxes of those geoms, each with
-    its material's one-way loss (cardboard 1 dB, cloth 0.5-1 dB, plastic 0.3 dB) or np.inf for opaque
-    materials (metal, water, wood, the hand), which hides what lies behind them. Cylinders, capsules and
-    spheres are represented by their bounding boxes here (a few mm too large at the corners).
+    its material's one-way transmission loss at the incidence of the radar's ray on its slab face
+    (corrugated board 1.6 dB at normal incidence, 0.7 dB at 46 deg; cloth ~1 dB; plastic sheet 0.3 dB), or
+    np.inf for opaque stacks (metal, water, wood, the hand), which hides what lies behind them. Cylinders,
+    capsules and spheres are represented by their bounding boxes here (a few mm too large at the corners).
 
     Background: :meth:`table_scatterers` is the empty table; the env captures it at reset and subtracts
     it from every frame (spec: "subtract an empty-scene capture"). Because the range profile is linear in
@@ -229,7 +237,8 @@ class RadarSceneModel:
 
     # -- geometry ---------------------------------------------------------------------------------
     def _table_patch(self, g: int, spacing: float) -> Scatterers:
-        """The table top as a grid of random-phase cells, kept where the range gate can see them."""
+        """The table top as 2 cm physical-optics facets (static: amplitudes computed once), kept where the
+        range gate can see them."""
         model = self.env.model
         centre = model.geom_pos[g]
         hx, hy = TABLE_HALF

@@ -51,12 +51,14 @@ def test_metal_plate_echo_matches_the_ray_tracer(tracer):
 
 
 def test_box_scenes_agree_with_the_ray_tracer(tracer):
-    """Five RadarThenPick scenes with a can (benchmarks.radar_reference.compare_item): the two models
-    rank the boxes alike. Over 20 scenes per item (python -m benchmarks.radar_reference) the contrasts
-    correlate at 0.94-0.95 and the loudest box is the same in 15-18 of 20; the fast model reads each box
-    ~21 dB louder (its PO edge and corner terms, which a geometric-optics tracer lacks)."""
+    """Eight RadarThenPick scenes with a can (benchmarks.radar_reference.compare_item): the two models
+    rank the boxes alike. Measured on these eight: contrast correlation 0.93, the same loudest box in 5,
+    the fast model 18.6 dB louder per box; over 20 scenes per item (python -m benchmarks.radar_reference)
+    the contrasts correlate at 0.94-0.95 and the loudest box is the same in 15-18 of 20, ours ~21 dB
+    louder (its PO edge terms and the yawed walls' dihedral lobes, which a geometric-optics tracer, finding
+    only exact specular chains, lacks)."""
     from benchmarks.radar_reference import compare_item
-    r = compare_item("can", 5, tracer, progress=False)
-    assert np.corrcoef(r["fast_contrast"], r["ref_contrast"])[0, 1] >= 0.6, r
-    assert r["same_loudest"].sum() >= 3, r
+    r = compare_item("can", 8, tracer, progress=False)
+    assert np.corrcoef(r["fast_contrast"], r["ref_contrast"])[0, 1] >= 0.7, r
+    assert r["same_loudest"].sum() >= 4, r
     assert 10.0 <= np.mean(r["fast_box"] - r["ref_box"]) <= 30.0, r
