@@ -57,7 +57,8 @@ def echo_levels_db(seed: int = 0) -> dict[str, float]:
         d1 = np.linalg.norm(sc.positions - rm.pose.origin, axis=1)
         d2 = np.linalg.norm(sc.rx - rm.pose.origin, axis=1)
         r = float(np.median(d1))
-        field = np.sum(sc.amplitude * 10 ** (-sc.two_way_loss_db / 20) * np.exp(-1j * k * (d1 + d2)) * r * r / (d1 * d2))
+        gain = 10 ** (-sc.two_way_loss_db / 20)
+        field = np.sum(sc.amplitude * gain * np.exp(-1j * k * (d1 + d2)) * r * r / (d1 * d2))
         out[names[gi] if gi < len(names) else str(gi)] = float(10 * np.log10(max(abs(field) ** 2, 1e-30)))
     env.close()
     return out

@@ -146,7 +146,8 @@ def occluder_frames(origin: np.ndarray, rotation: np.ndarray, centres: np.ndarra
 
 
 @numba.njit(cache=True)
-def echo_terms(points: np.ndarray, rx_points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray, loss_db: np.ndarray,
+def echo_terms(points: np.ndarray, rx_points: np.ndarray, normals: np.ndarray, amplitude: np.ndarray,
+               loss_db: np.ndarray,
                origin: np.ndarray, rotation: np.ndarray, antennas: np.ndarray, k_c: float, slope_hz_s: float,
                bandwidth_hz: float, ref_range_m: float, obliquity_power: float, oversample: int, n_table: int,
                kernels: np.ndarray, bin_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,8 +162,9 @@ def echo_terms(points: np.ndarray, rx_points: np.ndarray, normals: np.ndarray, a
     x 10^(-loss / 20). Per channel, the exact two-way path d_tx + d_rx from the 8 antennas (``antennas``
     (8, 3) sensor frame: 4 TX then 4 RX), amplitude ref_range^2 / (d_tx d_rx) and carrier phase -k_c d;
     the TX distances are taken from ``points``, the RX distances from ``rx_points`` (the same points but
-    for image paths, whose echo returns from the mirror image); per scatterer the mean-delay phase pi S taubar^2 + pi B taubar and the kernel sample at the mean
-    beat frequency (nearest of ``oversample`` samples per bin). Computed in float64, returned as
+    for image paths, whose echo returns from the mirror image); per scatterer the mean-delay phase
+    pi S taubar^2 + pi B taubar and the kernel sample at the mean beat frequency (nearest of
+    ``oversample`` samples per bin). Computed in float64, returned as
     complex64.
     """
     c = 299_792_458.0

@@ -273,7 +273,8 @@ class MmWaveRadar:
         time, and the first-order term -j 2 pi B D of each channel's path difference D from the mean.
         """
         c = self.config
-        return echo_terms(scatterers.positions, np.ascontiguousarray(scatterers.rx), scatterers.normals, scatterers.amplitude, scatterers.two_way_loss_db,
+        return echo_terms(scatterers.positions, np.ascontiguousarray(scatterers.rx), scatterers.normals,
+                          scatterers.amplitude, scatterers.two_way_loss_db,
                           np.asarray(pose.origin, dtype=np.float64), np.asarray(pose.rotation, dtype=np.float64),
                           self._antennas, self._k_c, c.slope_hz_s, c.bandwidth_hz, c.ref_range_m,
                           float(c.obliquity_power), KERNEL_OVERSAMPLE, self._n_table, self._kernels,

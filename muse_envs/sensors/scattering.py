@@ -441,7 +441,8 @@ class ScatteringModel:
                    pol: np.ndarray) -> np.ndarray:
         """(M,) one-way loss (dB) through slabs of surfaces ``mats`` with unit normals ``slab_normals``
         (M, 3) along unit ray directions ``directions`` (M, 3); inf for opaque surfaces."""
-        return slab_losses(np.ascontiguousarray(mats, dtype=np.int64), np.ascontiguousarray(slab_normals, dtype=np.float64),
+        return slab_losses(np.ascontiguousarray(mats, dtype=np.int64),
+                           np.ascontiguousarray(slab_normals, dtype=np.float64),
                            np.ascontiguousarray(directions, dtype=np.float64), np.asarray(pol, dtype=np.float64),
                            self._t2, self.opaque)
 

@@ -28,7 +28,7 @@ from muse_envs.sensors.geometry import sample_geom_facets
 from muse_envs.sensors.kernels import covering_layer_count, occluder_frames, place_samples, wall_losses
 from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
-from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel, face_mirror
+from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel
 
 G = mujoco.mjtGeom
 # Cached radar profiles are reused while every relevant geom stays within this of its cached pose

@@ -104,7 +104,8 @@ def _box_scene(spacing):
     surfaces, groups (box 0, can 1) and the floor / inner-wall mirrors."""
     hx, hy, hz, w = 0.08, 0.11, 0.07, 0.0025
     walls = [((hx, hy, w), (0, 0, w), ("bottom", 2, 1.0)), ((hx, w, hz), (0, -hy + w, hz), ("front", 1, 1.0)),
-             ((hx, w, hz), (0, hy - w, hz), ("back", 1, -1.0)), ((w, hy - 2 * w, hz), (-hx + w, 0, hz), ("left", 0, 1.0)),
+             ((hx, w, hz), (0, hy - w, hz), ("back", 1, -1.0)),
+             ((w, hy - 2 * w, hz), (-hx + w, 0, hz), ("left", 0, 1.0)),
              ((w, hy - 2 * w, hz), (hx - w, 0, hz), ("right", 0, -1.0))]
     parts, mirrors, wall_flags = [], [], []
     for half, pos, (_, axis, sign) in walls:
