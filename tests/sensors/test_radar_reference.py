@@ -18,6 +18,7 @@ LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
 def tracer():
     if not os.path.exists(os.environ.get("DRJIT_LIBLLVM_PATH", LLVM)):
         pytest.skip("Sionna RT's CPU backend needs libLLVM-19 (apt-get install libllvm19)")
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", LLVM)  # before Dr.Jit starts its LLVM backend
     pytest.importorskip("sionna.rt")
     from benchmarks.radar_reference import ReferenceTracer
     return ReferenceTracer(samples=300_000, max_depth=4)
