@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from muse_envs.perception import grounded_image as compose_grounded
 from muse_envs.robot.hand import HOME_WRIST, MAX_DPOS, MAX_DROT
 from muse_envs.sensors.colormap import colorize
 from policies.base import TrainablePolicy
@@ -70,8 +71,9 @@ def sensor_images(cfg: MuseVLAConfig, rgb: np.ndarray, token: str | None, heat: 
                   mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """The variant's sensor images (S, H, W, 3) uint8 and their image types (S,) from raw pieces.
 
-    Shared by training (heatmaps and masks from the demo file) and by :func:`MuseVLAPolicy` via the tools, so
-    both build the same pictures: grounded m = M * colorize(s) + (1 - M) * rgb; raw = colorize(s).
+    Shared by training (heatmaps and masks from the demo file) and by :func:`MuseVLAPolicy`; the grounded
+    image is the composition ``tools.grounded_image`` uses (``muse_envs.perception.grounded_image``), so
+    training and inference build the same pictures: m = M * colorize(s) + (1 - M) * rgb; raw = colorize(s).
     """
     H, W = rgb.shape[:2]
     if cfg.sensor_input == "none":
@@ -86,7 +88,7 @@ def sensor_images(cfg: MuseVLAConfig, rgb: np.ndarray, token: str | None, heat: 
         return rgb[None].copy(), np.array([IMAGE_TYPES["rgb"]])
     col = colorize(sensor, heat[sensor])
     if cfg.sensor_input == "grounded_selected":
-        col = np.where(mask[..., None], col, rgb)
+        col = compose_grounded(rgb, mask, col)
     return col[None], np.array([IMAGE_TYPES[sensor]])
 
 
