@@ -161,18 +161,18 @@ def measure(model, variant: str, n_sensors: int, runs: int = 20, instr_tokens: i
     out: dict[str, Any] = {}
 
     def pass1():
-        cache, past_len, state_n = model.encode_prefix(rgb, instr, state)
+        cache, state_n = model.encode_prefix(rgb, instr, state)
         if cfg.generates_token:
-            _tok, desc, cache, past_len = model.generate(cache, past_len, max_desc=desc_tokens)
+            _tok, desc, cache = model.generate(cache, max_desc=desc_tokens)
             out["desc_tokens"] = len(desc) if cfg.generates_description else 0
         else:
-            cache, past_len = model.teacher_force(cache, past_len, [3])  # <sep>, as MuseVLAPolicy does
+            cache = model.teacher_force(cache, [3])  # <sep>, as MuseVLAPolicy does
             out["desc_tokens"] = 0
-        return cache, past_len, state_n
+        return cache, state_n
 
-    def pass2(cache, past_len, state_n):
+    def pass2(cache, state_n):
         gen = torch.Generator().manual_seed(seed)
-        return model.act_chunk(cache, past_len, imgs, types, state_n, generator=gen)
+        return model.act_chunk(cache, imgs, types, state_n, generator=gen)
 
     def chunk():
         return pass2(*pass1())

@@ -35,7 +35,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from policies.musevla.config import MuseVLAConfig
-from policies.musevla.tokenizer import PAD, SENSOR_IDS
+from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP
 
 ACTION_DIM = 18
 STATE_DIM = 36 + 6  # proprio + the controller's commanded wrist pose
@@ -339,13 +339,16 @@ class MuseVLAModel(nn.Module):
     # --- inference ----------------------------------------------------------------------------------
     @torch.no_grad()
     def encode_prefix(self, rgb, instr_ids, state):
-        """Run [RGB | instruction] once; returns the KV cache, its length and the normalised state."""
+        """Run [RGB | instruction] once; returns the KV cache and the normalised state.
+
+        Later steps append to the cache; their positions are explicit (``gen_pos``, image token positions),
+        so nothing but the cache itself needs to be carried between them."""
         state_n = self.norm_state(state)
         valid = torch.ones(1, instr_ids.shape[1], dtype=torch.bool)
         x, v = self._prefix(rgb, instr_ids, valid, state_n)
         seg = torch.full(x.shape[:2], SEG_PREFIX)
         _, cache = self._run(x, seg, v)
-        return cache, x.shape[1], state_n
+        return cache, state_n
 
     def _step(self, x, cache):
         """Append positions ``x`` after the cached ones; returns the outputs and the grown cache.
@@ -360,11 +363,9 @@ class MuseVLAModel(nn.Module):
         return self.ln_f(x), new
 
     @torch.no_grad()
-    def generate(self, cache, past_len, max_desc: int | None = None) -> tuple[int, list[int], list, int]:
+    def generate(self, cache, max_desc: int | None = None) -> tuple[int, list[int], list]:
         """Greedy generation after <sep>: the sensor token (restricted to the four), then (if this variant
-        describes) description tokens until <eos>. Returns (sensor id, description ids, cache, length)."""
-        from policies.musevla.tokenizer import EOS, SEP
-
+        describes) description tokens until <eos>. Returns (sensor id, description ids, cache)."""
         cfg = self.cfg
         max_desc = cfg.max_desc_tokens if max_desc is None else max_desc
         ids = [SEP]
@@ -373,7 +374,6 @@ class MuseVLAModel(nn.Module):
         for j in range(cfg.max_desc_tokens + 2):
             x = self.tok_emb(torch.tensor([[ids[-1]]])) + self.gen_pos[:, j:j + 1]
             h, cache = self._step(x, cache)
-            past_len += 1
             logits = h[0, -1] @ self.tok_emb.weight.T
             if j == 0:
                 nxt = sensor_ids[int(torch.argmax(logits[sensor_ids]))]
@@ -391,16 +391,16 @@ class MuseVLAModel(nn.Module):
         # feed the last token so later positions see the whole generated text
         x = self.tok_emb(torch.tensor([[ids[-1]]])) + self.gen_pos[:, len(ids) - 1:len(ids)]
         _, cache = self._step(x, cache)
-        return ids[1], desc, cache, past_len + 1
+        return ids[1], desc, cache
 
     @torch.no_grad()
-    def teacher_force(self, cache, past_len, gen_ids: list[int]):
-        """Feed given generated tokens (the oracle's, or none) into the cache."""
+    def teacher_force(self, cache, gen_ids: list[int]):
+        """Feed given generated tokens (from <sep> on: the oracle's, or <sep> alone) into the cache."""
         if not gen_ids:
-            return cache, past_len
+            return cache
         x = self.tok_emb(torch.tensor([gen_ids])) + self.gen_pos[:, :len(gen_ids)]
         _, cache = self._step(x, cache)
-        return cache, past_len + len(gen_ids)
+        return cache
 
     @torch.no_grad()
     def cognition(self, cache, sensor_imgs, sensor_types) -> torch.Tensor:
@@ -412,7 +412,7 @@ class MuseVLAModel(nn.Module):
         return h[:, -1]
 
     @torch.no_grad()
-    def act_chunk(self, cache, past_len, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:
+    def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised absolute action chunk (K, 18)."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg

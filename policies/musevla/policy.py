@@ -37,7 +37,7 @@ from policies.base import TrainablePolicy
 from policies.checkpoint import Checkpoint, CheckpointError, assign_tensors, config_from_dict
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES, MuseVLAModel
-from policies.musevla.tokenizer import ID_TOKEN, TOKEN_SENSOR, TextTokenizer
+from policies.musevla.tokenizer import EOS, ID_TOKEN, SENSOR_IDS, SEP, TOKEN_SENSOR, TextTokenizer
 
 WRIST_SCALE = np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3)
 
@@ -162,14 +162,14 @@ class MuseVLAPolicy(TrainablePolicy):
         self._stats = {"chunks": 0, "fallbacks": 0, "tokens": [], "descriptions": [], "sensor_calls": 0,
                        "plan_ms": []}
 
-    def _grounding(self, cache, past_len):
-        """Pass 1: (token, description, cache, length) from the backbone's generation."""
+    def _grounding(self, cache):
+        """Pass 1: (token, description, cache) from the backbone's generation."""
         m = self.model
         if not self.cfg.generates_token:
-            return None, None, *m.teacher_force(cache, past_len, [3])  # just <sep>
-        tok_id, desc_ids, cache, past_len = m.generate(cache, past_len)
+            return None, None, m.teacher_force(cache, [SEP])
+        tok_id, desc_ids, cache = m.generate(cache)
         desc = self.tokenizer.decode(desc_ids) if self.cfg.generates_description else None
-        return ID_TOKEN[tok_id], desc, cache, past_len
+        return ID_TOKEN[tok_id], desc, cache
 
     def _plan(self, obs: dict) -> None:
         t0 = time.perf_counter()
@@ -179,10 +179,10 @@ class MuseVLAPolicy(TrainablePolicy):
             raise ValueError(f"MuseVLA ({self.variant}) was trained on {cfg.image_size} px images; the env gives "
                              f"{rgb.shape[:2]}: make the env with image_size={cfg.image_size}")
         state = torch.from_numpy(np.concatenate([obs["proprio"], self.wrist_cmd]).astype(np.float32))[None]
-        cache, past_len, state_n = m.encode_prefix(torch.from_numpy(rgb)[None], self.instr_ids, state)
-        token, desc, cache, past_len = self._grounding(cache, past_len)
+        cache, state_n = m.encode_prefix(torch.from_numpy(rgb)[None], self.instr_ids, state)
+        token, desc, cache = self._grounding(cache)
         imgs, types = self._sensor_input(rgb, token, desc)
-        chunk = m.act_chunk(cache, past_len, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
+        chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
                             generator=self.generator).numpy().astype(np.float64)
         self.queue = list(chunk[:cfg.exec_steps])
         s = self._stats
@@ -262,9 +262,8 @@ class OracleGroundingPolicy(MuseVLAPolicy):
     def config_dict(self) -> dict:
         raise TypeError("musevla-oracle is a diagnostic mode of a checkpoint; save the underlying MuseVLAPolicy")
 
-    def _grounding(self, cache, past_len):
+    def _grounding(self, cache):
         from policies.labels import stage_labels
-        from policies.musevla.tokenizer import EOS, SENSOR_IDS, SEP
 
         u = self.env.unwrapped
         token, desc = stage_labels(u.episode, min(u.scorer.stage, len(u.episode.stages) - 1))
@@ -272,5 +271,5 @@ class OracleGroundingPolicy(MuseVLAPolicy):
         if self.cfg.generates_description:
             ids += self.tokenizer.encode(desc)[:self.cfg.max_desc_tokens]
         ids.append(EOS)
-        cache, past_len = self.model.teacher_force(cache, past_len, ids)
-        return token, (desc if self.cfg.generates_description else None), cache, past_len
+        cache = self.model.teacher_force(cache, ids)
+        return token, (desc if self.cfg.generates_description else None), cache

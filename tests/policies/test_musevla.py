@@ -60,8 +60,8 @@ def test_incremental_inference_equals_the_training_pass(variant):
     b = _random_batch(cfg)
     with torch.no_grad():
         h, _, _ = m.forward_sequence(b)
-        cache, _, _ = m.encode_prefix(b["rgb"], b["instr_ids"], b["state"])
-        cache, _ = m.teacher_force(cache, 0, b["gen_ids"][0].tolist())
+        cache, _ = m.encode_prefix(b["rgb"], b["instr_ids"], b["state"])
+        cache = m.teacher_force(cache, b["gen_ids"][0].tolist())
         cog = m.cognition(cache, b["sensor_imgs"], b["sensor_types"])
     torch.testing.assert_close(cog, h[:, -1], rtol=1e-5, atol=1e-5)
 
@@ -127,9 +127,9 @@ def test_tiny_overfits_a_handful_of_samples(demos):
         errs = []
         for i in range(len(idx)):
             one = {k: v[i:i + 1] for k, v in batch.items()}
-            cache, n, sn = m.encode_prefix(one["rgb"], one["instr_ids"][:, one["instr_valid"][0]], one["state"])
-            cache, n = m.teacher_force(cache, n, [SEP])
-            pred = m.act_chunk(cache, n, one["sensor_imgs"], one["sensor_types"], sn,
+            cache, sn = m.encode_prefix(one["rgb"], one["instr_ids"][:, one["instr_valid"][0]], one["state"])
+            cache = m.teacher_force(cache, [SEP])
+            pred = m.act_chunk(cache, one["sensor_imgs"], one["sensor_types"], sn,
                                generator=torch.Generator().manual_seed(i))
             errs.append((m.norm_actions(pred) - m.norm_actions(one["actions"][0])).abs().mean().item())
         m.train()
@@ -202,16 +202,16 @@ def test_every_variant_acts_through_the_interface(variant):
 def test_description_that_grounds_nothing_falls_back_to_rgb(monkeypatch, words):
     policy = policies.make("musevla", variant="musevla", preset="tiny")
     monkeypatch.setattr(policy.model, "generate",
-                        lambda cache, n: (SENSOR_IDS["<Thermal>"], policy.tokenizer.encode(words), cache, n))
+                        lambda cache: (SENSOR_IDS["<Thermal>"], policy.tokenizer.encode(words), cache))
     env = gym.make(ENV, image_size=32)
     obs, _ = env.reset(seed=0)
     policy.reset(obs["instruction"], env.unwrapped.tools)
     seen = {}
     real = policy.model.act_chunk
 
-    def spy(cache, n, imgs, types, state_n, generator=None):
+    def spy(cache, imgs, types, state_n, generator=None):
         seen["img"] = imgs[0, 0].numpy().copy()
-        return real(cache, n, imgs, types, state_n, generator)
+        return real(cache, imgs, types, state_n, generator)
 
     monkeypatch.setattr(policy.model, "act_chunk", spy)
     policy.act(obs)
