@@ -22,8 +22,11 @@ import numpy as np
 from tqdm import tqdm
 
 
-def run_episode(env: gym.Env, policy, seed: int, max_steps: int | None = None, frames: list | None = None) -> dict:
-    """Run ``policy`` for one episode of ``env`` from ``seed``; returns the episode record."""
+def run_episode(env: gym.Env, policy, seed: int, max_steps: int | None = None, frames: list | None = None,
+                frame_fn=None) -> dict:
+    """Run ``policy`` for one episode of ``env`` from ``seed``; returns the episode record.
+
+    ``frames``: a list that receives one picture per step, ``frame_fn(obs)`` when given, else the RGB frame."""
     from policies.base import check_action
 
     obs, info = env.reset(seed=seed)
@@ -37,7 +40,7 @@ def run_episode(env: gym.Env, policy, seed: int, max_steps: int | None = None, f
         action = check_action(policy.act(obs), policy)
         obs, reward, term, trunc, info = env.step(action)
         if frames is not None:
-            frames.append(obs["rgb"])
+            frames.append(frame_fn(obs) if frame_fn is not None else obs["rgb"])
         if term or trunc:
             break
     counts = {k: v - before.get(k, 0) for k, v in tools.counts.items()}

@@ -107,6 +107,13 @@ class Policy(abc.ABC):
     def act(self, obs: dict) -> np.ndarray:
         """One action, (18,) float32 in [-1, 1], from the current observation dict."""
 
+    def reseed(self, seed: int) -> None:
+        """Reset every random stream the policy draws from to ``seed``.
+
+        The benchmark calls it before each episode with the episode's seed, so an episode's actions depend
+        on that seed alone, not on which episodes ran before it in the same process: the results are then
+        the same whichever worker or executor runs a trial. Deterministic policies need not override it."""
+
     @property
     def stats(self) -> dict[str, Any]:
         """Counters the benchmark logs per episode (e.g. ``{"sensor_calls": 3, "fallbacks": 0}``).

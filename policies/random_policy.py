@@ -26,6 +26,10 @@ class RandomPolicy(Policy):
     def reset(self, instruction: str, tools: Any = None) -> None:
         self._steps = 0
 
+    def reseed(self, seed: int) -> None:
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
     def act(self, obs: dict) -> np.ndarray:
         self._steps += 1
         return self.rng.uniform(-1.0, 1.0, ACTION_DIM).astype(np.float32)

@@ -110,6 +110,12 @@ class ScriptedPolicy(Policy):
         self._episodes += 1
         self._steps = 0
 
+    def reseed(self, seed: int) -> None:
+        """New noise and aim streams from ``seed``; the expert is rebuilt with them at the next reset."""
+        self.seed = int(seed)
+        self._aim_rng = np.random.default_rng([self.seed, 0xA1])
+        self.expert = None
+
     def act(self, obs: dict) -> np.ndarray:
         if self.expert is None:
             raise RuntimeError("ScriptedPolicy.act before reset: call policy.reset(obs['instruction'], tools) "
@@ -124,4 +130,5 @@ class ScriptedPolicy(Policy):
 
     @property
     def stats(self) -> dict[str, Any]:
-        return {"steps": self._steps, "episodes": self._episodes}
+        # per episode only: a count over episodes would differ with which worker ran which trial
+        return {"steps": self._steps}

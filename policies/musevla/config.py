@@ -153,8 +153,12 @@ PRESETS: dict[str, dict] = {
                  vocab_size=300, max_instr_tokens=20, max_desc_tokens=8, chunk=4, exec_steps=2, dit_layers=1,
                  diffusion_steps=20, infer_steps=4, batch_size=16, steps=60, warmup_steps=5, lr=3e-3,
                  checkpoint_every=20, shift_px=0),
-    # each variant <= 60 min on the 2 cores
-    "small": dict(),
+    # The shipped checkpoints (assets/checkpoints, benchmarks/train_suite.sh): all 8 variants train two at a
+    # time, one torch thread each, so the whole suite fits one working session on the 2 cores. 1500 steps
+    # of 64 samples at 1 thread take 12-35 min per variant (the raw_all variants encode 4 images per sample).
+    # The learning curve of MuseVLA-RGB on PickPlace-v0 (0/20 at 500 steps, 1/20 at 3000, 3/20 at 4000,
+    # held-out seeds) says more steps help: the budget is the machine's limit, and the same for every row.
+    "small": dict(steps=1000, threads=1, checkpoint_every=250),
     # an accelerator: 96 px, a wider and deeper model
     "base": dict(image_size=96, enc_channels=(32, 64, 128, 256), d_model=256, n_layers=6, n_heads=8,
                  dit_layers=4, batch_size=128, steps=30000, threads=8),

@@ -153,12 +153,17 @@ class MuseVLAPolicy(TrainablePolicy):
     def stats(self) -> dict[str, Any]:
         return dict(self._stats)
 
+    def reseed(self, seed: int) -> None:
+        """The sampler's noise (the DiT's / flow head's initial chunk) restarts from ``seed``."""
+        self.generator.manual_seed(int(seed))
+
     def reset(self, instruction: str, tools: Any) -> None:
         ids = self.tokenizer.encode(instruction)[:self.cfg.max_instr_tokens]
         self.instr_ids = torch.tensor([ids or [0]])
         self.tools = tools
         self.queue: list[np.ndarray] = []
         self.wrist_cmd = HOME_WRIST.astype(np.float64).copy()
+        self.last_plan: dict[str, Any] | None = None
         self._stats = {"chunks": 0, "fallbacks": 0, "tokens": [], "descriptions": [], "sensor_calls": 0,
                        "plan_ms": []}
 
@@ -185,6 +190,8 @@ class MuseVLAPolicy(TrainablePolicy):
         chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
                             generator=self.generator).numpy().astype(np.float64)
         self.queue = list(chunk[:cfg.exec_steps])
+        # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
+        self.last_plan = {"token": token, "description": desc, "images": imgs, "types": types}
         s = self._stats
         s["chunks"] += 1
         if token is not None:

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Train every benchmarked variant with the frozen `small` preset on one demo file, two at a time (one torch
+# thread each: the machine has 2 cores), then export each to assets/checkpoints/<variant> as float16
+# weights (the shipped checkpoints; python -m benchmarks.export_checkpoints).
+#
+#   bash benchmarks/train_suite.sh data/demos_base.h5 runs/small
+#
+# Same data, preset, steps and seed for every variant; only the switches differ (policies/musevla/config.py).
+# Each run resumes from its last checkpoint when the script is started again after a kill.
+set -euo pipefail
+DATA=${1:-data/demos_base.h5}
+OUT=${2:-runs/small}
+mkdir -p "$OUT"
+# two lanes, balanced by cost (raw_all variants encode four images per sample, grounded/raw_selected two)
+LANE_A="musevla musevla-raw pi0-rgb pi05-rgb"
+LANE_B="musevla-rawadapt pi0-raw pi05-raw musevla-rgb"
+lane() {
+  for v in $1; do
+    if [ -f "$OUT/$v.done" ]; then continue; fi
+    python -m policies.musevla.train --policy "$v" --config small --data "$DATA" --out "$OUT/$v" \
+      >>"$OUT/$v.log" 2>&1
+    touch "$OUT/$v.done"
+  done
+}
+lane "$LANE_A" & A=$!
+lane "$LANE_B" & B=$!
+wait $A $B
+python -m benchmarks.export_checkpoints --runs "$OUT" --out assets/checkpoints
