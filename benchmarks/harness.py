@@ -246,6 +246,24 @@ def video_frame(obs: dict, policy, scale: int = 4) -> np.ndarray:
     return np.concatenate([row, band], axis=0)
 
 
+def _chunk_peak_mb(spec: PolicySpec, policy) -> float | None:
+    """Peak activation memory of one chunk (pass 1 + pass 2) of a MuseVLA-family policy with the three
+    sensors available, measured once per worker with the allocator trace ``benchmarks.policy_efficiency``
+    uses; None for policies without a model."""
+    if "peak" not in _CACHE:
+        _CACHE["peak"] = {}
+    if spec not in _CACHE["peak"]:
+        cfg = getattr(policy, "cfg", None)
+        if cfg is None or not hasattr(policy, "model"):
+            _CACHE["peak"][spec] = None
+        else:
+            from benchmarks.policy_efficiency import measure
+
+            row = measure(policy.model, spec.label, n_sensors=3, runs=1, train_batch=0)
+            _CACHE["peak"][spec] = round(row["chunk_peak_mb"], 3)
+    return _CACHE["peak"][spec]
+
+
 def run_trial(trial: Trial) -> dict:
     """Run one trial in this process (envs and policies are cached per worker); returns its record."""
     from benchmarks.rollout import run_episode
@@ -268,7 +286,8 @@ def run_trial(trial: Trial) -> dict:
     params = int(sum(p.numel() for p in model.parameters())) if model is not None else None
     wall = rec.pop("wall_s")
     measured = {"wall_s": wall, "plan_ms_median": rec.pop("plan_ms_median"),
-                "ms_per_step": round(1e3 * wall / max(rec["steps"], 1), 3)}
+                "ms_per_step": round(1e3 * wall / max(rec["steps"], 1), 3),
+                "chunk_peak_mb": _chunk_peak_mb(spec, policy)}
     out = {"harness": HARNESS_VERSION, "policy": spec.label, "policy_kind": spec.kind,
            "reference": spec.reference, "privileged": bool(getattr(policy, "privileged", False)),
            "checkpoint": spec.path, "checkpoint_sha256": spec.sha256, "params": params}

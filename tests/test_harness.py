@@ -126,7 +126,7 @@ def test_checkpoint_rows_record_tokens_and_grounding(tiny_ckpt, tmp_path):
     assert rec["params"] > 0 and rec["checkpoint"] == str(tiny_ckpt)
     chunks = rec["policy_stats"]["chunks"]
     assert chunks > 0 and len(rec["tokens"]) == chunks  # a token generated at every chunk
-    assert rec["measured"]["plan_ms_median"] > 0
+    assert rec["measured"]["plan_ms_median"] > 0 and rec["measured"]["chunk_peak_mb"] > 0
 
 
 def test_process_pool_writes_the_same_lines_as_serial(tiny_ckpt, tmp_path):
@@ -238,3 +238,17 @@ def test_table_command_rebuilds_every_table_from_the_lines(tmp_path, capsys):
             assert (tmp_path / "t" / f"{name}.{ext}").is_file()
     assert json.loads((tmp_path / "t" / "table1.json").read_text())[0]["avg_success"] == 6
     assert (tmp_path / "t" / "success.png").stat().st_size > 1000
+
+
+def test_main_job_prints_table1_for_every_shipped_checkpoint_and_both_references(tiny_ckpt, tmp_path, capsys):
+    root = tmp_path / "checkpoints"
+    root.mkdir()
+    (root / "musevla").symlink_to(tiny_ckpt)
+    harness.main_job(["--trials", "1", "--workers", "1", "--checkpoints", str(root), "--out", str(tmp_path / "m.jsonl")])
+    out = capsys.readouterr().out
+    table = out.split("## Table 1")[1].split("##")[0]
+    rows = [line.split("|")[1].strip() for line in table.splitlines() if line.startswith("| ") and "Policy" not in line]
+    assert rows == ["musevla", "expert (reference, privileged)", "expert-random (reference, privileged)"]
+    recs = load_records(tmp_path / "m.jsonl")
+    assert sorted({r["env_id"] for r in recs}) == sorted(harness.BASE_IDS) and len(recs) == 9
+    assert all(r["seed"] == 0 for r in recs)

@@ -1,0 +1,53 @@
+"""Parallel episodes on one machine: the same trials with 1 and with N workers, side by side.
+
+    python -m benchmarks.harness_scaling --workers 2 --trials 4
+
+Runs one plan (by default the shipped MuseVLA checkpoint and the expert-random row on the three base tasks)
+serially and then with a process pool of N workers, each into its own throwaway results file, and prints
+both wall times, the speed-up, the parallel efficiency (speed-up / N; the target is >= 0.8 per added
+worker) and whether the two runs wrote the same lines apart from their timings. Run it on an otherwise
+idle machine: a second job on the same cores takes the cores the pool is measured on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from benchmarks.harness import BASE_IDS, evaluate, parse_policy, plan_trials, shipped_checkpoints
+
+
+def _strip(recs):
+    return sorted(({k: v for k, v in r.items() if k not in ("measured", "git_commit")} for r in recs),
+                  key=lambda r: (r["policy"], r["env_id"], r["seed"]))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--trials", type=int, default=4)
+    p.add_argument("--policies", nargs="+", default=None,
+                   help="default: assets/checkpoints/musevla (when shipped) and expert-random")
+    p.add_argument("--ids", nargs="+", default=list(BASE_IDS))
+    a = p.parse_args(argv)
+    specs = a.policies or ([c for c in shipped_checkpoints() if c.endswith("/musevla")] + ["expert-random"])
+    plan = plan_trials([parse_policy(s) for s in specs], a.ids, a.trials)
+    walls, results = {}, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for w in (1, a.workers):
+            t0 = time.perf_counter()
+            results[w] = evaluate(plan, Path(tmp) / f"w{w}.jsonl", "serial" if w == 1 else "process", w,
+                                  progress=False)
+            walls[w] = time.perf_counter() - t0
+    speedup = walls[1] / walls[a.workers]
+    print(f"{len(plan)} episodes ({', '.join(specs)} x {len(a.ids)} IDs x {a.trials} trials)")
+    print(f"1 worker: {walls[1]:.1f} s; {a.workers} workers: {walls[a.workers]:.1f} s; speed-up {speedup:.2f}x; "
+          f"parallel efficiency {speedup / a.workers:.2f}")
+    same = _strip(results[1]) == _strip(results[a.workers])
+    print(f"identical lines apart from timings: {same}")
+
+
+if __name__ == "__main__":
+    main()
