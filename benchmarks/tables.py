@@ -317,6 +317,31 @@ def write_all(recs: list[dict], out_dir: Path) -> list[Path]:
     return written
 
 
+START, END = "<!-- tables:start -->", "<!-- tables:end -->"
+
+
+def update_results_md(recs: list[dict], path: Path, sources: list[Path]) -> Path:
+    """Write the tables into ``path`` between the START / END markers (the text around them is kept, so a
+    results document's prose survives a rebuild); a missing file gets the markers and a title."""
+    commits = sorted({str(r.get("git_commit")) for r in recs})
+    trials = {}
+    for r in recs:
+        trials.setdefault(r["env_id"], set()).add(r["seed"])
+    body = "\n".join([
+        START,
+        f"Rebuilt by `muse-bench table {' '.join(map(str, sources))} --results-md {path}` from {len(recs)} "
+        f"episode lines (git commit {', '.join(commits)}; seeds per ID: "
+        + ", ".join(f"{k.split('/')[-1]} {min(v)}-{max(v)}" for k, v in sorted(trials.items())) + ").",
+        "", render(recs).replace("## ", "### "), END])
+    text = path.read_text() if path.exists() else "# Results\n\n" + START + "\n" + END + "\n"
+    if START not in text or END not in text:
+        raise ValueError(f"{path}: no {START} ... {END} markers to write the tables between")
+    head, rest = text.split(START, 1)
+    tail = rest.split(END, 1)[1]
+    path.write_text(head + body + tail)
+    return path
+
+
 def main(argv: list[str] | None = None) -> None:
     from benchmarks.harness import load_records
 
@@ -324,6 +349,8 @@ def main(argv: list[str] | None = None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", type=Path, nargs="+", help="episode files written by muse-bench eval")
     p.add_argument("--out", type=Path, default=None, help="write md / csv / json tables and success.png here")
+    p.add_argument("--results-md", type=Path, default=None,
+                   help="write the tables into this markdown file between its tables:start / tables:end markers")
     a = p.parse_args(argv)
     recs = []
     for f in a.results:
@@ -336,6 +363,8 @@ def main(argv: list[str] | None = None) -> None:
     if a.out is not None:
         for path in write_all(recs, a.out):
             print(f"wrote {path}")
+    if a.results_md is not None:
+        print(f"wrote {update_results_md(recs, a.results_md, a.results)}")
 
 
 if __name__ == "__main__":

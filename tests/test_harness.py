@@ -252,3 +252,18 @@ def test_main_job_prints_table1_for_every_shipped_checkpoint_and_both_references
     recs = load_records(tmp_path / "m.jsonl")
     assert sorted({r["env_id"] for r in recs}) == sorted(harness.BASE_IDS) and len(recs) == 9
     assert all(r["seed"] == 0 for r in recs)
+
+
+def test_results_document_keeps_its_prose_around_the_rebuilt_tables(tmp_path):
+    ids = list(tables.MODALITIES)
+    f = tmp_path / "r.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in _lines("musevla", dict(zip(ids, (3, 2, 1))), n=4)))
+    doc = tmp_path / "RESULTS.md"
+    doc.write_text(f"# Results\n\nintro\n\n{tables.START}\nold\n{tables.END}\n\nwhy it is so\n")
+    tables.main([str(f), "--results-md", str(doc)])
+    text = doc.read_text()
+    assert text.startswith("# Results\n\nintro\n\n") and text.endswith("\n\nwhy it is so\n")
+    assert "old" not in text and "50.0% (6/12)" in text and "Fisher" not in text.split(tables.END)[1]
+    doc.write_text("no markers")
+    with pytest.raises(ValueError, match="markers"):
+        tables.main([str(f), "--results-md", str(doc)])
