@@ -178,6 +178,38 @@ def efficiency_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out).replace("| -M |", "| - |")
 
 
+# --- grounding ------------------------------------------------------------------------------------------
+def grounding(recs: list[dict]) -> list[dict[str, Any]]:
+    """Pass 1's accuracy over every planned chunk: the generated sensor token and target description
+    against the true ones of the stage the env was in when the chunk was planned (the paper's sensor
+    selection and target description accuracy; descriptions compared exactly, after case and space
+    normalisation). Rows that generate nothing are left out."""
+    def norm(x):
+        return " ".join(str(x).lower().split())
+
+    rows = []
+    for label, rs in by_policy(recs).items():
+        pairs_t = [(g, t) for r in rs for g, t in zip(r.get("tokens", []), r.get("true_tokens", []))]
+        pairs_d = [(g, t) for r in rs for g, t in zip(r.get("descriptions", []), r.get("true_descriptions", []))]
+        if not pairs_t:
+            continue
+        rows.append({"policy": label, "chunks": len(pairs_t), "token_right": sum(g == t for g, t in pairs_t),
+                     "descriptions": len(pairs_d), "description_right": sum(norm(g) == norm(t) for g, t in pairs_d),
+                     "fallbacks": sum(r["policy_stats"].get("fallbacks", 0) for r in rs)})
+    return rows
+
+
+def grounding_markdown(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return "(no policy generated sensor tokens)"
+    out = ["| Policy | Chunks | Sensor token right | Description right | Ungroundable descriptions (RGB fallback) |",
+           "|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['policy']} | {r['chunks']} | {_pct(r['token_right'], r['chunks'])} | "
+                   f"{_pct(r['description_right'], r['descriptions']) if r['descriptions'] else '-'} | {r['fallbacks']} |")
+    return "\n".join(out)
+
+
 # --- findings ---------------------------------------------------------------------------------------------
 def _counts(recs: list[dict], labels: list[str], key: str) -> tuple[int, int]:
     rs = [r for r in recs if r["policy"] in labels and r["env_id"] in MODALITIES]
@@ -253,7 +285,8 @@ def render(recs: list[dict]) -> str:
     ms = multistage(recs)
     if ms:
         parts += ["", "## Multi-stage tasks", multistage_markdown(ms)]
-    parts += ["", "## Efficiency", efficiency_markdown(efficiency(recs)), "", "## Findings",
+    parts += ["", "## Sensor token and description (pass 1)", grounding_markdown(grounding(recs)),
+              "", "## Efficiency", efficiency_markdown(efficiency(recs)), "", "## Findings",
               findings_markdown(findings(recs))]
     return "\n".join(parts)
 
@@ -307,6 +340,7 @@ def write_all(recs: list[dict], out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for name, rows, md in (("table1", table1(recs), table1_markdown), ("multistage", multistage(recs), multistage_markdown),
+                           ("grounding", grounding(recs), grounding_markdown),
                            ("efficiency", efficiency(recs), efficiency_markdown),
                            ("findings", findings(recs), findings_markdown)):
         for ext, text in (("md", md(rows) + "\n"), ("csv", _csv(rows)), ("json", json.dumps(rows, indent=1) + "\n")):

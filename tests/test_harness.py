@@ -126,6 +126,8 @@ def test_checkpoint_rows_record_tokens_and_grounding(tiny_ckpt, tmp_path):
     assert rec["params"] > 0 and rec["checkpoint"] == str(tiny_ckpt)
     chunks = rec["policy_stats"]["chunks"]
     assert chunks > 0 and len(rec["tokens"]) == chunks  # a token generated at every chunk
+    assert rec["true_tokens"] == ["<mmWave>"] * chunks  # RadarBoxOpen's one stage is a radar stage
+    assert len(rec["true_descriptions"]) == chunks
     assert rec["measured"]["plan_ms_median"] > 0 and rec["measured"]["chunk_peak_mb"] > 0
 
 
@@ -233,7 +235,7 @@ def test_table_command_rebuilds_every_table_from_the_lines(tmp_path, capsys):
     tables.main([str(f), "--out", str(tmp_path / "t")])
     out = capsys.readouterr().out
     assert "75.0% (3/4)" in out and "## Findings" in out
-    for name in ("table1", "multistage", "efficiency", "findings"):
+    for name in ("table1", "multistage", "grounding", "efficiency", "findings"):
         for ext in ("md", "csv", "json"):
             assert (tmp_path / "t" / f"{name}.{ext}").is_file()
     assert json.loads((tmp_path / "t" / "table1.json").read_text())[0]["avg_success"] == 6
@@ -267,3 +269,12 @@ def test_results_document_keeps_its_prose_around_the_rebuilt_tables(tmp_path):
     doc.write_text("no markers")
     with pytest.raises(ValueError, match="markers"):
         tables.main([str(f), "--results-md", str(doc)])
+
+
+def test_grounding_accuracy_compares_each_chunk_with_the_stage_it_was_planned_in():
+    r = _rec("musevla", CHEAP, 0, False)
+    r |= {"tokens": ["<mmWave>", "<mmWave>", "<None>"], "true_tokens": ["<mmWave>", "<Thermal>", "<None>"],
+          "descriptions": ["the boxes", "The  boxes", "x"], "true_descriptions": ["the boxes", "the boxes", "the cans"]}
+    rgb = _rec("musevla-rgb", CHEAP, 0, False)  # generates nothing: no row
+    (row,) = tables.grounding([r, rgb])
+    assert (row["chunks"], row["token_right"], row["descriptions"], row["description_right"]) == (3, 2, 3, 2)
