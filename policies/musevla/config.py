@@ -154,8 +154,9 @@ PRESETS: dict[str, dict] = {
                  diffusion_steps=20, infer_steps=4, batch_size=16, steps=60, warmup_steps=5, lr=3e-3,
                  checkpoint_every=20, shift_px=0),
     # The shipped checkpoints (assets/checkpoints, benchmarks/train_suite.sh): all 8 variants train two at a
-    # time, one torch thread each, so the whole suite fits one working session on the 2 cores. 1500 steps
-    # of 64 samples at 1 thread take 12-35 min per variant (the raw_all variants encode 4 images per sample).
+    # time, one torch thread each, so the whole suite fits one working session on the 2 cores. 1000 steps
+    # of 64 samples at 1 thread, two runs side by side, took 8 min (RGB rows), 15-16 min (MuseVLA,
+    # RawAdapt: two images per sample) and 22-25 min (Raw rows: four images per sample).
     # The learning curve of MuseVLA-RGB on PickPlace-v0 (0/20 at 500 steps, 1/20 at 3000, 3/20 at 4000,
     # held-out seeds) says more steps help: the budget is the machine's limit, and the same for every row.
     "small": dict(steps=1000, threads=1, checkpoint_every=250),
