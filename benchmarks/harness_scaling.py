@@ -16,7 +16,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.harness import BASE_IDS, evaluate, parse_policy, plan_trials, shipped_checkpoints
+from benchmarks.harness import (
+    BASE_IDS,
+    evaluate,
+    parse_policy,
+    plan_trials,
+    shipped_checkpoints,
+)
 
 
 def _strip(recs):

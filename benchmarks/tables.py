@@ -188,24 +188,28 @@ def grounding(recs: list[dict]) -> list[dict[str, Any]]:
         return " ".join(str(x).lower().split())
 
     rows = []
-    for label, rs in by_policy(recs).items():
-        pairs_t = [(g, t) for r in rs for g, t in zip(r.get("tokens", []), r.get("true_tokens", []))]
-        pairs_d = [(g, t) for r in rs for g, t in zip(r.get("descriptions", []), r.get("true_descriptions", []))]
-        if not pairs_t:
-            continue
-        rows.append({"policy": label, "chunks": len(pairs_t), "token_right": sum(g == t for g, t in pairs_t),
-                     "descriptions": len(pairs_d), "description_right": sum(norm(g) == norm(t) for g, t in pairs_d),
-                     "fallbacks": sum(r["policy_stats"].get("fallbacks", 0) for r in rs)})
+    for label, all_rs in by_policy(recs).items():
+        for group, ids in (("base tasks", MODALITIES), ("multi-stage", MULTI), ("other", None)):
+            rs = [r for r in all_rs if (r["env_id"] in ids if ids is not None else
+                                        r["env_id"] not in MODALITIES and r["env_id"] not in MULTI)]
+            pairs_t = [(g, t) for r in rs for g, t in zip(r.get("tokens", []), r.get("true_tokens", []))]
+            pairs_d = [(g, t) for r in rs for g, t in zip(r.get("descriptions", []), r.get("true_descriptions", []))]
+            if not pairs_t:
+                continue
+            rows.append({"policy": label, "tasks": group, "chunks": len(pairs_t),
+                         "token_right": sum(g == t for g, t in pairs_t), "descriptions": len(pairs_d),
+                         "description_right": sum(norm(g) == norm(t) for g, t in pairs_d),
+                         "fallbacks": sum(r["policy_stats"].get("fallbacks", 0) for r in rs)})
     return rows
 
 
 def grounding_markdown(rows: list[dict[str, Any]]) -> str:
     if not rows:
         return "(no policy generated sensor tokens)"
-    out = ["| Policy | Chunks | Sensor token right | Description right | Ungroundable descriptions (RGB fallback) |",
-           "|---|---|---|---|---|"]
+    out = ["| Policy | Tasks | Chunks | Sensor token right | Description right | Ungroundable descriptions (RGB fallback) |",
+           "|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['policy']} | {r['chunks']} | {_pct(r['token_right'], r['chunks'])} | "
+        out.append(f"| {r['policy']} | {r['tasks']} | {r['chunks']} | {_pct(r['token_right'], r['chunks'])} | "
                    f"{_pct(r['description_right'], r['descriptions']) if r['descriptions'] else '-'} | {r['fallbacks']} |")
     return "\n".join(out)
 
@@ -280,8 +284,33 @@ def findings_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 # --- output -----------------------------------------------------------------------------------------------
+def per_id(recs: list[dict]) -> list[dict[str, Any]]:
+    """Sensing / manipulation / task successes per (policy, ID) for IDs outside Table 1 and the multi-stage
+    table (e.g. PickPlace-v0, the no-sensing task the hyperparameters are chosen on)."""
+    rows = []
+    for label, rs in by_policy([r for r in recs if r["env_id"] not in MODALITIES and r["env_id"] not in MULTI]).items():
+        for env_id in sorted({r["env_id"] for r in rs}):
+            cell = [r for r in rs if r["env_id"] == env_id]
+            rows.append({"policy": label, "env_id": env_id, "n": len(cell),
+                         **{k: sum(bool(r[k]) for r in cell) for k in
+                            ("sensing_success", "manipulation_success", "task_success")}})
+    return rows
+
+
+def per_id_markdown(rows: list[dict[str, Any]]) -> str:
+    out = ["| Policy | ID | Sensing | Manipulation | Task | 95% CI |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        n = r["n"]
+        out.append(f"| {r['policy']} | {r['env_id']} | {_pct(r['sensing_success'], n)} | "
+                   f"{_pct(r['manipulation_success'], n)} | {_pct(r['task_success'], n)} | {_ci(r['task_success'], n)} |")
+    return "\n".join(out)
+
+
 def render(recs: list[dict]) -> str:
     parts = ["## Table 1: base tasks (task success per modality)", table1_markdown(table1(recs))]
+    other = per_id(recs)
+    if other:
+        parts += ["", "## Other IDs", per_id_markdown(other)]
     ms = multistage(recs)
     if ms:
         parts += ["", "## Multi-stage tasks", multistage_markdown(ms)]
@@ -354,24 +383,34 @@ def write_all(recs: list[dict], out_dir: Path) -> list[Path]:
 START, END = "<!-- tables:start -->", "<!-- tables:end -->"
 
 
-def update_results_md(recs: list[dict], path: Path, sources: list[Path]) -> Path:
-    """Write the tables into ``path`` between the START / END markers (the text around them is kept, so a
-    results document's prose survives a rebuild); a missing file gets the markers and a title."""
+def _markers(section: str) -> tuple[str, str]:
+    if section == "tables":
+        return START, END
+    if not section.replace("-", "").replace("_", "").isalnum():
+        raise ValueError(f"section name {section!r}: letters, digits, - and _ only")
+    return f"<!-- tables:{section}:start -->", f"<!-- tables:{section}:end -->"
+
+
+def update_results_md(recs: list[dict], path: Path, sources: list[Path], section: str = "tables") -> Path:
+    """Write the tables into ``path`` between the section's start / end markers (the text around them is
+    kept, so a results document's prose survives a rebuild); a missing file gets the markers and a title."""
+    start, end = _markers(section)
     commits = sorted({str(r.get("git_commit")) for r in recs})
     trials = {}
     for r in recs:
         trials.setdefault(r["env_id"], set()).add(r["seed"])
+    flag = "" if section == "tables" else f" --section {section}"
     body = "\n".join([
-        START,
-        f"Rebuilt by `muse-bench table {' '.join(map(str, sources))} --results-md {path}` from {len(recs)} "
+        start,
+        f"Rebuilt by `muse-bench table {' '.join(map(str, sources))} --results-md {path}{flag}` from {len(recs)} "
         f"episode lines (git commit {', '.join(commits)}; seeds per ID: "
         + ", ".join(f"{k.split('/')[-1]} {min(v)}-{max(v)}" for k, v in sorted(trials.items())) + ").",
-        "", render(recs).replace("## ", "### "), END])
-    text = path.read_text() if path.exists() else "# Results\n\n" + START + "\n" + END + "\n"
-    if START not in text or END not in text:
-        raise ValueError(f"{path}: no {START} ... {END} markers to write the tables between")
-    head, rest = text.split(START, 1)
-    tail = rest.split(END, 1)[1]
+        "", render(recs).replace("## ", "### "), end])
+    text = path.read_text() if path.exists() else "# Results\n\n" + start + "\n" + end + "\n"
+    if start not in text or end not in text:
+        raise ValueError(f"{path}: no {start} ... {end} markers to write the tables between")
+    head, rest = text.split(start, 1)
+    tail = rest.split(end, 1)[1]
     path.write_text(head + body + tail)
     return path
 
@@ -385,6 +424,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, default=None, help="write md / csv / json tables and success.png here")
     p.add_argument("--results-md", type=Path, default=None,
                    help="write the tables into this markdown file between its tables:start / tables:end markers")
+    p.add_argument("--section", default="tables",
+                   help="with --results-md: write between <!-- tables:SECTION:start/end --> markers instead")
     a = p.parse_args(argv)
     recs = []
     for f in a.results:
@@ -398,7 +439,7 @@ def main(argv: list[str] | None = None) -> None:
         for path in write_all(recs, a.out):
             print(f"wrote {path}")
     if a.results_md is not None:
-        print(f"wrote {update_results_md(recs, a.results_md, a.results)}")
+        print(f"wrote {update_results_md(recs, a.results_md, a.results, a.section)}")
 
 
 if __name__ == "__main__":

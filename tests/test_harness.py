@@ -266,6 +266,10 @@ def test_results_document_keeps_its_prose_around_the_rebuilt_tables(tmp_path):
     text = doc.read_text()
     assert text.startswith("# Results\n\nintro\n\n") and text.endswith("\n\nwhy it is so\n")
     assert "old" not in text and "50.0% (6/12)" in text and "Fisher" not in text.split(tables.END)[1]
+    doc.write_text(text + "\n<!-- tables:diag:start -->\n<!-- tables:diag:end -->\nend\n")
+    tables.main([str(f), "--results-md", str(doc), "--section", "diag"])
+    both = doc.read_text()
+    assert both.startswith(text) and both.count("50.0% (6/12)") == 2 and both.endswith("end\n")
     doc.write_text("no markers")
     with pytest.raises(ValueError, match="markers"):
         tables.main([str(f), "--results-md", str(doc)])
@@ -276,5 +280,14 @@ def test_grounding_accuracy_compares_each_chunk_with_the_stage_it_was_planned_in
     r |= {"tokens": ["<mmWave>", "<mmWave>", "<None>"], "true_tokens": ["<mmWave>", "<Thermal>", "<None>"],
           "descriptions": ["the boxes", "The  boxes", "x"], "true_descriptions": ["the boxes", "the boxes", "the cans"]}
     rgb = _rec("musevla-rgb", CHEAP, 0, False)  # generates nothing: no row
-    (row,) = tables.grounding([r, rgb])
+    chain = _rec("musevla", "MuseEnvs/RadarThenPick-v0", 0, False) | {"tokens": ["<None>"], "true_tokens": ["<None>"]}
+    row, chain_row = tables.grounding([r, rgb, chain])
+    assert (chain_row["tasks"], chain_row["chunks"], chain_row["token_right"]) == ("multi-stage", 1, 1)
     assert (row["chunks"], row["token_right"], row["descriptions"], row["description_right"]) == (3, 2, 3, 2)
+
+
+def test_ids_outside_the_paper_tables_get_their_own_rows():
+    recs = [_rec("musevla-rgb", "MuseEnvs/PickPlace-v0", s, s < 3) for s in range(8)]
+    (row,) = tables.per_id(recs)
+    assert (row["env_id"], row["n"], row["task_success"]) == ("MuseEnvs/PickPlace-v0", 8, 3)
+    assert "37.5% (3/8)" in tables.render(recs)
