@@ -349,7 +349,9 @@ def plot(recs: list[dict], path: Path) -> Path:
         ns = [r["avg_n"] if mod == "Avg" else r[f"{mod}_n"] for r in rows]
         rate = [k / n if n else 0 for k, n in zip(ks, ns)]
         ci = [wilson_interval(k, n) if n else (0, 0) for k, n in zip(ks, ns)]
-        err = np.array([[r - lo for r, (lo, _) in zip(rate, ci)], [hi - r for r, (_, hi) in zip(rate, ci)]])
+        # clipped: at 0/n and n/n the interval's end equals the rate up to rounding, which may fall below it
+        err = np.clip(np.array([[r - lo for r, (lo, _) in zip(rate, ci)], [hi - r for r, (_, hi) in zip(rate, ci)]]),
+                      0.0, None)
         ax.bar(x + (j - (len(mods) - 1) / 2) * width, rate, width, yerr=err, capsize=2, label=mod)
     ax.set_xticks(x, [r["policy"] for r in rows], rotation=30, ha="right")
     ax.set_ylabel("task success")

@@ -231,14 +231,15 @@ def test_multistage_table_counts_each_stage_over_all_trials():
 def test_table_command_rebuilds_every_table_from_the_lines(tmp_path, capsys):
     ids = list(tables.MODALITIES)
     f = tmp_path / "r.jsonl"
-    f.write_text("".join(json.dumps(r) + "\n" for r in _lines("musevla", dict(zip(ids, (3, 2, 1))), n=4)))
+    # 0/n and n/n cells too: the plot's interval bars must cope with both ends
+    f.write_text("".join(json.dumps(r) + "\n" for r in _lines("musevla", dict(zip(ids, (3, 4, 0))), n=4)))
     tables.main([str(f), "--out", str(tmp_path / "t")])
     out = capsys.readouterr().out
-    assert "75.0% (3/4)" in out and "## Findings" in out
+    assert "75.0% (3/4)" in out and "100.0% (4/4)" in out and "## Findings" in out
     for name in ("table1", "multistage", "grounding", "efficiency", "findings"):
         for ext in ("md", "csv", "json"):
             assert (tmp_path / "t" / f"{name}.{ext}").is_file()
-    assert json.loads((tmp_path / "t" / "table1.json").read_text())[0]["avg_success"] == 6
+    assert json.loads((tmp_path / "t" / "table1.json").read_text())[0]["avg_success"] == 7
     assert (tmp_path / "t" / "success.png").stat().st_size > 1000
 
 
