@@ -5,8 +5,9 @@
 Runs one plan (by default the shipped MuseVLA checkpoint and the expert-random row on the three base tasks)
 serially and then with a process pool of N workers, each into its own throwaway results file, and prints
 both wall times, the speed-up, the parallel efficiency (speed-up / N; the target is >= 0.8 per added
-worker) and whether the two runs wrote the same lines apart from their timings. Run it on an otherwise
-idle machine: a second job on the same cores takes the cores the pool is measured on.
+worker) and whether the two runs wrote the same lines apart from their timings. Beside it, the speed-up the
+machine itself gives N processes of pure CPU work, measured before and after: on shared or hyper-threaded
+cores that ceiling is below N, and the harness cannot beat it. Run it on an otherwise idle machine.
 """
 
 from __future__ import annotations
@@ -25,6 +26,31 @@ from benchmarks.harness import (
 )
 
 
+def _burn(n: int = 10_000_000) -> float:
+    t = time.perf_counter()
+    s = 0
+    for i in range(n):
+        s += i * i
+    return time.perf_counter() - t
+
+
+def machine_ceiling(workers: int) -> float:
+    """The speed-up this machine gives ``workers`` processes of pure CPU work right now (shared cores,
+    hyper-threads and other tenants make it less than ``workers``): the yardstick for the harness's."""
+    import multiprocessing as mp
+
+    t0 = time.perf_counter()
+    for _ in range(workers):
+        _burn()
+    serial = time.perf_counter() - t0
+    with mp.get_context("spawn").Pool(workers) as pool:
+        pool.map(_burn, [10_000] * workers)  # start-up outside the timing
+        t0 = time.perf_counter()
+        pool.map(_burn, [10_000_000] * workers)
+        par = time.perf_counter() - t0
+    return serial / par
+
+
 def _strip(recs):
     return sorted(({k: v for k, v in r.items() if k not in ("measured", "git_commit")} for r in recs),
                   key=lambda r: (r["policy"], r["env_id"], r["seed"]))
@@ -40,6 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     specs = a.policies or ([c for c in shipped_checkpoints() if c.endswith("/musevla")] + ["expert-random"])
     plan = plan_trials([parse_policy(s) for s in specs], a.ids, a.trials)
+    before = machine_ceiling(a.workers)
     walls, results = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for w in (1, a.workers):
@@ -51,6 +78,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(plan)} episodes ({', '.join(specs)} x {len(a.ids)} IDs x {a.trials} trials)")
     print(f"1 worker: {walls[1]:.1f} s; {a.workers} workers: {walls[a.workers]:.1f} s; speed-up {speedup:.2f}x; "
           f"parallel efficiency {speedup / a.workers:.2f}")
+    after = machine_ceiling(a.workers)
+    print(f"machine ceiling (pure-CPU work in {a.workers} processes, measured before and after): "
+          f"{before:.2f}x, {after:.2f}x; harness speed-up relative to it: {speedup / max(before, after):.2f}")
     same = _strip(results[1]) == _strip(results[a.workers])
     print(f"identical lines apart from timings: {same}")
 
