@@ -246,6 +246,22 @@ def video_frame(obs: dict, policy, scale: int = 4) -> np.ndarray:
     return np.concatenate([row, band], axis=0)
 
 
+class _quiet_fd2:
+    """Send file descriptor 2 to /dev/null for the duration (C++ libraries write there directly)."""
+
+    def __enter__(self):
+        sys.stderr.flush()
+        self.saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 2)
+        os.close(null)
+
+    def __exit__(self, *exc):
+        os.dup2(self.saved, 2)
+        os.close(self.saved)
+        return False
+
+
 def _chunk_peak_mb(spec: PolicySpec, policy) -> float | None:
     """Peak activation memory of one chunk (pass 1 + pass 2) of a MuseVLA-family policy with the three
     sensors available, measured once per worker with the allocator trace ``benchmarks.policy_efficiency``
@@ -259,7 +275,8 @@ def _chunk_peak_mb(spec: PolicySpec, policy) -> float | None:
         else:
             from benchmarks.policy_efficiency import measure
 
-            row = measure(policy.model, spec.label, n_sensors=3, runs=1, train_batch=0)
+            with _quiet_fd2():  # the profiler's C++ side prints start/stop lines on fd 2 in every worker
+                row = measure(policy.model, spec.label, n_sensors=3, runs=1, train_batch=0)
             _CACHE["peak"][spec] = round(row["chunk_peak_mb"], 3)
     return _CACHE["peak"][spec]
 
