@@ -514,9 +514,9 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"unknown env IDs {bad}; known: {list(muse_envs.ENV_IDS)}")
     try:
         specs = [parse_policy(s) for s in a.policies]
-    except (ValueError, OSError) as e:
+        _run(a, specs, a.ids, a.trials)
+    except (ValueError, OSError) as e:  # bad seeds, a corrupt or mismatched results file, a bad checkpoint
         p.error(str(e))
-    _run(a, specs, a.ids, a.trials)
 
 
 def main_job(argv: list[str] | None = None) -> None:
@@ -537,13 +537,16 @@ def main_job(argv: list[str] | None = None) -> None:
     ckpts = shipped_checkpoints(a.checkpoints)
     if not ckpts:
         p.error(f"no checkpoints under {a.checkpoints} (train them with bash benchmarks/train_suite.sh)")
-    specs = [parse_policy(c) for c in ckpts] + [parse_policy("expert"), parse_policy("expert-random")]
     if a.out is None:
         a.out = Path("runs/main_full.jsonl" if a.full else "runs/main_quick.jsonl")
-    if a.full:
-        _run(a, specs, list(BASE_IDS + MULTI_IDS), None)
-    else:
-        _run(a, specs, list(BASE_IDS), a.trials)
+    try:
+        specs = [parse_policy(c) for c in ckpts] + [parse_policy("expert"), parse_policy("expert-random")]
+        if a.full:
+            _run(a, specs, list(BASE_IDS + MULTI_IDS), None)
+        else:
+            _run(a, specs, list(BASE_IDS), a.trials)
+    except (ValueError, OSError) as e:
+        p.error(str(e))
 
 
 if __name__ == "__main__":
