@@ -160,6 +160,16 @@ def record_key(rec: dict) -> tuple:
     return (rec["policy"], rec["env_id"], rec["seed"])
 
 
+MACHINE_FIELDS = ("measured", "git_commit")
+"""The parts of a line that may differ between executors and machines for the same trial."""
+
+
+def comparable(recs: Iterable[dict]) -> dict[tuple, dict]:
+    """Records keyed by trial without their :data:`MACHINE_FIELDS`: equal for two runs of the same trials
+    whichever executor ran them, and in whatever order they finished."""
+    return {record_key(r): {k: v for k, v in r.items() if k not in MACHINE_FIELDS} for r in recs}
+
+
 def plan_trials(specs: list[PolicySpec], ids: Iterable[str], trials: int | None = None, seed_start: int = 0,
                 video_dir: Path | None = None) -> list[Trial]:
     """Every (policy, ID, seed) of the run, in a fixed order; the first trial of each (policy, ID) gets a
@@ -193,7 +203,7 @@ def plan_trials(specs: list[PolicySpec], ids: Iterable[str], trials: int | None 
     return out
 
 
-_CACHE: dict[str, dict] = {"envs": {}, "policies": {}}
+_CACHE: dict[str, dict] = {"envs": {}, "policies": {}, "peak": {}}
 
 
 def _worker_setup() -> None:
@@ -266,8 +276,6 @@ def _chunk_peak_mb(spec: PolicySpec, policy) -> float | None:
     """Peak activation memory of one chunk (pass 1 + pass 2) of a MuseVLA-family policy with the three
     sensors available, measured once per worker with the allocator trace ``benchmarks.policy_efficiency``
     uses; None for policies without a model."""
-    if "peak" not in _CACHE:
-        _CACHE["peak"] = {}
     if spec not in _CACHE["peak"]:
         cfg = getattr(policy, "cfg", None)
         if cfg is None or not hasattr(policy, "model"):
@@ -283,9 +291,9 @@ def _chunk_peak_mb(spec: PolicySpec, policy) -> float | None:
 
 def run_trial(trial: Trial) -> dict:
     """Run one trial in this process (envs and policies are cached per worker); returns its record."""
+    _worker_setup()  # every executor's workers come through here (a Ray task has no pool initializer)
     from benchmarks.rollout import run_episode
 
-    _worker_setup()
     spec = trial.policy
     env = _env(trial.env_id, spec.image_size)
     policy = _policy(spec, trial.env_id, env)
@@ -325,8 +333,7 @@ def _process(trials: list[Trial], workers: int, address: str | None) -> Iterator
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # spawn, not fork: a forked child would inherit the parent's GL and BLAS thread state
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                             initializer=_worker_setup) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
         pending = {pool.submit(run_trial, t) for t in trials}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -482,7 +489,7 @@ def _common_args(p: argparse.ArgumentParser) -> None:
 def _run(a, specs: list[PolicySpec], ids: list[str], trials: int | None) -> list[dict]:
     from benchmarks import tables
 
-    plan = plan_trials(specs, ids, trials, a.seed_start if hasattr(a, "seed_start") else 0, a.videos)
+    plan = plan_trials(specs, ids, trials, getattr(a, "seed_start", 0), a.videos)
     executor = a.executor or ("process" if a.workers > 1 else "serial")
     t0 = time.perf_counter()
     recs = evaluate(plan, a.out, executor, a.workers, a.address)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from benchmarks.harness import (
     BASE_IDS,
+    comparable,
     evaluate,
     parse_policy,
     plan_trials,
@@ -51,11 +52,6 @@ def machine_ceiling(workers: int) -> float:
     return serial / par
 
 
-def _strip(recs):
-    return sorted(({k: v for k, v in r.items() if k not in ("measured", "git_commit")} for r in recs),
-                  key=lambda r: (r["policy"], r["env_id"], r["seed"]))
-
-
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--workers", type=int, default=2)
@@ -81,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     after = machine_ceiling(a.workers)
     print(f"machine ceiling (pure-CPU work in {a.workers} processes, measured before and after): "
           f"{before:.2f}x, {after:.2f}x; harness speed-up relative to it: {speedup / max(before, after):.2f}")
-    same = _strip(results[1]) == _strip(results[a.workers])
+    same = comparable(results[1]) == comparable(results[a.workers])
     print(f"identical lines apart from timings: {same}")
 
 

@@ -171,11 +171,12 @@ def efficiency_markdown(rows: list[dict[str, Any]]) -> str:
     out = [("| Policy | Params | Chunk latency (median ms) | ms per step (env + policy) | Chunk peak memory (MB) | "
             "Sensor reads / episode | Segmenter calls / episode | Grounding fallbacks / episode |"), "|" + "---|" * 8]
     for r in rows:
-        out.append(f"| {r['policy']} | {f(r['params'] and r['params'] / 1e6, '.2f')}M | {f(r['chunk_ms_median'], '.1f')} | "
+        params = "-" if r["params"] is None else f"{r['params'] / 1e6:.2f}M"
+        out.append(f"| {r['policy']} | {params} | {f(r['chunk_ms_median'], '.1f')} | "
                    f"{f(r['ms_per_step_median'], '.2f')} | {f(r['chunk_peak_mb'], '.1f')} | "
                    f"{r['sensor_reads_per_episode']:.1f} | {r['segmenter_calls_per_episode']:.1f} | "
                    f"{r['fallbacks_per_episode']:.2f} |")
-    return "\n".join(out).replace("| -M |", "| - |")
+    return "\n".join(out)
 
 
 # --- grounding ------------------------------------------------------------------------------------------

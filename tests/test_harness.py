@@ -12,6 +12,7 @@ from benchmarks import harness, tables
 from benchmarks.harness import (
     PROTOCOL_TRIALS,
     TRAIN_SEED_OFFSET,
+    comparable,
     evaluate,
     load_records,
     parse_policy,
@@ -20,17 +21,6 @@ from benchmarks.harness import (
 from benchmarks.stats import fisher_exact, wilson_interval
 
 CHEAP = "MuseEnvs/RadarBoxOpen-v0"  # the shortest episodes (200 steps)
-
-
-def _strip(recs):
-    """Records keyed by trial, without the machine-dependent timings and the commit."""
-    out = {}
-    for r in recs:
-        r = dict(r)
-        r.pop("measured")
-        r.pop("git_commit", None)
-        out[(r["policy"], r["env_id"], r["seed"])] = r
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +126,7 @@ def test_process_pool_writes_the_same_lines_as_serial(tiny_ckpt, tmp_path):
     plan = plan_trials(specs, [CHEAP], trials=2)
     serial = evaluate(plan, tmp_path / "s.jsonl", "serial", progress=False)
     pooled = evaluate(plan, tmp_path / "p.jsonl", "process", workers=2, progress=False)
-    assert _strip(serial) == _strip(pooled)
+    assert comparable(serial) == comparable(pooled)
     assert len(load_records(tmp_path / "p.jsonl")) == len(plan)
 
 
@@ -147,7 +137,7 @@ def test_ray_writes_the_same_lines_as_serial(tiny_ckpt, tmp_path):
     plan = plan_trials(specs, [CHEAP], trials=2)
     serial = evaluate(plan, tmp_path / "s.jsonl", "serial", progress=False)
     on_ray = evaluate(plan, tmp_path / "r.jsonl", "ray", workers=2, progress=False)  # a local Ray instance
-    assert _strip(serial) == _strip(on_ray)
+    assert comparable(serial) == comparable(on_ray)
 
 
 def test_rollout_video_shows_the_sensor_image_beside_the_frame(tiny_ckpt, tmp_path):
