@@ -155,8 +155,8 @@ PRESETS: dict[str, dict] = {
                  checkpoint_every=20, shift_px=0),
     # The shipped checkpoints (assets/checkpoints, benchmarks/train_suite.sh): all 8 variants train two at a
     # time, one torch thread each, so the whole suite fits one working session on the 2 cores. 1000 steps
-    # of 64 samples at 1 thread, two runs side by side, took 8 min (RGB rows), 15-16 min (MuseVLA,
-    # RawAdapt: two images per sample) and 22-25 min (Raw rows: four images per sample).
+    # of 64 samples at 1 thread, two runs side by side, took 7.8-12.0 min (RGB rows), 14.7-16.2 min
+    # (MuseVLA, RawAdapt: two images per sample) and 22.0-25.6 min (Raw rows: four images per sample).
     # The learning curve of MuseVLA-RGB on PickPlace-v0 (0/20 at 500 steps, 1/20 at 3000, 3/20 at 4000,
     # held-out seeds) says more steps help: the budget is the machine's limit, and the same for every row.
     "small": dict(steps=1000, threads=1, checkpoint_every=250),
