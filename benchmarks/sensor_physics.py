@@ -29,7 +29,7 @@ from tqdm import tqdm  # noqa: E402
 from muse_envs.sensors.acoustic import (AcousticSource, MicArrayConfig, MicrophoneArray,  # noqa: E402
                                         insertion_loss_db)
 from muse_envs.sensors.beamforming import SensorGrid, SensorPose, beam_powers  # noqa: E402
-from muse_envs.sensors.geometry import sample_geom_facets  # noqa: E402
+from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets  # noqa: E402
 from muse_envs.sensors.materials import material  # noqa: E402
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers, two_way_wall_loss_db  # noqa: E402
 from muse_envs.sensors.scattering import POLARISATION_SENSOR, one_way_loss_db  # noqa: E402
@@ -130,13 +130,14 @@ def _part_world(part: Part, origin: np.ndarray, rot: np.ndarray) -> tuple[np.nda
 
 
 def _facet_scatterers(pts: np.ndarray, nrm: np.ndarray, tan: np.ndarray, du: np.ndarray, dv: np.ndarray,
-                      mat: str, rng: np.random.Generator) -> Scatterers:
+                      mat: str, rng: np.random.Generator, curv: np.ndarray | None = None) -> Scatterers:
     """World facets of one material as the scene's physical-optics + diffuse echoes (sensors.scattering),
-    seen from :func:`table_pose` (zero normals: each amplitude holds its facet's pattern)."""
+    seen from :func:`table_pose` (zero normals: each amplitude holds its facet's pattern); ``curv`` the
+    facets' curvatures (geometry.facet_curvatures), None for flat ones."""
     pose = table_pose()
     phase = 2 * np.pi * rng.random(len(pts))
     amp = SCATTERING.monostatic(pts, nrm, tan, du, dv, np.full(len(pts), SCATTERING.index[mat]), phase,
-                                pose.origin, pose.rotation @ POLARISATION_SENSOR)
+                                pose.origin, pose.rotation @ POLARISATION_SENSOR, curv)
     return Scatterers(pts, np.zeros_like(pts), amp, 0.0)
 
 
@@ -144,9 +145,11 @@ def _scatter_parts(parts: list[Part], origin: np.ndarray, rot: np.ndarray, rng: 
     out = []
     lam = RadarConfig().wavelength_m
     for part in parts:
-        pts, nrm, tan, du, dv = sample_geom_facets(part.geom_type, np.array(part.size), SPACING_M, lam)
+        facets = sample_geom_facets(part.geom_type, np.array(part.size), SPACING_M, lam)
+        pts, nrm, tan, du, dv = facets
+        curv = facet_curvatures(part.geom_type, np.array(part.size), facets)
         centre, r = _part_world(part, origin, rot)
-        out.append(_facet_scatterers(centre + pts @ r.T, nrm @ r.T, tan @ r.T, du, dv, part.material, rng))
+        out.append(_facet_scatterers(centre + pts @ r.T, nrm @ r.T, tan @ r.T, du, dv, part.material, rng, curv))
     return Scatterers.concat(*out)
 
 

@@ -3,13 +3,18 @@
 # thread each: the machine has 2 cores), then export each to assets/checkpoints/<variant> as float16
 # weights (the shipped checkpoints; python -m benchmarks.export_checkpoints).
 #
-#   bash benchmarks/train_suite.sh data/demos_base.h5 runs/small
+#   bash benchmarks/train_suite.sh data/demos_base.h5 runs/small [STEPS]
 #
+# STEPS (optional) overrides the preset's step count for every variant alike (the budget, not a tuned
+# hyperparameter: the same for every row).
 # Same data, preset, steps and seed for every variant; only the switches differ (policies/musevla/config.py).
 # Each run resumes from its last checkpoint when the script is started again after a kill.
 set -euo pipefail
 DATA=${1:-data/demos_base.h5}
 OUT=${2:-runs/small}
+STEPS=${3:-}
+STEPS_ARG=()
+if [ -n "$STEPS" ]; then STEPS_ARG=(--steps "$STEPS"); fi
 mkdir -p "$OUT"
 # two lanes, balanced by cost (raw_all variants encode four images per sample, grounded/raw_selected two)
 LANE_A="musevla musevla-raw pi0-rgb pi05-rgb"
@@ -18,7 +23,7 @@ lane() {
   for v in $1; do
     if [ -f "$OUT/$v.done" ]; then continue; fi
     python -m policies.musevla.train --policy "$v" --config small --data "$DATA" --out "$OUT/$v" \
-      >>"$OUT/$v.log" 2>&1
+      "${STEPS_ARG[@]}" >>"$OUT/$v.log" 2>&1
     touch "$OUT/$v.done"
   done
 }

@@ -41,6 +41,20 @@ def _curved_step(spacing: float, radius: float, wavelength_m: float | None) -> f
     return min(spacing, float(np.sqrt(radius * wavelength_m / 2)))
 
 
+def _doubly_curved_step(spacing: float, radius: float, wavelength_m: float | None) -> float:
+    """Cell size on a doubly curved surface (sphere, capsule cap, ellipsoid): at most sqrt(r lambda / 4).
+
+    The physical-optics facets integrate each cell to second order in its size (``sensors.scattering``).
+    A cylinder's cells are exact rectangles of its net and need no more than :func:`_curved_step`; a
+    sphere's are trapezoids bent both ways, whose third-order remainder leaves the sphere's pi a^2 off by up
+    to 1.7 dB per direction at sqrt(r lambda / 2) and 0.5 dB at sqrt(r lambda / 4) (a = 3 cm, 65
+    directions; tests/sensors/test_scattering.py), at twice the cells.
+    """
+    if wavelength_m is None:
+        return spacing
+    return min(spacing, float(np.sqrt(radius * wavelength_m / 4)))
+
+
 def _box(half: np.ndarray, spacing: float) -> Facets:
     pts, nrm, tan, du, dv = [], [], [], [], []
     for axis in range(3):
@@ -97,7 +111,7 @@ def _disc(radius: float, z: float, sign: float, spacing: float) -> Facets:
 def _sphere_bands(radius: float, spacing: float, polar_lo: float, polar_hi: float,
                   wavelength_m: float | None = None) -> Facets:
     """Sphere surface between two polar angles, in latitude bands of exact (Archimedes) area."""
-    step = _curved_step(spacing, radius, wavelength_m)
+    step = _doubly_curved_step(spacing, radius, wavelength_m)
     n_b = max(1, int(np.ceil(radius * (polar_hi - polar_lo) / step - 1e-9)))
     edges = np.linspace(polar_lo, polar_hi, n_b + 1)
     pts, tan, du, dv = [], [], [], []
@@ -130,7 +144,7 @@ def _ellipsoid(radii: np.ndarray, spacing: float, wavelength_m: float | None) ->
     # Sample the unit sphere finely enough that the longest semi-axis keeps the spacing, then map it by
     # A = diag(radii): normals by A^-T, cell areas by det(A) |A^-T n| (the surface area scale factor).
     # Facets: square cells of that area, tangent along the mapped longitude direction.
-    step = _curved_step(spacing, float(radii.min()), wavelength_m)
+    step = _doubly_curved_step(spacing, float(radii.min()), wavelength_m)
     p, n, t, du, dv = _sphere_bands(1.0, step / radii.max(), 0.0, np.pi)
     inv_t = n / radii
     scale = np.prod(radii) * np.linalg.norm(inv_t, axis=1)
@@ -174,6 +188,47 @@ def sample_geom_facets(geom_type: int, size: np.ndarray, spacing_m: float,
     else:
         raise ValueError(f"sample_geom_surface: unsupported geom type {geom_type!r}; supported: BOX, "
                          f"CYLINDER, CAPSULE, SPHERE, ELLIPSOID")
+    return out
+
+
+def facet_curvatures(geom_type: int, size: np.ndarray, facets: Facets) -> np.ndarray:
+    """(N, 3) curvatures (1/m) of the primitive's surface at each facet centre, in the facet's frame: the
+    normal curvature along the tangent t and along w = n x t (positive where the surface curves away from
+    its outward normal), and the geodesic curvature of the t-line towards w. ``sensors.scattering`` uses
+    them to integrate each facet as the curved cell of its coordinate net that it is.
+
+    Box faces are flat (0); a sphere (and a capsule's caps) 1 / r both ways; a cylinder's side 1 / r round
+    it and 0 along it; a disc 0; an ellipsoid the normal curvature of x^T A^-2 x = 1 along each direction
+    d, (d^T A^-2 d) / |A^-2 x|. Geodesic: the t-lines of spheres, caps and discs are circles round the
+    local z axis (latitude circles, rings), whose curvature vector -(x, y, 0) / (x^2 + y^2) projects on w
+    to cot(theta) / r on a sphere and 1 / r on a disc ring; 0 on a cylinder's side, boxes, the single
+    cells on a pole or a disc's centre, and ellipsoids (their cells are squares of the mapped sphere's).
+    """
+    p, n, t, _, _ = facets
+    w = np.cross(n, t)
+    size = np.asarray(size, dtype=np.float64).reshape(-1)
+    g = mujoco.mjtGeom
+    out = np.zeros((len(p), 3))
+    if geom_type == g.mjGEOM_SPHERE:
+        out[:, :2] = 1.0 / size[0]
+    elif geom_type in (g.mjGEOM_CYLINDER, g.mjGEOM_CAPSULE):
+        r = size[0]
+        side = np.abs(n[:, 2]) < 1e-9
+        out[side, 0] = (t[side, 0] ** 2 + t[side, 1] ** 2) / r
+        out[side, 1] = (w[side, 0] ** 2 + w[side, 1] ** 2) / r
+        if geom_type == g.mjGEOM_CAPSULE:
+            out[~side, :2] = 1.0 / r
+    elif geom_type == g.mjGEOM_ELLIPSOID:
+        inv2 = 1.0 / size[:3] ** 2
+        grad = np.linalg.norm(p * inv2, axis=1)
+        out[:, 0] = np.einsum("ij,j->i", t * t, inv2) / grad
+        out[:, 1] = np.einsum("ij,j->i", w * w, inv2) / grad
+    elif geom_type != g.mjGEOM_BOX:
+        raise ValueError(f"facet_curvatures: unsupported geom type {geom_type!r}")
+    if geom_type in (g.mjGEOM_SPHERE, g.mjGEOM_CYLINDER, g.mjGEOM_CAPSULE):
+        rho2 = p[:, 0] ** 2 + p[:, 1] ** 2
+        ring = (rho2 > 1e-12) & (np.abs(t[:, 2]) < 1e-9)  # t-lines that are circles round local z
+        out[ring, 2] = -(p[ring, 0] * w[ring, 0] + p[ring, 1] * w[ring, 1]) / rho2[ring]
     return out
 
 

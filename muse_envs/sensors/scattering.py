@@ -1,8 +1,9 @@
 """60 GHz surface scattering from first principles: what each surface facet of a scene echoes.
 
 The radar core (``radar.py``) sums point echoes with exact two-way paths; this module says what those
-points are. Every geom surface is cut into small flat facets (``geometry.sample_geom_facets``: 2 cm on flat
-faces, at most sqrt(r lambda / 2) across a curved one). A facet's echo has two parts:
+points are. Every geom surface is cut into small facets (``geometry.sample_geom_facets``: 2 cm on flat
+faces, at most sqrt(r lambda / 2) round a cylinder, sqrt(r lambda / 4) on a doubly curved surface), each a
+cell of its surface's coordinate net. A facet's echo has two parts:
 
 - Coherent (physical optics). The PO surface integral of a flat facet of sides du x dv, for a wave coming
   from the radar along -a and scattered back along b (unit vectors from the facet towards the transmitter
@@ -14,7 +15,12 @@ faces, at most sqrt(r lambda / 2) across a curved one). A facet's echo has two p
   with its phase at the facet centre (the radar core adds the exact two-way path of that centre). In the
   far field the facets of a flat face sum to the face's own PO integral (4 pi A^2 / lambda^2 at normal
   incidence, the sinc^2 pattern off it); a flat face therefore returns energy only near its specular
-  geometry, and what remains away from it is the PO edge terms. ``sqrt(sigma)`` is normalised by the
+  geometry, and what remains away from it is the PO edge terms. A facet is integrated to second order
+  in its size where that matters (``_po_facet``): its surface's curvatures (``geometry.facet_curvatures``:
+  the sag, a sphere's or a disc's cells being trapezoids, the normal's tilt across the cell) and each
+  leg's spherical wavefront in the near field, in sub-cells when that phase exceeds QUAD_PHASE_MAX_RAD,
+  so the cells of a curved surface join as the surface does (a sphere's pi a^2 within 0.5 dB from every
+  direction; flat facets rippled by up to 4.5 dB). ``sqrt(sigma)`` is normalised by the
   reference can's broadside RCS ``REF_RCS_M2`` so a unit amplitude reads 0 dB (the map's reference).
   Roughness: the Kirchhoff / Beckmann coherent power fraction exp(-g), g = (k h (n.a + n.b))^2 (monostatic:
   (4 pi h cos(theta) / lambda)^2), for the material's RMS height h.
@@ -229,13 +235,56 @@ def _sinc(x: float) -> float:
     return 1.0 if abs(x) < 1e-9 else np.sin(x) / x
 
 
+# Largest second-order phase (rad, at a facet's corners) the plain flat-facet sinc integral is used for;
+# above it the facet is split into m x m sub-cells so that each carries at most this much (``_po_facet``).
+# 0.05 rad: the sphere's per-band PO amplitudes stop changing below it (0.2 left a -1.8 dB error seen
+# from a pole; 0.05 and 0.02 agree within 0.1 dB in every direction). Seen from 0.6 m at 45 deg a box
+# wall's 2 cm facets take 3 x 3 sub-cells, a can's cells 2-4 per side (the innermost rings of its top,
+# where the geodesic curvature is largest, up to MAX_SUBCELLS).
+QUAD_PHASE_MAX_RAD = 0.05
+MAX_SUBCELLS = 8  # per side
+
+
+@numba.njit(cache=True)
+def _cis(x: float) -> complex:
+    return complex(np.cos(x), np.sin(x))
+
+
+@numba.njit(cache=True)
+def _sinc_z(x: float, z: complex) -> float:
+    """sinc(x) from z = exp(i x)."""
+    return 1.0 - x * x / 6.0 if abs(x) < 1e-4 else z.imag / x
+
+
+@numba.njit(cache=True)
+def _dsinc_z(x: float, z: complex) -> float:
+    """d sinc / dx from z = exp(i x)."""
+    return -x / 3.0 if abs(x) < 1e-4 else (x * z.real - z.imag) / (x * x)
+
+
 @numba.njit(cache=True)
 def _po_facet(px: float, py: float, pz: float, n: np.ndarray, t: np.ndarray, du: float, dv: float,
-              ax: float, ay: float, az: float, bx: float, by: float, bz: float, k: float, lam: float,
-              tables: np.ndarray, mat: int, k2h2: float, pol: np.ndarray) -> tuple[complex, float, complex]:
+              ax: float, ay: float, az: float, bx: float, by: float, bz: float, ra: float, rb: float,
+              cu: float, cv: float, cg: float, k: float, lam: float, tables: np.ndarray, mat: int, k2h2: float,
+              pol: np.ndarray) -> tuple[complex, float, complex]:
     """(coherent PO amplitude sqrt(sigma) in m, Beckmann g, the co-polarised Gamma at the bisector's
-    incidence) of one flat facet for unit directions a (towards the transmitter) and b (towards the
-    receiver); zeros unless the facet faces both."""
+    incidence) of one facet for unit directions a (towards the transmitter, ``ra`` m away) and b (towards
+    the receiver, ``rb`` m away); zeros unless the facet faces both.
+
+    The facet is a cell of its surface's coordinate net, u along the tangent t, w along n x t (w-lines
+    geodesics: meridians, a cylinder's straight lines, a disc's radii). To second order its points are
+    x = p + u t + (w + cg u^2 / 2) (n x t) - (cu u^2 + cv w^2) n / 2 with u running over du (1 - cg w):
+    ``cu``, ``cv`` the normal curvatures (1/m) along t and n x t (0 on flat faces), ``cg`` the geodesic
+    curvature of the u-line towards n x t (a latitude circle's cot(theta) / r, a disc ring's 1 / r), which
+    makes the cells of a sphere or a disc the trapezoids they are, so neighbouring cells tile the surface.
+    The integrand's phase is q.x plus each leg's spherical wavefront, (|x|^2 - (a.x)^2) / (2 r).
+
+    While the facet's second-order phase stays under QUAD_PHASE_MAX_RAD at its corners the exact flat
+    rectangle integral (two sincs) is used; above it the facet is split into m x m sub-cells, each a flat
+    integral with the local phase gradient (second order in the sub-cell size), so the facets of a curved
+    surface join without the spurious edge terms flat facets leave, and a near-field facet gets its
+    Fresnel-zone phase.
+    """
     ca = n[0] * ax + n[1] * ay + n[2] * az
     cb = n[0] * bx + n[1] * by + n[2] * bz
     if ca <= 0.0 or cb <= 0.0:
@@ -249,17 +298,74 @@ def _po_facet(px: float, py: float, pz: float, n: np.ndarray, t: np.ndarray, du:
     te = _te_fraction(n[0], n[1], n[2], hx / hn, hy / hn, hz / hn, pol)
     gam = _gamma_co(tables, mat, cos_loc, te)
     g = k2h2 * (ca + cb) ** 2
-    amp = (2.0 * np.sqrt(np.pi) / lam) * gam * 0.5 * (ca + cb) * du * dv * _sinc(0.5 * qu * du) * _sinc(0.5 * qv * dv)
+    # Second-order phase  qu u + qv w - (auu u^2 + 2 auv u w + avv w^2)  of the two-way path over the facet.
+    at, aw = ax * t[0] + ay * t[1] + az * t[2], ax * wx + ay * wy + az * wz
+    bt, bw = bx * t[0] + by * t[1] + bz * t[2], bx * wx + by * wy + bz * wz
+    s = 0.5 * (ca + cb)
+    auu = k * (s * cu + (1.0 - at * at) / (2.0 * ra) + (1.0 - bt * bt) / (2.0 * rb)) - 0.5 * qv * cg
+    avv = k * (s * cv + (1.0 - aw * aw) / (2.0 * ra) + (1.0 - bw * bw) / (2.0 * rb))
+    auv = -k * (at * aw / (2.0 * ra) + bt * bw / (2.0 * rb))
+    hu, hv = 0.5 * du, 0.5 * dv
+    phi = (abs(auu) * hu * hu + 2.0 * abs(auv) * hu * hv + abs(avv) * hv * hv
+           + abs(qu) * hu * abs(cg) * hv)  # the last: the trapezoid's width change at the corners
+    if phi <= QUAD_PHASE_MAX_RAD:
+        integral = du * dv * _sinc(qu * hu) * _sinc(qv * hv) + 0j
+    else:
+        m = min(int(np.ceil(np.sqrt(phi / QUAD_PHASE_MAX_RAD))), MAX_SUBCELLS)
+        sv = dv / m
+        tu0, tv0 = 0.5 * cu * qu / k, 0.5 * cv * qv / k
+        acc = 0j
+        for iv in range(m):
+            w = -hv + (iv + 0.5) * sv
+            f = 1.0 - cg * w  # the u-line's length here, relative to du
+            su = du * f / m
+            u0 = (-0.5 + 0.5 / m) * du * f
+            # Along the row everything is a polynomial in the sub-cell index: the phase
+            # ph(u) = p0 + p1 u - auu u^2 and the sincs' arguments step linearly, so their exponentials
+            # go by recurrence (five per row, none per sub-cell).
+            p0, p1 = qv * w - avv * w * w, qu - 2.0 * auv * w
+            yu, dyu = 0.5 * su * (p1 - 2.0 * auu * u0), -auu * su * su
+            yv, dyv = 0.5 * sv * (qv - 2.0 * (auv * u0 + avv * w)), -auv * su * sv
+            zu, rzu = _cis(yu), _cis(dyu)
+            zv, rzv = _cis(yv), _cis(dyv)
+            e = _cis(p0 + p1 * u0 - auu * u0 * u0)
+            d = zu * zu * rzu  # exp(i (ph(u0 + su) - ph(u0))) = exp(i (2 yu + dyu))
+            dd = rzu * rzu  # exp(-2 i auu su^2): the phase's second difference
+            # The obliquity (n.a + n.b) / 2 follows the normal's tilt over a curved facet, and the
+            # sub-cell is a trapezoid (width su (1 - cg x / f) over x in [-sv/2, sv/2]): both are
+            # linear tapers across the sub-cell, each adding the first moment of its phase ramp,
+            # -i (L / 2) sinc'(g L / 2) per unit relative slope x L.
+            sl = s + 0.5 * (cu * u0 * qu + cv * w * qv) / k
+            dsl = 0.5 * cu * su * qu / k
+            row = 0j
+            for _ in range(m):
+                if sl > 0.0:  # else this part of the facet is past the shadow boundary
+                    tu = tu0 / sl
+                    tv = tv0 / sl - cg / f
+                    row += sl * e * ((_sinc_z(yu, zu) - 0.5j * tu * su * _dsinc_z(yu, zu))
+                                     * (_sinc_z(yv, zv) - 0.5j * tv * sv * _dsinc_z(yv, zv)))
+                e *= d
+                d *= dd
+                yu += dyu
+                zu *= rzu
+                yv += dyv
+                zv *= rzv
+                sl += dsl
+            acc += row * su
+        integral = acc * sv / s
+    amp = (2.0 * np.sqrt(np.pi) / lam) * gam * s * integral
     return amp * np.exp(-0.5 * g), g, gam
 
 
 @numba.njit(cache=True)
 def facet_amplitudes(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
-                     dv: np.ndarray, mats: np.ndarray, phases: np.ndarray, origin: np.ndarray,
+                     dv: np.ndarray, curv: np.ndarray, mats: np.ndarray, phases: np.ndarray, origin: np.ndarray,
                      pol: np.ndarray, k: float, tables: np.ndarray, k2h2: np.ndarray,
                      ref_rcs_m2: float) -> np.ndarray:
     """(N,) complex monostatic echo amplitude of each facet (units sqrt(REF_RCS)): the coherent PO
-    integral times the Beckmann factor, plus the diffuse Lambertian part with the facet's fixed phase."""
+    integral times the Beckmann factor, plus the diffuse Lambertian part with the facet's fixed phase.
+    ``curv`` (N, 3): each facet's curvatures (1/m), normal along its tangent and along normal x tangent, and
+    the tangent line's geodesic one (``_po_facet``)."""
     lam = 2 * np.pi / k
     n_pts = points.shape[0]
     out = np.zeros(n_pts, dtype=np.complex128)
@@ -270,7 +376,8 @@ def facet_amplitudes(points: np.ndarray, normals: np.ndarray, tangents: np.ndarr
         ax, ay, az = ax / r, ay / r, az / r
         m = mats[i]
         coh, g, gam = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
-                                ax, ay, az, ax, ay, az, k, lam, tables, m, k2h2[m], pol)
+                                ax, ay, az, ax, ay, az, r, r, curv[i, 0], curv[i, 1], curv[i, 2], k, lam, tables, m,
+                                k2h2[m], pol)
         if gam == 0j:
             continue  # faces away
         c = normals[i, 0] * ax + normals[i, 1] * ay + normals[i, 2] * az
@@ -300,11 +407,13 @@ def _under_a_floor(x: float, y: float, z: float, mirrors: np.ndarray, mirror_gro
 
 @numba.njit(cache=True)
 def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
-                 dv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray, pol: np.ndarray,
+                 dv: np.ndarray, curv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray,
+                 pol: np.ndarray,
                  k: float, tables: np.ndarray, k2h2: np.ndarray, ref_rcs_m2: float, mirrors: np.ndarray,
                  mirror_mat: np.ndarray, mirror_group: np.ndarray, mirror_walls: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Single-bounce image paths of the facets via flat mirror faces.
+    """Single-bounce image paths of the facets via flat mirror faces (``curv`` (N, 3): the facets'
+    curvatures, as in :func:`facet_amplitudes`).
 
     ``mirrors`` (M, 12): centre (3), unit normal (3, the reflecting side), unit u axis (3), half sizes
     along u and along n x u, and a spare column; ``mirror_mat`` (M,) surface index; ``mirror_group`` (M,)
@@ -360,7 +469,8 @@ def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, 
             bx, by, bz = bx / rb, by / rb, bz / rb
             m = mats[i]
             coh, g, _ = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
-                                  ax, ay, az, bx, by, bz, k, lam, tables, m, k2h2[m], pol)
+                                  ax, ay, az, bx, by, bz, ra, rb, curv[i, 0], curv[i, 1], curv[i, 2], k, lam, tables, m,
+                                  k2h2[m], pol)
             if coh == 0j:
                 continue
             # The face's own reflection at its specular point: incidence along the image -> radar ray.
@@ -409,27 +519,31 @@ class ScatteringModel:
 
     def monostatic(self, points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
                    dv: np.ndarray, mats: np.ndarray, phases: np.ndarray, origin: np.ndarray,
-                   pol: np.ndarray) -> np.ndarray:
-        """(N,) complex echo amplitude (units sqrt(REF_RCS_M2)) of world facets seen from ``origin``."""
+                   pol: np.ndarray, curv: np.ndarray | None = None) -> np.ndarray:
+        """(N,) complex echo amplitude (units sqrt(REF_RCS_M2)) of world facets seen from ``origin``.
+        ``curv`` (N, 3): each facet's normal curvatures along its tangent and normal x tangent and the
+        tangent line's geodesic curvature (``geometry.facet_curvatures``); None: flat rectangles."""
         return facet_amplitudes(np.ascontiguousarray(points, dtype=np.float64),
                                 np.ascontiguousarray(normals, dtype=np.float64),
                                 np.ascontiguousarray(tangents, dtype=np.float64), np.ascontiguousarray(du),
-                                np.ascontiguousarray(dv), np.ascontiguousarray(mats, dtype=np.int64),
+                                np.ascontiguousarray(dv), _curvatures(curv, len(points)),
+                                np.ascontiguousarray(mats, dtype=np.int64),
                                 np.ascontiguousarray(phases, dtype=np.float64), np.asarray(origin, dtype=np.float64),
                                 np.asarray(pol, dtype=np.float64), self.k, self.tables, self.k2h2, REF_RCS_M2)
 
     def images(self, points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
                dv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray, pol: np.ndarray,
-               mirrors: np.ndarray, mirror_mat: np.ndarray, mirror_group: np.ndarray, mirror_walls: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+               mirrors: np.ndarray, mirror_mat: np.ndarray, mirror_group: np.ndarray, mirror_walls: np.ndarray,
+               curv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(source facet (P,), TX-side points (P, 3), RX-side points (P, 3), amplitude (P,)) of the image
-        paths via the mirror faces (:func:`image_facets`)."""
+        paths via the mirror faces (:func:`image_facets`); ``curv`` as in :meth:`monostatic`."""
         if len(points) == 0 or len(mirrors) == 0:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=complex)
         return image_facets(np.ascontiguousarray(points, dtype=np.float64),
                             np.ascontiguousarray(normals, dtype=np.float64),
                             np.ascontiguousarray(tangents, dtype=np.float64), np.ascontiguousarray(du),
-                            np.ascontiguousarray(dv), np.ascontiguousarray(mats, dtype=np.int64),
+                            np.ascontiguousarray(dv), _curvatures(curv, len(points)),
+                            np.ascontiguousarray(mats, dtype=np.int64),
                             np.ascontiguousarray(groups, dtype=np.int64), np.asarray(origin, dtype=np.float64),
                             np.asarray(pol, dtype=np.float64), self.k, self.tables, self.k2h2, REF_RCS_M2,
                             np.ascontiguousarray(mirrors, dtype=np.float64),
@@ -445,6 +559,15 @@ class ScatteringModel:
                            np.ascontiguousarray(slab_normals, dtype=np.float64),
                            np.ascontiguousarray(directions, dtype=np.float64), np.asarray(pol, dtype=np.float64),
                            self._t2, self.opaque)
+
+
+def _curvatures(curv: np.ndarray | None, n: int) -> np.ndarray:
+    if curv is None:
+        return np.zeros((n, 3))
+    c = np.ascontiguousarray(curv, dtype=np.float64)
+    if c.shape != (n, 3):
+        raise ValueError(f"curv must be (N, 3) = ({n}, 3) facet curvatures, got shape {c.shape}")
+    return c
 
 
 @numba.njit(cache=True)

@@ -24,7 +24,7 @@ from muse_envs.objects import BOX_OUTER
 from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
-from muse_envs.sensors.geometry import sample_geom_facets
+from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets
 from muse_envs.sensors.kernels import covering_layer_count, occluder_frames, place_samples, wall_losses
 from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
@@ -39,11 +39,11 @@ POSE_TOL = 1e-5
 SLAB_INSET_M = 1e-4
 TILE_M = 0.1  # table tiles (10 x 10 cm, 25 cells) whose shadow losses are cached separately
 
-# Surface facets of object geoms: 2 cm on flat faces, and at most sqrt(r lambda / 2) across curved ones
-# (geometry.sample_geom_facets: 9 mm on a can, 4.5 mm on a finger) so each facet is flat to lambda / 16 of
-# two-way path. Each facet carries its exact physical-optics integral (sensors.scattering): on a flat face
-# at 0.6 m the quadratic phase over a 2 cm facet is 2 k (1 cm)^2 / (2 R) = 0.2 rad, so the facets' sum
-# follows the surface integral in the near field too (tests/sensors/test_scattering.py checks it against a
+# Surface facets of object geoms: 2 cm on flat faces, at most sqrt(r lambda / 2) round a cylinder (9 mm on a
+# can) and sqrt(r lambda / 4) on doubly curved surfaces (geometry.sample_geom_facets). Each facet carries its
+# physical-optics integral to second order in its size (sensors.scattering: its surface's curvatures and
+# each leg's spherical wavefront, in sub-cells where that phase exceeds 0.05 rad), so the facets' sum
+# follows the surface integral in the near field (tests/sensors/test_scattering.py checks it against a
 # lambda / 8-sampled integral on a box scene).
 OBJECT_SPACING_M = 0.02
 # The table top: 2 cm facets of the same kind (its own facets' sum is the table's PO integral; after the
@@ -159,6 +159,7 @@ class _GeomSamples:
     tangents: np.ndarray  # (n, 3), geom frame
     du: np.ndarray  # (n,) m facet side along the tangent
     dv: np.ndarray  # (n,) m facet side along normal x tangent
+    curv: np.ndarray  # (n, 3) 1/m: normal curvatures along the tangent and normal x tangent, geodesic one
     phase: np.ndarray  # (n,) rad: the fixed phase of each facet's diffuse part (one seed per geom)
 
 
@@ -262,10 +263,11 @@ class RadarSceneModel:
         s = self._samples.get(g)
         if s is None:
             model = self.env.model
-            pts, nrm, tan, du, dv = sample_geom_facets(int(model.geom_type[g]), model.geom_size[g],
-                                                       self.object_spacing_m, self.config.wavelength_m)
-            phase = 2 * np.pi * np.random.default_rng(100_003 + g).random(len(pts))
-            s = _GeomSamples(pts, nrm, tan, du, dv, phase)
+            facets = sample_geom_facets(int(model.geom_type[g]), model.geom_size[g], self.object_spacing_m,
+                                        self.config.wavelength_m)
+            curv = facet_curvatures(int(model.geom_type[g]), model.geom_size[g], facets)
+            phase = 2 * np.pi * np.random.default_rng(100_003 + g).random(len(facets[0]))
+            s = _GeomSamples(*facets, curv, phase)
             self._samples[g] = s
         return s
 
@@ -371,8 +373,8 @@ class RadarSceneModel:
     # -- scatterers -------------------------------------------------------------------------------
     def _stacked_samples(self, members: np.ndarray) -> tuple[np.ndarray, ...]:
         """Geom-frame facets of the selected geoms ``members``, stacked: points (n, 3), normals (n, 3),
-        tangents (n, 3), du (n,), dv (n,), diffuse phases (n,), and the row of each facet's geom in
-        ``members`` (n,). Built once per member set."""
+        tangents (n, 3), du (n,), dv (n,), curvatures (n, 3), diffuse phases (n,), and the row of each
+        facet's geom in ``members`` (n,). Built once per member set."""
         key = np.asarray(members, dtype=np.int64).tobytes()
         hit = self._stacks.get(key)
         if hit is None:
@@ -380,10 +382,10 @@ class RadarSceneModel:
             if parts:
                 rows = np.concatenate([np.full(len(sm.points), i) for i, sm in enumerate(parts)])
                 hit = tuple(np.ascontiguousarray(np.concatenate([getattr(sm, f) for sm in parts]))
-                            for f in ("points", "normals", "tangents", "du", "dv", "phase")) + (rows,)
+                            for f in ("points", "normals", "tangents", "du", "dv", "curv", "phase")) + (rows,)
             else:
-                hit = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0),
-                       np.zeros(0, dtype=int))
+                hit = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 3)),
+                       np.zeros(0), np.zeros(0, dtype=int))
             self._stacks[key] = hit
         return hit
 
@@ -393,7 +395,7 @@ class RadarSceneModel:
         each lit facet's monostatic PO + diffuse amplitude, and its image paths via the mirror faces of the
         geoms in ``members`` and ``occluders`` (all geoms when None) and the table top."""
         d = self.env.data
-        local, local_n, local_t, du, dv, phase, rows = self._stacked_samples(members)
+        local, local_n, local_t, du, dv, curv, phase, rows = self._stacked_samples(members)
         if len(local) == 0:
             return Scatterers.concat()
         if frame is None:
@@ -406,12 +408,12 @@ class RadarSceneModel:
         # Back faces cannot echo; drop them before the (more costly) wall-loss test.
         points, normals, tangents = points[front], normals[front], tangents[front]
         rows_f = rows[front]
-        du_f, dv_f = du[front], dv[front]
+        du_f, dv_f, curv_f = du[front], dv[front], curv[front]
         loss = self._losses(points, occluders, frame)
         sel = members[rows_f]  # each facet's selected geom
         mats = self._mat[self._geoms[sel]]
         amp = SCATTERING.monostatic(points, normals, tangents, du_f, dv_f, mats, phase[front], self.pose.origin,
-                                    self._pol)
+                                    self._pol, curv_f)
         lit = np.isfinite(loss)
         parts = [Scatterers(points[lit], np.zeros((int(lit.sum()), 3)), amp[lit], loss[lit])]
         ok = lit & self._image_ok[sel]
@@ -427,7 +429,7 @@ class RadarSceneModel:
             idx = np.flatnonzero(ok)
             src, txp, rxp, iamp = SCATTERING.images(points[idx], normals[idx], tangents[idx], du_f[idx], dv_f[idx],
                                                      mats[idx], self._geom_group[sel[idx]], self.pose.origin,
-                                                     self._pol, mir, mir_mat, mir_group, mir_wall)
+                                                     self._pol, mir, mir_mat, mir_group, mir_wall, curv_f[idx])
             if len(src):
                 parts.append(Scatterers(txp, np.zeros_like(txp), iamp, loss[idx][src], rx_positions=rxp))
         return Scatterers.concat(*parts)

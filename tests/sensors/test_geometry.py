@@ -6,7 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from muse_envs.sensors.geometry import sample_geom_surface, segments_cross_boxes
+from muse_envs.sensors.geometry import (
+    facet_curvatures,
+    sample_geom_facets,
+    sample_geom_surface,
+    segments_cross_boxes,
+)
 
 G = mujoco.mjtGeom
 
@@ -134,3 +139,30 @@ def test_compiled_wall_losses_equal_the_reference_slab_test():
     np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=0)
     assert (want[fin] > 0).sum() > 50 and (want == 0).sum() > 50 and np.isinf(want).sum() > 10
 
+
+
+def test_facet_curvatures_of_the_primitives():
+    """Normal curvature along each facet's tangent and along normal x tangent, and the tangent line's
+    geodesic curvature: a sphere 1 / a both ways with its latitude circles at cot(theta) / a; a cylinder's
+    side 1 / r round it, 0 along it; a disc's rings 1 / r_ring towards the centre; a box 0."""
+    lam = 0.005
+    a = 0.03
+    f = sample_geom_facets(G.mjGEOM_SPHERE, np.array([a]), 0.02, lam)
+    c = facet_curvatures(G.mjGEOM_SPHERE, np.array([a]), f)
+    np.testing.assert_allclose(c[:, :2], 1 / a)
+    theta = np.arccos(np.clip(f[1][:, 2], -1, 1))
+    ring = np.sin(theta) > 1e-6
+    np.testing.assert_allclose(c[ring, 2], 1 / np.tan(theta[ring]) / a, rtol=1e-9)
+    r, h = 0.033, 0.061
+    f = sample_geom_facets(G.mjGEOM_CYLINDER, np.array([r, h]), 0.02, lam)
+    c = facet_curvatures(G.mjGEOM_CYLINDER, np.array([r, h]), f)
+    side = np.abs(f[1][:, 2]) < 1e-9
+    np.testing.assert_allclose(c[side], np.tile([1 / r, 0.0, 0.0], (side.sum(), 1)), atol=1e-12)
+    rho = np.hypot(f[0][~side, 0], f[0][~side, 1])
+    disc = c[~side]
+    np.testing.assert_allclose(disc[:, :2], 0.0)
+    # The rings bend towards the centre: along +w (n x t) on the top disc, -w on the bottom one.
+    sign = np.sign(f[1][~side, 2])
+    np.testing.assert_allclose(disc[rho > 1e-9, 2], (sign / np.maximum(rho, 1e-12))[rho > 1e-9], rtol=1e-9)
+    f = sample_geom_facets(G.mjGEOM_BOX, np.array([0.05, 0.04, 0.03]), 0.02, lam)
+    assert not facet_curvatures(G.mjGEOM_BOX, np.array([0.05, 0.04, 0.03]), f).any()

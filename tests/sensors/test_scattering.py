@@ -8,10 +8,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from muse_envs.sensors.geometry import sample_geom_facets
+from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets
 from muse_envs.sensors.materials import MATERIALS
-from muse_envs.sensors.scattering import (REF_RCS_M2, Layer, RadarSurface, ScatteringModel, face_mirror,
-                                          layered_response, normal_reflectivity_db, one_way_loss_db)
+from muse_envs.sensors.scattering import (
+    REF_RCS_M2,
+    Layer,
+    RadarSurface,
+    ScatteringModel,
+    face_mirror,
+    layered_response,
+    normal_reflectivity_db,
+    one_way_loss_db,
+)
 
 G = mujoco.mjtGeom
 MODEL = ScatteringModel({"pec": RadarSurface((), "pec", 0.0), **{n: m.radar for n, m in MATERIALS.items()}})
@@ -20,23 +28,25 @@ POL = np.array([0.0, 0.0, 1.0])
 
 
 def _facets(geom_type, size, rot=np.eye(3), centre=np.zeros(3), spacing=None):
-    p, n, t, du, dv = sample_geom_facets(geom_type, np.array(size, dtype=float), spacing or LAM / 2, LAM)
-    return p @ rot.T + centre, n @ rot.T, t @ rot.T, du, dv
+    """(points, normals, tangents, du, dv, curvatures) of a primitive, placed."""
+    f = sample_geom_facets(geom_type, np.array(size, dtype=float), spacing or LAM / 2, LAM)
+    p, n, t, du, dv = f
+    return p @ rot.T + centre, n @ rot.T, t @ rot.T, du, dv, facet_curvatures(geom_type, np.array(size, float), f)
 
 
 def _rcs(facets, direction, mat="pec", mirrors=None, distance=2000.0):
     """Monostatic RCS (m^2) of facets seen from far along the unit ``direction`` (target -> radar), with
     image paths via ``mirrors`` (rows of face_mirror, surface ``mat``)."""
-    p, n, t, du, dv = facets
+    p, n, t, du, dv, curv = facets
     radar = distance * np.asarray(direction, dtype=float)
     mats = np.full(len(p), MODEL.index[mat])
-    amp = MODEL.monostatic(p, n, t, du, dv, mats, np.zeros(len(p)), radar, POL)
+    amp = MODEL.monostatic(p, n, t, du, dv, mats, np.zeros(len(p)), radar, POL, curv)
     tx, rx = p, p
     if mirrors is not None:
         m = np.atleast_2d(mirrors)
         src, itx, irx, iamp = MODEL.images(p, n, t, du, dv, mats, np.zeros(len(p), dtype=np.int64), radar, POL, m,
                                            np.full(len(m), MODEL.index[mat]), np.full(len(m), -1),
-                                           np.zeros(len(m), dtype=bool))
+                                           np.zeros(len(m), dtype=bool), curv)
         tx, rx, amp = np.vstack([p, itx]), np.vstack([p, irx]), np.r_[amp, iamp]
     d1, d2 = np.linalg.norm(tx - radar, axis=1), np.linalg.norm(rx - radar, axis=1)
     field = np.sum(amp * np.exp(-1j * MODEL.k * (d1 + d2)) * distance ** 2 / (d1 * d2))
@@ -63,22 +73,35 @@ def test_flat_plate_normal_incidence_and_sinc_pattern():
 
 
 def test_cylinder_broadside():
+    """2 pi a L^2 / lambda broadside from any azimuth: the side's cells are the exact rectangles of its
+    net, integrated with their curvature round the can (0.0-0.5 dB off over 0-27 deg measured)."""
     a, half = 0.033, 0.061
     cyl = _facets(G.mjGEOM_CYLINDER, (a, half), spacing=0.02)
     want = 2 * np.pi * a * (2 * half) ** 2 / LAM
-    assert _db(_rcs(cyl, [1, 0, 0])) == pytest.approx(_db(want), abs=1.5)
+    for phi in np.radians(np.arange(0.0, 30.0, 3.0)):
+        assert _db(_rcs(cyl, [np.cos(phi), np.sin(phi), 0])) == pytest.approx(_db(want), abs=1.5), np.degrees(phi)
     assert want == pytest.approx(REF_RCS_M2, rel=1e-3)  # the reference can is this cylinder
 
 
 def test_sphere():
-    """pi a^2 from every direction. Flat facets on a doubly curved surface leave spurious facet-edge terms:
-    over 13 directions 0-90 deg the sum ripples around pi a^2 (measured -1.3 to +4.5 dB at the scene's
-    sqrt(r lambda / 2) facets), so the median is held to 1.5 dB and each direction to 5 dB."""
+    """pi a^2 from every direction, within 1.5 dB each (measured: at most 0.5 dB off over 50 directions).
+    The latitude-band cells are integrated as the curved trapezoids they are (normal and geodesic
+    curvature, the obliquity's tilt across the cell); with flat facets the sum rippled by -1.3 ... +4.5 dB."""
     a = 0.03
     sph = _facets(G.mjGEOM_SPHERE, (a,), spacing=0.02)
-    err = np.array([_db(_rcs(sph, [np.sin(t), 0.0, np.cos(t)])) - _db(np.pi * a ** 2)
-                    for t in np.radians(np.arange(0, 91, 7.5))])
-    assert abs(np.median(err)) <= 1.5 and np.abs(err).max() <= 5.0, err
+    err = np.array([_db(_rcs(sph, [np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])) - _db(np.pi * a ** 2)
+                    for t in np.radians(np.arange(0, 181, 7.5)) for p in np.radians([0.0, 20.0])])
+    assert np.abs(err).max() <= 1.5, np.round(err, 2)
+
+
+def test_flat_facets_would_fail_the_sphere():
+    """The same sphere with its cells taken flat (no curvature): the check above can fail."""
+    a = 0.03
+    p, n, t, du, dv, curv = _facets(G.mjGEOM_SPHERE, (a,), spacing=0.02)
+    flat = (p, n, t, du, dv, np.zeros_like(curv))
+    err = [_db(_rcs(flat, [np.sin(th), 0.0, np.cos(th)])) - _db(np.pi * a ** 2)
+           for th in np.radians(np.arange(0, 91, 7.5))]
+    assert np.abs(err).max() > 1.5
 
 
 def test_dihedral_double_bounce():
@@ -116,35 +139,36 @@ def _box_scene(spacing):
     can = _facets(G.mjGEOM_CYLINDER, (0.033, 0.061), centre=np.array([0.02, 0.03, 0.005 + 0.061]),
                   spacing=spacing)
     parts.append(can + ("printed_can", 1))
-    cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
-    mats = np.concatenate([np.full(len(p[0]), MODEL.index[p[5]]) for p in parts])
-    groups = np.concatenate([np.full(len(p[0]), p[6]) for p in parts])
+    cat = [np.concatenate([p[i] for p in parts]) for i in range(6)]
+    mats = np.concatenate([np.full(len(p[0]), MODEL.index[p[6]]) for p in parts])
+    groups = np.concatenate([np.full(len(p[0]), p[7]) for p in parts])
     return cat, mats, groups, np.array(mirrors), np.array(wall_flags)
 
 
 def _near_field(spacing, radar):
     """Complex two-way field at a co-located radar point: monostatic facets plus image paths, exact
     spherical paths, 1 / (d_tx d_rx) spreading."""
-    (p, n, t, du, dv), mats, groups, mirrors, walls = _box_scene(spacing)
-    amp = MODEL.monostatic(p, n, t, du, dv, mats, np.zeros(len(p)), radar, POL)
+    (p, n, t, du, dv, curv), mats, groups, mirrors, walls = _box_scene(spacing)
+    amp = MODEL.monostatic(p, n, t, du, dv, mats, np.zeros(len(p)), radar, POL, curv)
     # Only the coherent part: the diffuse part's random phases differ between samplings by construction.
     src, tx, rx, iamp = MODEL.images(p, n, t, du, dv, mats, groups, radar, POL, mirrors,
                                      np.full(len(mirrors), MODEL.index["cardboard"]), np.zeros(len(mirrors)),
-                                     walls)
+                                     walls, curv)
     tx, rx, amp = np.vstack([p, tx]), np.vstack([p, rx]), np.r_[amp, iamp]
     d1, d2 = np.linalg.norm(tx - radar, axis=1), np.linalg.norm(rx - radar, axis=1)
     return np.sum(amp * np.exp(-1j * MODEL.k * (d1 + d2)) / (d1 * d2))
 
 
 def test_facets_match_a_lambda_over_8_po_integral_in_the_near_field():
-    """The scene's 2 cm facets (each its closed-form flat-facet PO integral) against the same surfaces
-    sampled at lambda / 8 = 0.62 mm (each sample a point of the PO integrand), radar 0.6 m away looking
-    down at 45 deg, at 9 positions across the box, one frequency (60 GHz).
+    """The scene's 2 cm facets (each its PO integral to second order: curvature and spherical wavefront)
+    against the same surfaces sampled at lambda / 8 = 0.62 mm, radar 0.6 m away looking down at 45 deg, at
+    9 positions across the box, one frequency (60 GHz).
 
-    The box's mean echo power over the positions agrees within 1.5 dB (measured +0.8 dB). A single
-    position's total is one coherent sum of many terms and moves more (measured per-position errors
-    -2.5 ... +4.5 dB, r.m.s. 2.2 dB at 2 cm facets; 1.5 cm: r.m.s. 2.6, 1 cm: 1.9, 5 mm: 1.1): the r.m.s.
-    is held to 3 dB.
+    The box's mean echo power over the positions agrees within 1.5 dB (measured +0.6 dB). A single
+    position's total is one coherent sum of terms that partly cancel and moves more (measured -1.1 ...
+    +3.7 dB, r.m.s. 1.8 dB; flat facets gave -2.5 ... +4.5, r.m.s. 2.2): what is left is the image paths'
+    mirror test, made per facet centre (a 2 cm facet images whole or not at all), which puts the box walls'
+    image paths 2.5-6 dB above the fine sampling's. The r.m.s. is held to 2.5 dB.
     """
     errs, fast_p, slow_p = [], [], []
     for x in np.linspace(-0.12, 0.12, 9):
@@ -153,7 +177,7 @@ def test_facets_match_a_lambda_over_8_po_integral_in_the_near_field():
         errs.append(_db(fast) - _db(slow))
         fast_p.append(fast), slow_p.append(slow)
     assert abs(_db(np.mean(fast_p)) - _db(np.mean(slow_p))) <= 1.5
-    assert np.sqrt(np.mean(np.square(errs))) <= 3.0, np.round(errs, 2)
+    assert np.sqrt(np.mean(np.square(errs))) <= 2.5, np.round(errs, 2)
 
 
 # ------------------------------------------------------------------------------------------ materials
@@ -210,7 +234,7 @@ def test_roughness_splits_coherent_and_diffuse():
     the diffuse part carries the rest with the Lambertian 4 |Gamma|^2 cos^2(theta) dA per facet."""
     h = 0.3e-3
     model = ScatteringModel({"smooth": RadarSurface((), "pec", 0.0), "rough": RadarSurface((), "pec", h)})
-    p, n, t, du, dv = _facets(G.mjGEOM_BOX, (0.05, 0.05, 1e-4), spacing=0.01)
+    p, n, t, du, dv, _ = _facets(G.mjGEOM_BOX, (0.05, 0.05, 1e-4), spacing=0.01)
     front = n[:, 2] > 0
     p, n, t, du, dv = p[front], n[front], t[front], du[front], dv[front]
     radar = np.array([0.0, 0.0, 1000.0])

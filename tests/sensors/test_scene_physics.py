@@ -159,10 +159,12 @@ def test_opaque_items_hide_and_walls_attenuate():
 # Occupied box minus the best empty one (dB) in RadarThenPick scenes (one occupied box of 2-3), as median /
 # 10th percentile / right box (python -m benchmarks.scene_sensors), range-compensated map gated to the box
 # volume (scene_sensors.WORKSPACE_Z_M), physical-optics + Beckmann facets with item-floor / item-wall /
-# box-table image paths (sensors.scattering). The ray tracer beside it (python -m benchmarks.radar_reference,
-# 20 scenes per item, clean maps) agrees: the occupied box is the loudest on 4-5 of 20 there too.
-#   seeds 0-49: can -0.3 / -6.1 / 24 of 50, shovel -1.5 / -7.3 / 20, tape roll -1.0 / -6.7 / 19
-#   seeds 0-9:  can -4.0 / 2 of 10, shovel -3.1 / 3, tape roll -4.3 / 1
+# box-table image paths (sensors.scattering), each facet integrated to second order (curvature, spherical
+# wavefront). The ray tracer beside it (python -m benchmarks.radar_reference, 20 scenes per item, clean
+# maps) agrees: the occupied box is the loudest on 4-5 of 20 there (4-7 for the fast model).
+#   seeds 0-49: can -0.1 / -6.0 / 25 of 50, shovel -1.5 / -7.3 / 21, tape roll -1.0 / -6.9 / 18
+#   seeds 0-9:  can -3.6 / 3 of 10, shovel -3.0 / 3, tape roll -4.4 / 1
+# (flat facets gave can -0.3 / -6.1 / 24, shovel -1.5 / -7.3 / 20, tape -1.0 / -6.7 / 19 over 50 seeds)
 # (the diffuse area x reflectivity rule this replaced gave can 4.8 / 1.2 / 47, shovel 1.4 / -2.0 / 35,
 # tape 0.4 / -1.7 / 26 over 50 seeds). At 5 mm wavelength cardboard, the can and the table are mirrors; what
 # a closed box returns is its edges, corners and its front wall's dihedral with the table, which depend on
