@@ -179,6 +179,11 @@ def efficiency_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def _other_id(env_id: str) -> bool:
+    """An ID outside Table 1 and the multi-stage table (e.g. PickPlace-v0)."""
+    return env_id not in MODALITIES and env_id not in MULTI
+
+
 # --- grounding ------------------------------------------------------------------------------------------
 def grounding(recs: list[dict]) -> list[dict[str, Any]]:
     """Pass 1's accuracy over every planned chunk: the generated sensor token and target description
@@ -191,8 +196,7 @@ def grounding(recs: list[dict]) -> list[dict[str, Any]]:
     rows = []
     for label, all_rs in by_policy(recs).items():
         for group, ids in (("base tasks", MODALITIES), ("multi-stage", MULTI), ("other", None)):
-            rs = [r for r in all_rs if (r["env_id"] in ids if ids is not None else
-                                        r["env_id"] not in MODALITIES and r["env_id"] not in MULTI)]
+            rs = [r for r in all_rs if (r["env_id"] in ids if ids is not None else _other_id(r["env_id"]))]
             pairs_t = [(g, t) for r in rs for g, t in zip(r.get("tokens", []), r.get("true_tokens", []))]
             pairs_d = [(g, t) for r in rs for g, t in zip(r.get("descriptions", []), r.get("true_descriptions", []))]
             if not pairs_t:
@@ -289,7 +293,7 @@ def per_id(recs: list[dict]) -> list[dict[str, Any]]:
     """Sensing / manipulation / task successes per (policy, ID) for IDs outside Table 1 and the multi-stage
     table (e.g. PickPlace-v0, the no-sensing task the hyperparameters are chosen on)."""
     rows = []
-    for label, rs in by_policy([r for r in recs if r["env_id"] not in MODALITIES and r["env_id"] not in MULTI]).items():
+    for label, rs in by_policy([r for r in recs if _other_id(r["env_id"])]).items():
         for env_id in sorted({r["env_id"] for r in rs}):
             cell = [r for r in rs if r["env_id"] == env_id]
             rows.append({"policy": label, "env_id": env_id, "n": len(cell),

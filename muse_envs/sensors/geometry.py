@@ -47,8 +47,8 @@ def _doubly_curved_step(spacing: float, radius: float, wavelength_m: float | Non
     The physical-optics facets integrate each cell to second order in its size (``sensors.scattering``).
     A cylinder's cells are exact rectangles of its net and need no more than :func:`_curved_step`; a
     sphere's are trapezoids bent both ways, whose third-order remainder leaves the sphere's pi a^2 off by up
-    to 1.7 dB per direction at sqrt(r lambda / 2) and 0.5 dB at sqrt(r lambda / 4) (a = 3 cm, 65
-    directions; tests/sensors/test_scattering.py), at twice the cells.
+    to 1.7 dB per direction at sqrt(r lambda / 2) and 0.5 dB at sqrt(r lambda / 4) (a = 3 cm, measured
+    over 65 directions; tests/sensors/test_scattering.py holds 50 of them to 1.5 dB), at twice the cells.
     """
     if wavelength_m is None:
         return spacing

@@ -308,8 +308,9 @@ def _po_facet(px: float, py: float, pz: float, n: np.ndarray, t: np.ndarray, du:
     hu, hv = 0.5 * du, 0.5 * dv
     phi = (abs(auu) * hu * hu + 2.0 * abs(auv) * hu * hv + abs(avv) * hv * hv
            + abs(qu) * hu * abs(cg) * hv)  # the last: the trapezoid's width change at the corners
+    # The integral of the obliquity (n.a + n.b) / 2 times the phase factor over the facet.
     if phi <= QUAD_PHASE_MAX_RAD:
-        integral = du * dv * _sinc(qu * hu) * _sinc(qv * hv) + 0j
+        weighted = s * du * dv * _sinc(qu * hu) * _sinc(qv * hv) + 0j
     else:
         m = min(int(np.ceil(np.sqrt(phi / QUAD_PHASE_MAX_RAD))), MAX_SUBCELLS)
         sv = dv / m
@@ -352,8 +353,8 @@ def _po_facet(px: float, py: float, pz: float, n: np.ndarray, t: np.ndarray, du:
                 zv *= rzv
                 sl += dsl
             acc += row * su
-        integral = acc * sv / s
-    amp = (2.0 * np.sqrt(np.pi) / lam) * gam * s * integral
+        weighted = acc * sv
+    amp = (2.0 * np.sqrt(np.pi) / lam) * gam * weighted
     return amp * np.exp(-0.5 * g), g, gam
 
 
