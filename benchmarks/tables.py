@@ -6,6 +6,8 @@
 - Table 1: task success per modality (the three base tasks) and pooled, with Wilson 95% intervals; the
   pooled sensing and manipulation rates; the task score (0.5 sensing + 0.5 manipulation, per trial);
   Fisher's exact two-sided p of the pooled success against the MuseVLA row.
+- Commitment: how often each row commits to an object on the base tasks, and how often that object is
+  the right one, against the uniform guess of ``expert-random`` (Table 1's sensing is their product).
 - Multi-stage: end-to-end success and each stage's sensing and manipulation rate over all trials (a stage
   never reached counts as failed), the paper's "box localisation / opening / pick-and-place" layout.
 - Efficiency: parameters, median chunk latency, ms per control step, peak memory of one chunk (when
@@ -105,6 +107,54 @@ def table1_markdown(rows: list[dict[str, Any]], reference: str = REFERENCE) -> s
                      f"{_ci(r['avg_success'], n)} | {100 * r['sensing'] / n:.1f}% | {100 * r['manipulation'] / n:.1f}% "
                      f"| {r['score']:.3f} | {_p(r['p_vs_reference'])} |")
     return "\n".join(lines)
+
+
+# --- commitment -----------------------------------------------------------------------------------------
+CHANCE = "expert-random"
+"""The row whose choice is a uniform guess among the candidates: the chance level of a committed choice."""
+
+
+def commitment(recs: list[dict]) -> list[dict[str, Any]]:
+    """How often each row commits on the base tasks (lifts an object or opens a lid: the scorer's
+    commitment) and, of those commitments, how often to the right candidate. Table 1's sensing rate is
+    the product of the two, so a row that rarely reaches anything shows a low sensing rate however well it
+    chooses; this table separates choosing from reaching. Fisher's two-sided p compares the pooled
+    right-when-committed count with ``expert-random``'s, which always commits and chooses uniformly."""
+    base = [r for r in recs if r["env_id"] in MODALITIES]
+
+    def first(r):
+        return r["stage_results"][0] if r.get("stage_results") else {}
+
+    def counts(rs):
+        committed = [r for r in rs if first(r).get("committed") is not None]
+        return len(rs), len(committed), sum(bool(first(r).get("sensing_success")) for r in committed)
+
+    groups = by_policy(base)
+    chance = counts(groups.get(CHANCE, []))
+    rows = []
+    for label, rs in groups.items():
+        row: dict[str, Any] = {"policy": label, "reference_row": bool(rs[0].get("reference"))}
+        for env_id, mod in MODALITIES.items():
+            n, c, k = counts([r for r in rs if r["env_id"] == env_id])
+            row |= {f"{mod}_n": n, f"{mod}_committed": c, f"{mod}_right": k}
+        n, c, k = counts(rs)
+        row |= {"n": n, "committed": c, "right": k,
+                "p_vs_chance": (None if label == CHANCE or not c or not chance[1] else
+                                fisher_exact(k, c - k, chance[2], chance[1] - chance[2]))}
+        rows.append(row)
+    return rows
+
+
+def commitment_markdown(rows: list[dict[str, Any]]) -> str:
+    out = ["| Policy | Committed | Right when committed: " + " | ".join(MODALITIES.values())
+           + f" | pooled | 95% CI | p vs {CHANCE} |", "|" + "---|" * (len(MODALITIES) + 5)]
+    for r in rows:
+        name = r["policy"] + (" (reference, privileged)" if r["reference_row"] else "")
+        cells = [_pct(r[f"{m}_right"], r[f"{m}_committed"]) for m in MODALITIES.values()]
+        out.append(f"| {name} | {_pct(r['committed'], r['n'])} | " + " | ".join(cells)
+                   + f" | {_pct(r['right'], r['committed'])} | {_ci(r['right'], r['committed'])} | "
+                   f"{_p(r['p_vs_chance'])} |")
+    return "\n".join(out)
 
 
 # --- multi-stage ------------------------------------------------------------------------------------------
@@ -312,7 +362,8 @@ def per_id_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def render(recs: list[dict]) -> str:
-    parts = ["## Table 1: base tasks (task success per modality)", table1_markdown(table1(recs))]
+    parts = ["## Table 1: base tasks (task success per modality)", table1_markdown(table1(recs)),
+             "", "## Commitment: reaching and choosing (base tasks)", commitment_markdown(commitment(recs))]
     other = per_id(recs)
     if other:
         parts += ["", "## Other IDs", per_id_markdown(other)]
@@ -375,7 +426,8 @@ def write_all(recs: list[dict], out_dir: Path) -> list[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, rows, md in (("table1", table1(recs), table1_markdown), ("multistage", multistage(recs), multistage_markdown),
+    for name, rows, md in (("table1", table1(recs), table1_markdown), ("commitment", commitment(recs), commitment_markdown),
+                           ("multistage", multistage(recs), multistage_markdown),
                            ("grounding", grounding(recs), grounding_markdown),
                            ("efficiency", efficiency(recs), efficiency_markdown),
                            ("findings", findings(recs), findings_markdown)):

@@ -204,6 +204,30 @@ def test_findings_follow_the_counts():
     assert f2["Raw variants sense well but manipulate badly"]["verdict"] == "supported"
 
 
+def test_commitment_table_separates_choosing_from_reaching():
+    ids = list(tables.MODALITIES)
+
+    def rec(policy, env_id, seed, committed, right, ref=False):
+        st = [{"name": "pick_place", "modality": "thermal", "committed": "can_1" if committed else None,
+               "sensing_success": bool(committed and right), "manipulation_success": False}]
+        return _rec(policy, env_id, seed, False, sensing=bool(committed and right), manip=False, ref=ref, stages=st)
+
+    # a learner that reaches something in 8 of 24 trials per task and then chooses right 7 times in 8;
+    # a uniform guesser that always commits and is right 1 time in 3
+    recs = [rec("musevla", i, s, s < 8, s < 7) for i in ids for s in range(24)]
+    recs += [rec("expert-random", i, s, True, s % 3 == 0, ref=True) for i in ids for s in range(24)]
+    rows = {r["policy"]: r for r in tables.commitment(recs)}
+    m, chance = rows["musevla"], rows["expert-random"]
+    assert (m["n"], m["committed"], m["right"], m["Thermal_committed"], m["Thermal_right"]) == (72, 24, 21, 8, 7)
+    assert (chance["committed"], chance["right"], chance["p_vs_chance"]) == (72, 24, None)
+    assert m["p_vs_chance"] == pytest.approx(fisher_exact(21, 3, 24, 48))
+    # Table 1's sensing rate for the learner (21/72) is below the guesser's (24/72); its choices are not
+    assert sum(r["sensing_success"] for r in recs if r["policy"] == "musevla") < 24
+    md = tables.commitment_markdown(list(rows.values()))
+    assert "87.5% (21/24)" in md and "33.3% (24/72)" in md
+    assert md.splitlines()[1].count("---") == md.splitlines()[0].count("|") - 1
+
+
 def test_multistage_table_counts_each_stage_over_all_trials():
     env_id = "MuseEnvs/RadarThenThermal-v0"
     st = lambda s1, m1, s2, m2: [{"name": "open_box", "modality": "mmwave", "sensing_success": s1,
@@ -226,7 +250,7 @@ def test_table_command_rebuilds_every_table_from_the_lines(tmp_path, capsys):
     tables.main([str(f), "--out", str(tmp_path / "t")])
     out = capsys.readouterr().out
     assert "75.0% (3/4)" in out and "100.0% (4/4)" in out and "## Findings" in out
-    for name in ("table1", "multistage", "grounding", "efficiency", "findings"):
+    for name in ("table1", "commitment", "multistage", "grounding", "efficiency", "findings"):
         for ext in ("md", "csv", "json"):
             assert (tmp_path / "t" / f"{name}.{ext}").is_file()
     assert json.loads((tmp_path / "t" / "table1.json").read_text())[0]["avg_success"] == 7
