@@ -10,6 +10,7 @@
     muse-bench run                      # the main job: shipped checkpoints + references -> Table 1
     muse-bench eval --policies assets/checkpoints/musevla expert --trials 24 --out runs/results.jsonl
     muse-bench table runs/results.jsonl --out results/
+    muse-bench training assets/checkpoints    # steps, minutes, final losses of each checkpoint
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ def main(argv: list[str] | None = None) -> None:
                 "train": "policies.musevla.train",
                 "policy-efficiency": "benchmarks.policy_efficiency",
                 "collect": "benchmarks.collect", "eval": "benchmarks.harness", "run": "benchmarks.harness:main_job",
-                "table": "benchmarks.tables", "export": "benchmarks.export_checkpoints"}
+                "table": "benchmarks.tables", "export": "benchmarks.export_checkpoints",
+                "training": "benchmarks.training_summary"}
     if not argv or argv[0] not in commands:
         print(__doc__)
         raise SystemExit(f"muse-bench: choose a command from {sorted(commands)}")

@@ -3,22 +3,23 @@
 # thread each: the machine has 2 cores), then export each to assets/checkpoints/<variant> as float16
 # weights (the shipped checkpoints; python -m benchmarks.export_checkpoints).
 #
-#   bash benchmarks/train_suite.sh data/demos_base.h5 runs/small [STEPS]
+#   bash benchmarks/train_suite.sh data/demos_v2.h5 runs/small2000 [STEPS]
 #
 # STEPS (optional) overrides the preset's step count for every variant alike (the budget, not a tuned
 # hyperparameter: the same for every row).
 # Same data, preset, steps and seed for every variant; only the switches differ (policies/musevla/config.py).
 # Each run resumes from its last checkpoint when the script is started again after a kill.
 set -euo pipefail
-DATA=${1:-data/demos_base.h5}
-OUT=${2:-runs/small}
+DATA=${1:-data/demos_v2.h5}
+OUT=${2:-runs/small2000}
 STEPS=${3:-}
 STEPS_ARG=()
 if [ -n "$STEPS" ]; then STEPS_ARG=(--steps "$STEPS"); fi
 mkdir -p "$OUT"
-# two lanes, balanced by cost (raw_all variants encode four images per sample, grounded/raw_selected two)
-LANE_A="musevla musevla-raw pi0-rgb pi05-rgb"
-LANE_B="musevla-rawadapt pi0-raw pi05-raw musevla-rgb"
+# two lanes balanced by measured cost (2000 steps side by side, train_log.jsonl wall_s: pi0.5-Raw 52 min,
+# Raw and pi0-Raw 41-42, MuseVLA and RawAdapt 22-24, pi0.5-RGB 23, the other RGB rows 16-17): about 2 h each
+LANE_A="pi05-raw musevla-raw musevla"
+LANE_B="pi0-raw musevla-rawadapt pi05-rgb musevla-rgb pi0-rgb"
 lane() {
   for v in $1; do
     if [ -f "$OUT/$v.done" ]; then continue; fi

@@ -154,12 +154,14 @@ PRESETS: dict[str, dict] = {
                  diffusion_steps=20, infer_steps=4, batch_size=16, steps=60, warmup_steps=5, lr=3e-3,
                  checkpoint_every=20, shift_px=0),
     # The shipped checkpoints (assets/checkpoints, benchmarks/train_suite.sh): all 8 variants train two at a
-    # time, one torch thread each, so the whole suite fits one working session on the 2 cores. 1000 steps
-    # of 64 samples at 1 thread, two runs side by side, took 7.8-12.0 min (RGB rows), 14.7-16.2 min
-    # (MuseVLA, RawAdapt: two images per sample) and 22.0-25.6 min (Raw rows: four images per sample).
-    # The learning curve of MuseVLA-RGB on PickPlace-v0 (0/20 at 500 steps, 1/20 at 3000, 3/20 at 4000,
-    # held-out seeds) says more steps help: the budget is the machine's limit, and the same for every row.
-    "small": dict(steps=1000, threads=1, checkpoint_every=250),
+    # time, one torch thread each, on the 2 cores. 2000 steps of 64 samples at 1 thread, two runs side by
+    # side (train_log.jsonl wall_s, data/demos_v2.h5), took 15.7-23.1 min (RGB rows), 22.2-23.9 min
+    # (MuseVLA, RawAdapt: two images per sample) and 41.4-52.3 min (Raw rows: four images per sample), so
+    # the costliest row stays inside the 60 min budget. Why 2000 and not more: the held-out base-task
+    # success of the suite was 0/72 for every row at 1000 steps and 7-8/72 for the sensing rows at 2000
+    # (RESULTS.md), so steps are what the rows lack; 2000 is what the Raw rows fit in 60 min. The budget
+    # is the machine's limit, and the same for every row.
+    "small": dict(steps=2000, threads=1, checkpoint_every=250),
     # an accelerator: 96 px, a wider and deeper model
     "base": dict(image_size=96, enc_channels=(32, 64, 128, 256), d_model=256, n_layers=6, n_heads=8,
                  dit_layers=4, batch_size=128, steps=30000, threads=8),
