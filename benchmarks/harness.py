@@ -522,7 +522,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         specs = [parse_policy(s) for s in a.policies]
         _run(a, specs, a.ids, a.trials)
-    except (ValueError, OSError) as e:  # bad seeds, a corrupt or mismatched results file, a bad checkpoint
+    except (ValueError, OSError, ImportError) as e:  # bad seeds or results file, a bad checkpoint, missing packages
         p.error(str(e))
 
 
@@ -552,7 +552,7 @@ def main_job(argv: list[str] | None = None) -> None:
             _run(a, specs, list(BASE_IDS + MULTI_IDS), None)
         else:
             _run(a, specs, list(BASE_IDS), a.trials)
-    except (ValueError, OSError) as e:
+    except (ValueError, OSError, ImportError) as e:
         p.error(str(e))
 
 

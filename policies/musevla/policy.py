@@ -135,6 +135,9 @@ class MuseVLAPolicy(TrainablePolicy):
             raise CheckpointError(f"{ckpt.folder}/tokenizer.json: MuseVLA needs its tokenizer; the checkpoint has none")
         try:
             tok = TextTokenizer.from_json(ckpt.tokenizer_json)
+        except ImportError as e:  # a missing package, not a bad file: say which install fixes it
+            raise ImportError(f"loading {ckpt.folder} needs the policies' packages ({e}); install them with "
+                              "pip install -e \".[train]\" (after torch==2.13.0)") from None
         except Exception as e:  # tokenizers raises its own exception types
             raise CheckpointError(f"{ckpt.folder}/tokenizer.json: not a valid tokenizer ({e})") from None
         if tok.vocab_size > cfg.vocab_size:

@@ -178,6 +178,19 @@ def test_checkpoint_round_trip_and_refusals(demos, tmp_path):
         policies.load(tmp_path / "ck")
 
 
+def test_a_missing_tokenizers_package_says_which_install_fixes_it(tmp_path, monkeypatch):
+    from policies.musevla import tokenizer as tok_mod
+
+    MuseVLAPolicy(preset="tiny", variant="musevla").save(tmp_path / "ck", train_log=[], data_hash="t")
+
+    def no_package(text):
+        raise ModuleNotFoundError("No module named 'tokenizers'")
+
+    monkeypatch.setattr(tok_mod.TextTokenizer, "from_json", staticmethod(no_package))
+    with pytest.raises(ImportError, match=r"tokenizers.*pip install -e \"\.\[train\]\""):
+        policies.load(tmp_path / "ck")
+
+
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
 def test_every_variant_acts_through_the_interface(variant):
     """Untrained tiny models of every row roll out in a real env; the sensor calls they report are the
