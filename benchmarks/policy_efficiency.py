@@ -21,7 +21,8 @@ sensors beyond the three real ones reuse their image types):
   tokens, 3 being the longest the tokenizer makes of the tasks' descriptions); the others feed ``<sep>`` with
   ``teacher_force``, as :class:`~policies.musevla.policy.MuseVLAPolicy` does;
 - **pass 2**: ``act_chunk`` (sensor-image tokens, the cognition token, ``infer_steps`` denoising steps);
-- latency: the median over ``--runs`` timed runs after one warm-up, with ``torch.set_num_threads(1)``;
+- latency: the median over ``--runs`` timed runs after one warm-up, with ``torch.set_num_threads(1)``,
+  under ``torch.inference_mode`` as the policy plans (``--grad-mode no_grad`` for the old way);
   per act = per chunk / ``exec_steps`` (the policy plans once every ``exec_steps`` control steps);
 - FLOPs of one chunk (``torch.utils.flop_counter.FlopCounterMode``: matmuls, convolutions, attention), a
   load-independent companion of the latency;
@@ -147,10 +148,18 @@ def build_model(variant: str, preset: str):
     return model
 
 
+GRAD_MODES = ("inference", "no_grad")
+
+
 def measure(model, variant: str, n_sensors: int, runs: int = 20, instr_tokens: int = 16, desc_tokens: int = 3,
-            train_batch: int = 8, seed: int = 0) -> dict[str, Any]:
-    """One row: latency, FLOPs and peak memory of ``model`` (a ``variant``) with ``n_sensors`` available."""
+            train_batch: int = 8, seed: int = 0, grad_mode: str = "inference") -> dict[str, Any]:
+    """One row: latency, FLOPs and peak memory of ``model`` (a ``variant``) with ``n_sensors`` available.
+    ``grad_mode``: the timed runs under ``torch.inference_mode`` (what MuseVLAPolicy plans in) or
+    ``torch.no_grad`` (what it planned in before; same numbers, more autograd bookkeeping)."""
     import torch
+
+    if grad_mode not in GRAD_MODES:
+        raise ValueError(f"grad_mode must be one of {GRAD_MODES}, got {grad_mode!r}")
 
     cfg = model.cfg
     rng = np.random.default_rng(seed)
@@ -177,7 +186,7 @@ def measure(model, variant: str, n_sensors: int, runs: int = 20, instr_tokens: i
     def chunk():
         return pass2(*pass1())
 
-    with torch.no_grad():
+    with torch.inference_mode() if grad_mode == "inference" else torch.no_grad():
         chunk()  # warm-up
         t1, t2 = [], []
         for _ in range(runs):
@@ -188,6 +197,7 @@ def measure(model, variant: str, n_sensors: int, runs: int = 20, instr_tokens: i
             c = time.perf_counter()
             t1.append(b - a)
             t2.append(c - b)
+    with torch.no_grad():
         flops = chunk_flops(chunk)
         peak = peak_allocated_bytes(chunk)
     totals = [x + y for x, y in zip(t1, t2)]
@@ -198,7 +208,7 @@ def measure(model, variant: str, n_sensors: int, runs: int = 20, instr_tokens: i
            "pass2_ms_min": 1e3 * min(t2),
            "chunk_ms": 1e3 * statistics.median(totals), "chunk_ms_min": 1e3 * min(totals),
            "act_ms": 1e3 * statistics.median(totals) / cfg.exec_steps, "exec_steps": cfg.exec_steps,
-           "chunk_gflops": flops / 1e9, "chunk_peak_mb": peak / 2 ** 20, "runs": runs}
+           "chunk_gflops": flops / 1e9, "chunk_peak_mb": peak / 2 ** 20, "runs": runs, "grad_mode": grad_mode}
     if train_batch > 0:
         batch = _train_batch(cfg, _inputs(cfg, n_img, instr_tokens, train_batch, rng), desc_tokens, rng)
         model.train()
@@ -297,12 +307,14 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--instr-tokens", type=int, default=16, help="instruction length (the tasks' median is ~15)")
     p.add_argument("--desc-tokens", type=int, default=3, help="description tokens MuseVLA generates at most")
     p.add_argument("--json", action="store_true", help="one JSON line per (variant, sensor count) instead")
+    p.add_argument("--grad-mode", default="inference", choices=GRAD_MODES,
+                   help="time under torch.inference_mode (as MuseVLAPolicy plans) or torch.no_grad")
     a = p.parse_args(argv)
     if a.runs < 1 or any(n < 1 for n in a.sensors) or a.train_batch < 0:
         p.error(f"--runs and --sensors must be >= 1 and --train-batch >= 0, got {a.runs}, {a.sensors}, "
                 f"{a.train_batch}")
     rows = run(a.variants, a.preset, tuple(sorted(set(a.sensors))), runs=a.runs, train_batch=a.train_batch,
-               progress=not a.json, instr_tokens=a.instr_tokens, desc_tokens=a.desc_tokens)
+               progress=not a.json, instr_tokens=a.instr_tokens, desc_tokens=a.desc_tokens, grad_mode=a.grad_mode)
     load = os.getloadavg()
     if a.json:
         for r in rows:

@@ -209,6 +209,11 @@ def test_every_variant_acts_through_the_interface(variant):
         assert sensed == 0 and rec["tool_counts"]["segment"] == 0
     if VARIANTS[variant]["sensor_input"] in ("raw_selected", "grounded_selected"):
         assert len(rec["policy_stats"]["tokens"]) == chunks
+    # planning runs under inference_mode: nothing it leaves in the model may be an inference tensor, or the
+    # same policy could not be trained further afterwards (fine-tuning, DAgger)
+    held = list(policy.model.parameters()) + list(policy.model.buffers())
+    assert not any(t.is_inference() for t in held)
+    assert all(p.requires_grad for p in policy.model.parameters())
 
 
 @pytest.mark.parametrize("words", ["the unicorns", ""])
