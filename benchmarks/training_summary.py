@@ -17,6 +17,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from benchmarks.harness import shipped_checkpoints
 from policies.checkpoint import CONFIG_FILE, read_checkpoint
 
 LOSSES = ("sensor", "target", "action", "aux", "ki_tokens")
@@ -46,7 +47,7 @@ def folders(paths: list[Path]) -> list[Path]:
         if (p / CONFIG_FILE).is_file():
             out.append(p)
         else:
-            subs = sorted(x for x in p.iterdir() if (x / CONFIG_FILE).is_file())
+            subs = [Path(x) for x in shipped_checkpoints(p)]
             if not subs:
                 raise ValueError(f"{p}: neither a checkpoint folder nor a folder of them")
             out += subs

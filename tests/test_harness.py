@@ -222,7 +222,8 @@ def test_commitment_table_separates_choosing_from_reaching():
     assert (chance["committed"], chance["right"], chance["p_vs_chance"]) == (72, 24, None)
     assert m["p_vs_chance"] == pytest.approx(fisher_exact(21, 3, 24, 48))
     # Table 1's sensing rate for the learner (21/72) is below the guesser's (24/72); its choices are not
-    assert sum(r["sensing_success"] for r in recs if r["policy"] == "musevla") < 24
+    t1 = {r["policy"]: r for r in tables.table1(recs)}
+    assert (t1["musevla"]["sensing"], t1["expert-random"]["sensing"]) == (21, 24)
     md = tables.commitment_markdown(list(rows.values()))
     assert "87.5% (21/24)" in md and "33.3% (24/72)" in md
     assert md.splitlines()[1].count("---") == md.splitlines()[0].count("|") - 1

@@ -188,7 +188,8 @@ class MuseVLAPolicy(TrainablePolicy):
                              f"{rgb.shape[:2]}: make the env with image_size={cfg.image_size}")
         state = torch.from_numpy(np.concatenate([obs["proprio"], self.wrist_cmd]).astype(np.float32))[None]
         # inference_mode, not just no_grad: the same kernels and the same numbers, without autograd's
-        # version counting; at these tensor sizes that bookkeeping is a fifth of each denoising step
+        # version counting, 6-8% of a MuseVLA chunk at these tensor sizes (benchmarks.policy_efficiency
+        # --grad-mode no_grad vs inference)
         with torch.inference_mode():
             cache, state_n = m.encode_prefix(torch.from_numpy(rgb)[None], self.instr_ids, state)
             token, desc, cache = self._grounding(cache)
