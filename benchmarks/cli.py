@@ -5,36 +5,55 @@
     muse-bench physics
     muse-bench scene-sensors --seeds 50
     muse-bench render-threads --rounds 3
+    muse-bench policy-efficiency --runs 20
     muse-bench collect --episodes 300 --noise 0.3 --out data/demos.h5
     muse-bench train --policy musevla --config small --data data/demos.h5 --out runs/musevla
     muse-bench run                      # the main job: shipped checkpoints + references -> Table 1
     muse-bench eval --policies assets/checkpoints/musevla expert --trials 24 --out runs/results.jsonl
-    muse-bench table runs/results.jsonl --out results/
+    muse-bench table runs/results.jsonl --out results/      # also reads runs/results.jsonl.gz
     muse-bench training assets/checkpoints    # steps, minutes, final losses of each checkpoint
+    muse-bench export-checkpoints --runs runs/small --out assets/checkpoints   # float16 shipped checkpoints
+    muse-bench export --format lerobot --data data/demos.h5 --out DIR         # demos as a LeRobot dataset
+
+``muse-bench <command> --help`` lists a command's options. Every usage error (a bad argument, a missing or
+corrupt file, an unknown preset) ends with one line, ``muse-bench <command>: error: <what is wrong>``, and
+exit status 2, as argparse does.
 """
 
 from __future__ import annotations
 
 import sys
 
+COMMANDS = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics",
+            "scene-sensors": "benchmarks.scene_sensors", "render-threads": "benchmarks.render_threads",
+            "train": "policies.musevla.train",
+            "policy-efficiency": "benchmarks.policy_efficiency",
+            "collect": "benchmarks.collect", "eval": "benchmarks.harness", "run": "benchmarks.harness:main_job",
+            "table": "benchmarks.tables", "training": "benchmarks.training_summary",
+            "export-checkpoints": "benchmarks.export_checkpoints", "export": "benchmarks.export_lerobot"}
+"""Sub-command -> ``module[:function]`` (default function ``main``), imported only when chosen."""
+
+USAGE = "usage: muse-bench <command> [options]    (muse-bench <command> --help: the command's options)"
+
+
+def _help() -> str:
+    return f"{USAGE}\n\ncommands: {', '.join(COMMANDS)}\n\n{__doc__.strip()}\n"
+
 
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics": "benchmarks.sensor_physics",
-                "scene-sensors": "benchmarks.scene_sensors", "render-threads": "benchmarks.render_threads",
-                "train": "policies.musevla.train",
-                "policy-efficiency": "benchmarks.policy_efficiency",
-                "collect": "benchmarks.collect", "eval": "benchmarks.harness", "run": "benchmarks.harness:main_job",
-                "table": "benchmarks.tables", "export": "benchmarks.export_checkpoints",
-                "training": "benchmarks.training_summary"}
-    if not argv or argv[0] not in commands:
-        print(__doc__)
-        raise SystemExit(f"muse-bench: choose a command from {sorted(commands)}")
+    if argv and argv[0] in ("-h", "--help"):
+        print(_help())
+        raise SystemExit(0)
+    if not argv or argv[0] not in COMMANDS:
+        sys.stderr.write(_help())
+        problem = "no command given" if not argv else f"unknown command {argv[0]!r}"
+        sys.stderr.write(f"muse-bench: error: {problem}; choose one of: {', '.join(COMMANDS)}\n")
+        raise SystemExit(2)
     import importlib
 
-    module_name, _, func = commands[argv[0]].partition(":")
-    fn = getattr(importlib.import_module(module_name), func or "main")
-    fn(argv[1:]) if "argv" in fn.__code__.co_varnames else fn()
+    module_name, _, func = COMMANDS[argv[0]].partition(":")
+    getattr(importlib.import_module(module_name), func or "main")(argv[1:])
 
 
 if __name__ == "__main__":

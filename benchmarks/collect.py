@@ -30,7 +30,7 @@ import muse_envs
 from muse_envs.experts.scripted import ScriptedExpert
 from muse_envs.perception import SimSegmenter
 from muse_envs.robot.hand import MAX_DPOS
-from policies.data import HEATMAP_QUANTUM, SENSORS, DemoWriter, file_size_report
+from policies.data import HEATMAP_QUANTUM, SENSORS, DemoDataError, DemoWriter, file_size_report
 from policies.labels import stage_labels, token_index
 
 DEFAULT_SEED_OFFSET = 100_000  # evaluation seeds start at 0: training seeds never meet them
@@ -249,9 +249,21 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
     if a.episodes < 0:
         p.error(f"--episodes must be >= 0, got {a.episodes}")
-    summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
-                      a.compression, a.compression_level, a.max_steps, a.noise_on, a.start_jitter,
-                      a.workers)
+    for name, v, lo in (("workers", a.workers, 1), ("image-size", a.image_size, 8), ("max-steps", a.max_steps, 1)):
+        if v is not None and v < lo:
+            p.error(f"--{name} must be >= {lo}, got {v}")
+    if a.noise < 0 or a.start_jitter < 0:
+        p.error(f"--noise and --start-jitter must be >= 0, got {a.noise} and {a.start_jitter}")
+    if not 0 <= a.compression_level <= 9:
+        p.error(f"--compression-level must be in 0-9, got {a.compression_level}")
+    if a.out.is_dir():
+        p.error(f"--out {a.out}: is a directory, expected a demo file (e.g. {a.out / 'demos.h5'})")
+    try:
+        summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
+                          a.compression, a.compression_level, a.max_steps, a.noise_on, a.start_jitter,
+                          a.workers)
+    except (DemoDataError, OSError) as e:  # an existing --out that is corrupt, locked or of another layout
+        p.error(str(e))
     print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'steps/ep':>8s} {'s/ep':>6s} {'wall s':>7s} "
           f"{'kept in file':>12s}")
     for env_id, s in summary.items():

@@ -36,16 +36,25 @@ def run(ids: list[str], episodes: int, out: Path | None, workers: int = 1) -> di
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from benchmarks.harness import check_out
+
+    p = argparse.ArgumentParser(prog="muse-bench experts", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS))
-    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--out", type=Path, default=None, help="episode lines (resumable JSONL); default: not kept")
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if unknown:
         p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
-    summary = run(a.ids, a.episodes, a.out, a.workers)
+    if a.episodes < 1 or a.workers < 1:
+        p.error(f"--episodes and --workers must be >= 1, got {a.episodes} and {a.workers}")
+    check_out(p, a.out)
+    try:
+        summary = run(a.ids, a.episodes, a.out, a.workers)
+    except (ValueError, OSError) as e:  # a corrupt results file, or one it cannot write
+        p.error(str(e))
     print(f"{'env id':34s} {'n':>4s} {'sensing':>8s} {'manip':>8s} {'task':>8s}")
     for env_id, s in summary.items():
         print(f"{env_id:34s} {s['n']:4d} {s['sensing_success']:8.1%} {s['manipulation_success']:8.1%} "

@@ -27,15 +27,26 @@ def export(src: Path, dst: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--runs", type=Path, default=Path("runs/small"))
+    p = argparse.ArgumentParser(prog="muse-bench export-checkpoints", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--runs", type=Path, default=Path("runs/small"), help="folder of training runs (train_suite.sh)")
     p.add_argument("--out", type=Path, default=Path("assets/checkpoints"))
     a = p.parse_args(argv)
-    for folder in sorted(x for x in a.runs.iterdir() if x.is_dir() and not x.name.endswith(".train")):
+    if not a.runs.is_dir():
+        p.error(f"--runs {a.runs}: no such directory of training runs")
+    if a.out.exists() and not a.out.is_dir():
+        p.error(f"--out {a.out}: is a file, expected a folder for the exported checkpoints")
+    folders = sorted(x for x in a.runs.iterdir() if x.is_dir() and not x.name.endswith(".train"))
+    if not folders:
+        p.error(f"--runs {a.runs}: holds no run folders to export")
+    for folder in folders:
         if not (a.runs / f"{folder.name}.done").exists():
             print(f"skip {folder.name}: its run has not finished ({folder.name}.done missing)")
             continue
-        out = export(folder, a.out / folder.name)
+        try:
+            out = export(folder, a.out / folder.name)
+        except (ValueError, OSError) as e:  # CheckpointError: a run folder that is not a valid checkpoint
+            p.error(str(e))
         size = sum(f.stat().st_size for f in out.iterdir())
         print(f"{folder.name}: {size / 2**20:.1f} MiB -> {out}")
 

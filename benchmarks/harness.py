@@ -371,14 +371,35 @@ EXECUTORS = {"serial": _serial, "process": _process, "ray": _ray}
 
 
 # --- the results file -------------------------------------------------------------------------------------
-def load_records(path: Path | None) -> list[dict]:
-    """Records already in a results file. A final line cut short by a crash mid-write is the trial that did
-    not finish: it is dropped (and the file truncated before it) so the trial runs again. Any other line
-    that is not a JSON object makes the file corrupt: it is refused, naming the line."""
+def load_records(path: Path | None, resume: bool = True) -> list[dict]:
+    """Records in a results file: JSON lines, gzip-compressed when the name ends in ``.gz`` (read only; eval
+    appends to plain files). A final line cut short by a crash mid-write is the trial that did not finish: it
+    is dropped, and with ``resume`` (eval, about to append) a plain file is truncated before it so the trial
+    runs again on a clean line; ``resume=False`` (``muse-bench table``) leaves the file as it is. Any other
+    line that is not a JSON object makes the file corrupt: a ValueError names the file and the line."""
     if path is None or not Path(path).exists():
         return []
     path = Path(path)
-    lines = path.read_text().splitlines(keepends=True)
+    gz = path.name.endswith(".gz")
+    try:
+        if gz:
+            import gzip
+            import zlib
+
+            try:
+                with gzip.open(path, "rb") as f:
+                    raw = f.read()
+            except (gzip.BadGzipFile, EOFError, zlib.error) as e:
+                raise ValueError(f"{path}: not a readable gzip file (truncated or not gzip: {e})") from None
+        else:
+            raw = path.read_bytes()
+            if raw[:2] == b"\x1f\x8b":
+                raise ValueError(f"{path}: gzip-compressed; name it {path.name}.gz to read it")
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = raw[:e.start].count(b"\n") + 1
+        raise ValueError(f"{path}:{line}: not UTF-8 text, so not a JSON-lines results file") from None
+    lines = text.splitlines(keepends=True)
     recs: list[dict] = []
     for i, line in enumerate(lines):
         if not line.strip():
@@ -387,9 +408,11 @@ def load_records(path: Path | None) -> list[dict]:
             rec = json.loads(line)
         except json.JSONDecodeError:
             if i == len(lines) - 1 and not line.endswith("\n"):
-                path.write_text("".join(lines[:i]))
+                if resume and not gz:
+                    path.write_text("".join(lines[:i]))
                 break
-            raise ValueError(f"{path}:{i + 1}: not a JSON record; refusing to resume from a corrupt file") from None
+            why = "; refusing to resume from a corrupt file" if resume else " (the file is corrupt)"
+            raise ValueError(f"{path}:{i + 1}: not a JSON record{why}") from None
         if not isinstance(rec, dict):
             raise ValueError(f"{path}:{i + 1}: a JSON {type(rec).__name__}, expected an episode record")
         recs.append(rec)
@@ -486,6 +509,17 @@ def _common_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tables", type=Path, default=None, help="also write the tables (md, csv, json) and the plot here")
 
 
+def check_out(p: argparse.ArgumentParser, out: Path | None) -> None:
+    """Refuse (a usage error) a results file eval cannot append to: a .gz name, or a folder."""
+    if out is None:
+        return
+    if out.name.endswith(".gz"):
+        p.error(f"--out {out}: eval appends plain JSON lines; write to a .jsonl file (gzip it afterwards: "
+                "muse-bench table reads .jsonl.gz)")
+    if out.is_dir():
+        p.error(f"--out {out}: is a directory, expected a results file (e.g. {out / 'results.jsonl'})")
+
+
 def _run(a, specs: list[PolicySpec], ids: list[str], trials: int | None) -> list[dict]:
     from benchmarks import tables
 
@@ -519,6 +553,7 @@ def main(argv: list[str] | None = None) -> None:
     bad = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if bad:
         p.error(f"unknown env IDs {bad}; known: {list(muse_envs.ENV_IDS)}")
+    check_out(p, a.out)
     try:
         specs = [parse_policy(s) for s in a.policies]
         _run(a, specs, a.ids, a.trials)
@@ -546,6 +581,7 @@ def main_job(argv: list[str] | None = None) -> None:
         p.error(f"no checkpoints under {a.checkpoints} (train them with bash benchmarks/train_suite.sh)")
     if a.out is None:
         a.out = Path("runs/main_full.jsonl" if a.full else "runs/main_quick.jsonl")
+    check_out(p, a.out)
     try:
         specs = [parse_policy(c) for c in ckpts] + [parse_policy("expert"), parse_policy("expert-random")]
         if a.full:

@@ -168,12 +168,18 @@ def measure_vector(env_id: str, steps: int, seed: int = 0, workers: int = 2) -> 
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="muse-bench perf", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS))
     p.add_argument("--sensors", action="store_true", help="also time the sensor reads and all-sensor env steps")
     p.add_argument("--vector", action="store_true", help="also time AsyncVectorEnv with 2 workers against one env")
     a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if a.steps < 1:
+        p.error(f"--steps must be >= 1, got {a.steps}")
     rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="perf")]
     print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'render ms':>10s} "
           f"{'640x480-buffer ms':>18s} {'floor steps/s':>14s} {'env/floor':>10s}")

@@ -297,7 +297,8 @@ def markdown(rows: list[dict[str, Any]], real_sensors: int = 3) -> str:
 def main(argv: list[str] | None = None) -> None:
     from policies.musevla.config import PRESETS, VARIANTS
 
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="muse-bench policy-efficiency", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", default="small", choices=sorted(PRESETS))
     p.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--sensors", nargs="*", type=int, default=list(SENSOR_COUNTS),

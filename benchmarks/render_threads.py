@@ -70,12 +70,24 @@ def run_child(setting: str, steps: int, ids: list[str]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    import muse_envs
+
+    p = argparse.ArgumentParser(prog="muse-bench render-threads", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--steps", type=int, default=250)
-    p.add_argument("--settings", nargs="+", default=["0", "1", "default"])
+    p.add_argument("--settings", nargs="+", default=["0", "1", "default"],
+                   help="LP_NUM_THREADS values: non-negative ints or 'default' (unset)")
     p.add_argument("--ids", nargs="+", default=["MuseEnvs/AcousticSearch-v0", "MuseEnvs/PickPlace-v0"])
     a = p.parse_args(argv)
+    if a.rounds < 1 or a.steps < 1:
+        p.error(f"--rounds and --steps must be >= 1, got {a.rounds} and {a.steps}")
+    bad = [s for s in a.settings if s != "default" and not s.isdigit()]
+    if bad:
+        p.error(f"--settings: {bad} are not LP_NUM_THREADS values (non-negative ints or 'default')")
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
     runs: dict[str, list[dict]] = {s: [] for s in a.settings}
     for _ in tqdm(range(a.rounds), desc="rounds"):
         for s in a.settings:

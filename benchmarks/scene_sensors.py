@@ -65,14 +65,17 @@ def echo_levels_db(seed: int = 0) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="muse-bench scene-sensors", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, default=50)
     p.add_argument("--gate-top-cut-cm", type=float, default=0.0,
                    help="lower the radar's gated slab top (box top) by this many cm")
     a = p.parse_args(argv)
+    if a.seeds < 1:
+        p.error(f"--seeds must be >= 1, got {a.seeds}")
     lo, hi = scene_sensors.WORKSPACE_Z_M
     if not 0 <= a.gate_top_cut_cm < 100 * (hi - lo):
-        p.error(f"--gate-top-cut-cm must be in [0, {100 * (hi - lo):.0f}) cm")
+        p.error(f"--gate-top-cut-cm must be in [0, {100 * (hi - lo):.0f}) cm, got {a.gate_top_cut_cm:g}")
     if a.gate_top_cut_cm:
         scene_sensors.WORKSPACE_Z_M = (lo, hi - a.gate_top_cut_cm / 100)  # read when the imagers are built
         print(f"radar gate slab: {lo:.3f}-{hi - a.gate_top_cut_cm / 100:.3f} m (top cut {a.gate_top_cut_cm} cm)")

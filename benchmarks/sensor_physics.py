@@ -422,9 +422,11 @@ def _stats(x: np.ndarray) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="muse-bench physics", description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=50, help="seeds per radar item / acoustic candidate test")
     args = ap.parse_args(argv)
+    if args.seeds < 1:
+        ap.error(f"--seeds must be >= 1, got {args.seeds}")
 
     err = acoustic_peak_errors(20, progress=True)
     print(f"acoustic peak error, 20 sources at 0.55 m: median {np.median(err):.2f} deg, max {err.max():.2f} deg")

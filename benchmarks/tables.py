@@ -2,6 +2,7 @@
 
     muse-bench table runs/results.jsonl                       # print every table
     muse-bench table runs/results.jsonl --out results/        # + markdown, CSV and JSON files and the plot
+    muse-bench table runs/results.jsonl.gz                    # a gzip-compressed file reads the same
 
 - Table 1: task success per modality (the three base tasks) and pooled, with Wilson 95% intervals; the
   pooled sensing and manipulation rates; the task score (0.5 sensing + 0.5 manipulation, per trial);
@@ -35,6 +36,9 @@ MULTI = {"MuseEnvs/RadarThenPick-v0": "Radar -> RGB", "MuseEnvs/RadarThenThermal
 REFERENCE = "musevla"
 """The row the p-values compare against (the paper's MuseVLA)."""
 ALPHA = 0.05
+RECORD_FIELDS = ("policy", "env_id", "seed", "task_success", "sensing_success", "manipulation_success", "score",
+                 "steps", "stage_results", "tool_counts", "policy_stats", "measured")
+"""The fields of an episode line the tables read (muse-bench eval writes them all)."""
 ROW_ORDER = ["musevla", "musevla-rawadapt", "musevla-raw", "musevla-rgb", "pi0-raw", "pi0-rgb", "pi05-raw",
              "pi05-rgb", "expert", "expert-random"]
 SENSORS = ("thermal", "acoustic", "mmwave")
@@ -479,7 +483,8 @@ def main(argv: list[str] | None = None) -> None:
 
     p = argparse.ArgumentParser(prog="muse-bench table", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("results", type=Path, nargs="+", help="episode files written by muse-bench eval")
+    p.add_argument("results", type=Path, nargs="+",
+                   help="episode files written by muse-bench eval (JSON lines; gzip-compressed if named *.gz)")
     p.add_argument("--out", type=Path, default=None, help="write md / csv / json tables and success.png here")
     p.add_argument("--results-md", type=Path, default=None,
                    help="write the tables into this markdown file between its tables:start / tables:end markers")
@@ -490,7 +495,15 @@ def main(argv: list[str] | None = None) -> None:
     for f in a.results:
         if not f.is_file():
             p.error(f"{f}: no such results file")
-        recs += load_records(f)
+        try:
+            got = load_records(f, resume=False)  # a reader: never truncates the file
+        except (ValueError, OSError) as e:
+            p.error(str(e))
+        for j, r in enumerate(got):
+            missing = [k for k in RECORD_FIELDS if k not in r]
+            if missing:
+                p.error(f"{f}: episode record {j + 1} lacks {missing}: not a line written by muse-bench eval")
+        recs += got
     if not recs:
         p.error("no episode records in " + ", ".join(map(str, a.results)))
     print(render(recs))

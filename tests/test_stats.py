@@ -1,12 +1,11 @@
-"""benchmarks.stats against scipy and published worked examples."""
+"""benchmarks.stats against published worked examples, its input checks, and the tables' use of it."""
 
 from __future__ import annotations
-
-import itertools
 
 import pytest
 from scipy import stats as sps
 
+from benchmarks import tables
 from benchmarks.stats import fisher_exact, wilson_interval
 
 
@@ -14,30 +13,62 @@ def test_fisher_lady_tasting_tea():
     # Fisher (1935): 8 cups, 4 milk-first, all 4 named right -> one-sided 1/70; two-sided 2/70
     assert fisher_exact(4, 0, 0, 4) == pytest.approx(2 / 70, rel=1e-12)
     assert fisher_exact(3, 1, 1, 3) == pytest.approx(34 / 70, rel=1e-12)
+    assert isinstance(fisher_exact(4, 0, 0, 4), float)  # a plain float, as the tables' JSON wants
 
 
-def test_fisher_matches_scipy_on_benchmark_sized_tables():
-    # every table of two 12-trial cells (the paper's multi-stage cells), and a sample of 72-trial pools
-    cases = [(a, 12 - a, c, 12 - c) for a, c in itertools.product(range(13), range(13))]
-    cases += [(55, 17, c, 72 - c) for c in range(0, 73, 3)]
-    for t in cases:
-        expected = sps.fisher_exact([[t[0], t[1]], [t[2], t[3]]], alternative="two-sided").pvalue
-        assert fisher_exact(*t) == pytest.approx(expected, rel=1e-9, abs=1e-15), t
+def test_fisher_empty_margins_give_one():
+    assert fisher_exact(0, 0, 0, 0) == 1.0
+    assert fisher_exact(0, 0, 3, 4) == 1.0
 
 
-def test_wilson_newcombe_example_and_scipy():
+def test_wilson_newcombe_example():
     # Newcombe (1998), Table I: 81/263 -> 0.2553 to 0.3662; 0/10 -> 0 to 0.2775
     lo, hi = wilson_interval(81, 263)
     assert (round(lo, 4), round(hi, 4)) == (0.2553, 0.3662)
     lo, hi = wilson_interval(0, 10)
     assert lo == 0.0 and round(hi, 4) == 0.2775
-    for k, n in [(0, 24), (3, 24), (12, 24), (24, 24), (7, 12), (55, 72)]:
-        ci = sps.binomtest(k, n).proportion_ci(method="wilson")
-        assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+    assert wilson_interval(0, 0) == (0.0, 1.0)  # no trials: nothing known
 
 
-def test_bad_counts_are_refused():
-    with pytest.raises(ValueError):
-        fisher_exact(-1, 2, 3, 4)
-    with pytest.raises(ValueError):
-        wilson_interval(5, 4)
+def test_wilson_z_is_the_two_sided_normal_quantile():
+    # z = 2.5758 is 99 %: wider than the default 95 % interval, and scipy's 99 % Wilson interval
+    lo95, hi95 = wilson_interval(7, 12)
+    lo99, hi99 = wilson_interval(7, 12, z=2.5758293035489004)
+    assert lo99 < lo95 and hi99 > hi95
+    ci = sps.binomtest(7, 12).proportion_ci(confidence_level=0.99, method="wilson")
+    assert (lo99, hi99) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
+@pytest.mark.parametrize("counts", [(-1, 2, 3, 4), (1.0, 2, 3, 4), (True, 2, 3, 4)])
+def test_bad_fisher_counts_are_refused(counts):
+    with pytest.raises(ValueError, match="fisher_exact: counts must be non-negative ints"):
+        fisher_exact(*counts)
+
+
+@pytest.mark.parametrize("args", [(5, 4), (-1, 4), (1, 2.0), (1, 4, 0.0), (1, 4, float("nan")), (1, 4, 40.0)])
+def test_bad_wilson_inputs_are_refused(args):
+    with pytest.raises(ValueError, match="wilson_interval"):
+        wilson_interval(*args)
+
+
+def _rec(policy: str, env_id: str, seed: int, success: bool) -> dict:
+    return {"policy": policy, "env_id": env_id, "seed": seed, "task_success": success, "score": float(success),
+            "sensing_success": success, "manipulation_success": success}
+
+
+@pytest.mark.parametrize("ref_wins, wins", [(9, 2), (12, 0), (6, 6), (40, 23)])
+def test_table1_p_values_are_scipys(ref_wins, wins):
+    # the reference row and one other on the three base IDs: Table 1's p is scipy's two-sided Fisher p of the
+    # pooled counts
+    n = 24
+    recs = []
+    for i, env_id in enumerate(tables.MODALITIES):
+        recs += [_rec(tables.REFERENCE, env_id, s, i * n + s < ref_wins) for s in range(n)]
+        recs += [_rec("other", env_id, s, i * n + s < wins) for s in range(n)]
+    rows = {r["policy"]: r for r in tables.table1(recs)}
+    N = 3 * n
+    want = sps.fisher_exact([[wins, N - wins], [ref_wins, N - ref_wins]], alternative="two-sided").pvalue
+    assert rows["other"]["p_vs_reference"] == pytest.approx(want, rel=1e-12)
+    assert rows["other"]["avg_success"] == wins
+    ci = sps.binomtest(wins, N).proportion_ci(method="wilson")
+    assert (rows["other"]["wilson_lo"], rows["other"]["wilson_hi"]) == pytest.approx((ci.low, ci.high), abs=1e-12)

@@ -357,18 +357,34 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    """``muse-bench train``: a bad preset, a missing or corrupt demo file or a clashing ``--out`` is a usage
+    error (one line, exit 2)."""
+    from policies.musevla.config import PRESETS
+
+    p = argparse.ArgumentParser(prog="muse-bench train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", required=True, choices=sorted(VARIANTS))
-    p.add_argument("--config", default="small", help="preset: tiny | small | base")
-    p.add_argument("--data", required=True, type=Path)
+    p.add_argument("--config", default="small", choices=sorted(PRESETS), help="preset (default small)")
+    p.add_argument("--data", required=True, type=Path, help="demo file written by muse-bench collect")
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--ids", nargs="*", default=None, help="train on these env IDs' episodes only")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: the preset's; 1 is faster when other jobs share the cores)")
     a = p.parse_args(argv)
+    if not a.data.is_file():
+        p.error(f"--data {a.data}: no such demonstration file; collect one with `muse-bench collect`")
+    for name in ("steps", "threads"):
+        v = getattr(a, name)
+        if v is not None and v < 1:
+            p.error(f"--{name} must be >= 1, got {v}")
+    if a.out.exists() and not a.out.is_dir():
+        p.error(f"--out {a.out}: is a file, expected a checkpoint folder")
     over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads)) if v is not None}
-    train(a.policy, a.data, a.out, a.config, a.ids, **over)
+    try:
+        train(a.policy, a.data, a.out, a.config, a.ids, **over)
+    except (ValueError, OSError) as e:  # DemoDataError / CheckpointError are ValueErrors; a missing file
+        p.error(str(e))
 
 
 if __name__ == "__main__":
