@@ -511,7 +511,10 @@ def main(argv: list[str] | None = None) -> None:
         for path in write_all(recs, a.out):
             print(f"wrote {path}")
     if a.results_md is not None:
-        print(f"wrote {update_results_md(recs, a.results_md, a.results, a.section)}")
+        try:  # a bad section name or a document without its markers: a usage error, before anything is written
+            print(f"wrote {update_results_md(recs, a.results_md, a.results, a.section)}")
+        except (ValueError, OSError) as e:
+            p.error(str(e))
 
 
 if __name__ == "__main__":

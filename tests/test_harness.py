@@ -272,7 +272,7 @@ def test_main_job_prints_table1_for_every_shipped_checkpoint_and_both_references
     assert all(r["seed"] == 0 for r in recs)
 
 
-def test_results_document_keeps_its_prose_around_the_rebuilt_tables(tmp_path):
+def test_results_document_keeps_its_prose_around_the_rebuilt_tables(tmp_path, capsys):
     ids = list(tables.MODALITIES)
     f = tmp_path / "r.jsonl"
     f.write_text("".join(json.dumps(r) + "\n" for r in _lines("musevla", dict(zip(ids, (3, 2, 1))), n=4)))
@@ -287,8 +287,13 @@ def test_results_document_keeps_its_prose_around_the_rebuilt_tables(tmp_path):
     both = doc.read_text()
     assert both.startswith(text) and both.count("50.0% (6/12)") == 2 and both.endswith("end\n")
     doc.write_text("no markers")
-    with pytest.raises(ValueError, match="markers"):
+    with pytest.raises(SystemExit) as exc:
         tables.main([str(f), "--results-md", str(doc)])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("muse-bench table: error:")
+    assert doc.read_text() == "no markers"
+    with pytest.raises(ValueError, match="markers"):  # the library function itself still raises
+        tables.update_results_md([], doc, [f])
 
 
 def test_grounding_accuracy_compares_each_chunk_with_the_stage_it_was_planned_in():
