@@ -66,7 +66,7 @@ from muse_envs.rendering import check_gl_backend, sized_renderer
 from muse_envs.spaces import InstructionText
 from muse_envs.robot.hand import ACTION_DIM, HOME_WRIST, PROPRIO_DIM, Hand
 from muse_envs.scene.builder import BASKET_HEIGHT, BASKET_INNER_HALF, SceneConfig, build_scene
-from muse_envs.tasks.base import LIFT_COMMIT_DZ, Episode, Scorer, Task
+from muse_envs.tasks.base import Episode, Scorer, Task, hand_lifts, lowest_z
 
 SENSOR_NAMES = ("thermal", "acoustic", "mmwave")
 INSTRUCTION_CHARSET = string.ascii_letters + string.digits + " .,-'!?"
@@ -256,7 +256,7 @@ class MuseEnv(gym.Env):
         self.hand.set_ctrl(d, self.wrist_target, self.finger_target)
         mujoco.mj_forward(m, d)
         mujoco.mj_step(m, d, nstep=SETTLE_STEPS)
-        self.rest_z = {n: float(d.xpos[self.scene.instance_body[n]][2]) for n in ep.placements}
+        self.rest_z = self._lowest_points()  # where each object's lowest point rests (the lift commit's zero)
         self.scorer = Scorer(ep)
         self.elapsed_steps = 0
         if self.tools is not None:
@@ -326,15 +326,27 @@ class MuseEnv(gym.Env):
         idx = self._geom_inst_index[other]
         return {self._inst_names[k] for k in np.unique(idx[idx >= 0])}
 
+    def _lowest_points(self) -> dict[str, float]:
+        """World height of the lowest point of each placed object's rigid part: the collision geoms of its
+        root body (``tasks.base.lowest_z``; why, beside ``LIFT_COMMIT_DZ``)."""
+        m, out = self.model, {}
+        for n in self.episode.placements:
+            gs = self.scene.instance_geoms[n]
+            collides = (self._contype0[gs] | self._conaff0[gs]) > 0
+            rigid = gs[(m.geom_bodyid[gs] == self.scene.instance_body[n]) & collides]
+            out[n] = lowest_z(m, self.data, rigid)
+        return out
+
     def _score(self, touching: set[str]) -> None:
         d = self.data
         lifted, in_basket = set(), set()
         bx, by = self.episode.basket_xy
         margin = 0.005
+        low = self._lowest_points()
         for n in self.episode.placements:
             b = self.scene.instance_body[n]
             p = d.xpos[b]
-            if n in touching and p[2] > self.rest_z[n] + LIFT_COMMIT_DZ:
+            if hand_lifts(n in touching, low[n], self.rest_z[n]):
                 lifted.add(n)
             if (abs(p[0] - bx) < BASKET_INNER_HALF - margin and abs(p[1] - by) < BASKET_INNER_HALF - margin
                     and p[2] < BASKET_HEIGHT + 0.02 and n not in touching):

@@ -17,9 +17,59 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # Scoring thresholds (metres / radians), documented once here.
-LIFT_COMMIT_DZ = 0.03  # an object raised 3 cm above its resting height while the hand touches it is "lifted"
+# The lift commit (``hand_lifts``): an object is committed to when the hand touches it (a contact between a
+# hand geom and any geom of the object) while the LOWEST POINT of its rigid part is LIFT_COMMIT_DZ above
+# where that lowest point rested after the reset settle. Rigid part: the collision geoms of the object's
+# free-jointed root body (``lowest_z``, exact for boxes, cylinders, capsules, spheres, ellipsoids and
+# meshes): the whole of a can, bottle, tape roll, trowel, block, sponge, apple, phone; a box's five walls
+# (its hinged lid commits by angle, LID_COMMIT_ANGLE); a covering's folded centre, the part the hand
+# pinches. Coverings are multi-body, not flexible: the centre is rigid, its flaps and sleeves are plates on
+# their own hinges (objects._add_flap) that drape to the table at rest, trail the centre when it is lifted
+# (1.4 cm below it on a towel held up) and can be flipped up alone, which is not lifting the covering.
+# Why the lowest point, not the body origin: a can or bottle pushed over has its origin (at its base
+# centre) 3.3 cm higher lying than standing, which passed the old origin test (3 of 8 Thermal "commits" of
+# a shipped policy were topples); lying, tipping or sliding, its lowest point stays on the table. Only a
+# lift takes it off its support: a topple is never a commitment.
+LIFT_COMMIT_DZ = 0.03
 LID_COMMIT_ANGLE = 0.25  # a lid raised ~15 deg counts as the hand committing to that box
 LID_OPEN_ANGLE = 1.2  # ~70 deg: the lid is open (the contents are reachable from above)
+
+
+def lowest_z(model, data, geoms) -> float:
+    """World height (m) of the lowest point of ``geoms`` (ids of MuJoCo geoms) at ``data``'s geom poses:
+    exact for boxes, cylinders, capsules, spheres, ellipsoids and meshes (their vertices: a mesh collides
+    as its convex hull); any other type (planes, height fields: no object has one) by its bounding sphere."""
+    import mujoco
+
+    T = mujoco.mjtGeom
+    low = np.inf
+    for g in np.asarray(geoms, dtype=int):
+        R = data.geom_xmat[g].reshape(3, 3)
+        z, sz, t = float(data.geom_xpos[g][2]), model.geom_size[g], int(model.geom_type[g])
+        rz = R[2]  # world z component of the geom's local x, y, z axes
+        if t == T.mjGEOM_BOX:
+            z -= float(np.abs(rz) @ sz)
+        elif t == T.mjGEOM_CYLINDER:  # half-height along local z; the rim's lowest point
+            z -= abs(rz[2]) * sz[1] + sz[0] * float(np.hypot(rz[0], rz[1]))
+        elif t == T.mjGEOM_CAPSULE:
+            z -= abs(rz[2]) * sz[1] + sz[0]
+        elif t == T.mjGEOM_SPHERE:
+            z -= sz[0]
+        elif t == T.mjGEOM_ELLIPSOID:
+            z -= float(np.sqrt(np.sum((rz * sz) ** 2)))
+        elif t == T.mjGEOM_MESH:
+            a, n = model.mesh_vertadr[model.geom_dataid[g]], model.mesh_vertnum[model.geom_dataid[g]]
+            z += float(np.min(model.mesh_vert[a:a + n] @ rz))
+        else:
+            z -= model.geom_rbound[g]
+        low = min(low, z)
+    return float(low)
+
+
+def hand_lifts(touching: bool, low_z: float, rest_low_z: float) -> bool:
+    """The lift commit rule (see LIFT_COMMIT_DZ): the hand touches the object and the lowest point of its
+    rigid part is more than LIFT_COMMIT_DZ above that lowest point at rest."""
+    return bool(touching) and low_z > rest_low_z + LIFT_COMMIT_DZ
 
 
 @dataclass
@@ -108,7 +158,7 @@ class Scorer:
     def update(self, lifted: set[str], lid_angle: dict[str, float], in_basket: set[str]) -> None:
         """Advance the scoring with this step's observations of the world.
 
-        lifted: instances currently raised by the hand; lid_angle: box -> lid angle (rad);
+        lifted: instances the hand lifts now (``hand_lifts``); lid_angle: box -> lid angle (rad);
         in_basket: instances resting in the basket, released.
         """
         while not self.finished:
