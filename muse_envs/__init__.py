@@ -3,6 +3,9 @@
 Importing this package registers every environment ID with Gymnasium and defaults ``MUJOCO_GL`` to
 ``egl`` (offscreen rendering without a display) unless the user already chose a backend, and Mesa's
 ``LP_NUM_THREADS`` to 0 (rasterise in the calling thread: faster for small frames, see below).
+
+``muse_envs.get_state(env)`` / ``muse_envs.set_state(env, state)`` clone a ``gym.make`` env with its
+wrappers' state (``muse_envs.cloning``).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ ENV_IDS: dict[str, dict] = {
     "MuseEnvs/RadarThenThermal-v0": {"task": "RadarThenThermal", "max_episode_steps": 420},
     "MuseEnvs/PickPlace-v0": {"task": "PickPlace", "max_episode_steps": 260},
 }
+
+# Cloning a gym.make env, wrappers and all (muse_envs/cloning.py; the MuseEnv alone: env.unwrapped.get_state()).
+from muse_envs.cloning import get_state, set_state  # noqa: E402
 
 for _id, _spec in ENV_IDS.items():
     if _id not in registry:

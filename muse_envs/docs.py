@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from muse_envs import ENV_IDS
-from muse_envs.env import IMAGE_SIZE_RANGE, SENSOR_NAMES
+from muse_envs.env import CAMERAS, IMAGE_SIZE_RANGE, RESET_OPTIONS, SENSOR_NAMES
 from muse_envs.tasks.base import N_CANDIDATES, N_DISTRACTORS
 from muse_envs.tasks.families import TASKS
 
@@ -37,12 +37,16 @@ def ids_table() -> str:
                     f"{spec['max_episode_steps']} |")
     lo, hi = IMAGE_SIZE_RANGE
     sensors = ", ".join(f'`"{s}"`' for s in SENSOR_NAMES)
+    cameras = ", ".join(f'`"{c}"`' + (" (default)" if k == 0 else "") for k, c in enumerate(CAMERAS))
+    options = ", ".join(f'`"{o}"`' for o in RESET_OPTIONS)
     rows += ["",
              f"Every ID also takes `sensors=` (`\"none\"` (default), `\"all\"`, or any of {sensors} or a list "
              f"of them), `image_size=` (an int or `(height, width)`, {lo}-{hi} px per side, default 128), "
-             "`render_mode=` (`None` or `\"rgb_array\"`), `render_camera=` (default `\"overview\"`) and "
-             "`shadows=` (default `False`). Anything else raises `ValueError` naming the argument, the value "
-             "and what is allowed."]
+             f"`render_mode=` (`None` or `\"rgb_array\"`), `render_camera=` (one of {cameras}) and "
+             "`shadows=` (`True` or `False` (default)). Anything else raises `ValueError` naming the argument, "
+             f"the value and what is allowed. `reset(seed=..., options=...)` takes the keys {options}: "
+             "`options={\"subtask\": ...}` samples that sub-task of the ID for this episode only; another key "
+             "raises `ValueError`."]
     return "\n".join(rows)
 
 

@@ -37,14 +37,23 @@ ring period and level, basket position.
 ## Arguments
 ``task`` (a Task or its registered name), ``sensors`` ("none", "all" or a subset of
 ("thermal", "acoustic", "mmwave")), ``image_size`` (int or (H, W)), ``render_mode`` ("rgb_array"),
-``render_camera`` (default "overview"), ``shadows`` (False), plus task kwargs (``subtask``,
-``n_candidates``, ``n_distractors``; ``python -m muse_envs.docs`` lists them per ID). A bad value raises
+``render_camera`` (one of the model's cameras: "overview" (default), "head_rgb", "thermal_cam"),
+``shadows`` (a bool, default False), plus task kwargs (``subtask``, ``n_candidates``, ``n_distractors``;
+``python -m muse_envs.docs`` lists them per ID). A bad value, or an argument not among these, raises
 ``ValueError`` naming the argument, the value and what is allowed.
+
+``reset(seed=..., options=...)`` takes ``options`` None or a dict with the keys of ``RESET_OPTIONS``:
+``"subtask"``, a sub-task of this task to sample for this episode only (None: the env's own ``subtask``
+setting; the next reset without it goes back to that); the episode is the one an env made with that
+``subtask`` samples from the same seed. Any other key raises ``ValueError`` naming it.
 
 ## State
 ``get_state()`` / ``set_state(state)`` clone everything the next steps depend on (physics, the model
-fields a reset edits, episode, scorer, targets, RNGs, sensor state); ``copy.deepcopy`` and ``pickle``
-work through them.
+fields a reset edits, episode, scorer, targets, RNGs, sensor state) and the constructor arguments it
+depends on (``set_state`` refuses a state of an env made with others, naming them); ``copy.deepcopy`` and
+``pickle`` work through them. For an env from ``gym.make`` use ``muse_envs.get_state(env)`` /
+``muse_envs.set_state(env, state)`` (``muse_envs.cloning``): they carry the wrappers' state too
+(``TimeLimit``'s step count, ``OrderEnforcing``'s reset flag, ...).
 
 ## Version History
 - v0: initial release.
@@ -71,13 +80,27 @@ from muse_envs.tasks.base import Episode, Scorer, Task, hand_lifts, lowest_z
 SENSOR_NAMES = ("thermal", "acoustic", "mmwave")
 INSTRUCTION_CHARSET = string.ascii_letters + string.digits + " .,-'!?"
 SETTLE_STEPS = 200  # 0.4 s of physics at reset: drapes the coverings' flaps and rests everything
-STATE_VERSION = 1  # MuseEnv.get_state()'s layout
+STATE_VERSION = 2  # MuseEnv.get_state()'s layout (2: the constructor arguments, "args")
 # Model fields an episode edits at reset (basket pose, colours, parked objects' collisions and gravity):
 # part of the state, since the model is shared by every episode of the env.
 EPISODE_MODEL_FIELDS = ("body_pos", "geom_rgba", "geom_contype", "geom_conaffinity", "body_gravcomp")
 
 
 IMAGE_SIZE_RANGE = (16, 1024)  # px per side of the RGB observation (SceneConfig checks it too)
+ENV_ARGS = ("sensors", "image_size", "render_mode", "render_camera", "shadows")  # besides task and its kwargs
+RESET_OPTIONS = ("subtask",)  # the keys reset(options=...) takes
+CAMERAS = ("overview", "head_rgb", "thermal_cam")  # the scene's cameras (render_camera= checks the model's own)
+# The constructor arguments a state depends on (set_state refuses a state of an env made with others);
+# render_mode and render_camera only choose what render() draws, so a clone may differ in them.
+STATE_ARGS = ("task", "sensors", "image_size", "shadows", "subtask", "n_candidates", "n_distractors")
+
+
+def task_kwargs_of(task_cls: type[Task]) -> tuple[str, ...]:
+    """The keyword arguments a task class takes (``n_distractors`` only where its scenes have distractors)."""
+    import inspect
+
+    names = [p for p in inspect.signature(task_cls.__init__).parameters if p != "self"]
+    return tuple(p for p in names if p != "n_distractors" or task_cls.uses_distractors)
 
 
 def parse_sensors(sensors: str | tuple | list | None) -> tuple[str, ...]:
@@ -148,6 +171,13 @@ class MuseEnv(gym.Env):
             from muse_envs.tasks.families import TASKS
             if task not in TASKS:
                 raise ValueError(f"unknown task: task={task!r} is not allowed; choose one of {sorted(TASKS)}")
+            allowed = task_kwargs_of(TASKS[task])
+            unknown = {k: v for k, v in task_kwargs.items() if k not in allowed and k != "n_distractors"}
+            if unknown:  # n_distractors: the Task says why its scenes have none
+                k, v = next(iter(unknown.items()))
+                raise ValueError(f"unknown argument {k}={v!r} for task {task!r}: it is not allowed; the env "
+                                 f"takes {list(ENV_ARGS)} and this task {list(allowed)} "
+                                 "(python -m muse_envs.docs lists them per ID)")
             task = TASKS[task](**task_kwargs)
         elif task_kwargs:
             raise ValueError(f"task kwargs {sorted(task_kwargs)} given with a Task instance; give them to the Task")
@@ -156,11 +186,17 @@ class MuseEnv(gym.Env):
             raise ValueError(f"render_camera={render_camera!r} is not allowed; give a camera name (str)")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r} is not allowed; give None or 'rgb_array'")
+        if not isinstance(shadows, (bool, np.bool_)):
+            raise ValueError(f"shadows={shadows!r} ({type(shadows).__name__}) is not allowed; give True or False")
         self.task = task
         self.sensors = parse_sensors(sensors)
         self.cfg = SceneConfig(image_size=parse_image_size(image_size), shadows=bool(shadows))
         self.scene = build_scene(task.slots(), self.cfg)
         self.model = self.scene.model
+        cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
+        if render_camera not in cameras:
+            raise ValueError(f"render_camera={render_camera!r} is not allowed; choose one of the model's cameras "
+                             f"{cameras}")
         self.data = mujoco.MjData(self.model)
         self.hand = Hand(self.model)
         self.n_substeps = int(round(self.cfg.control_dt / self.cfg.timestep))
@@ -225,10 +261,11 @@ class MuseEnv(gym.Env):
 
     # ------------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        subtask = self._reset_options(options)["subtask"]  # raises before anything changes
         super().reset(seed=seed)
         rng = self.np_random
         m, d = self.model, self.data
-        ep = self.task.sample(rng)
+        ep = self.task.sample_subtask(rng, subtask)
         self.episode = ep
         # Model edits (basket pose) come before mj_resetData: with island sleeping on, the poses of static
         # bodies are computed at reset, not at every forward pass.
@@ -262,6 +299,23 @@ class MuseEnv(gym.Env):
         if self.tools is not None:
             self.tools.reset()
         return self._obs(), self._info()
+
+    def _reset_options(self, options: dict | None) -> dict[str, Any]:
+        """``reset``'s ``options`` checked: every key of ``RESET_OPTIONS`` (None where not given)."""
+        if options is None:
+            options = {}
+        if not isinstance(options, dict):
+            raise ValueError(f"reset: options={options!r} is not allowed; give None or a dict with keys from "
+                             f"{list(RESET_OPTIONS)}")
+        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
+        if unknown:
+            raise ValueError(f"reset: unknown options {unknown} in options={options!r}; allowed keys are "
+                             f"{list(RESET_OPTIONS)}")
+        sub = options.get("subtask")
+        if sub is not None and (not isinstance(sub, str) or sub not in self.task.subtasks):
+            raise ValueError(f"reset: options['subtask']={sub!r} is not allowed for {self.task.name}; choose one "
+                             f"of {list(self.task.subtasks)} (or None: the env's own subtask)")
+        return {k: options.get(k) for k in RESET_OPTIONS}
 
     def _set_parked(self, name: str, parked: bool) -> None:
         """Parked objects float without contacts (gravity compensated), so they cost no contact solving."""
@@ -374,7 +428,8 @@ class MuseEnv(gym.Env):
         Holds: MuJoCo's whole ``MjData`` (state and the derived quantities the next observation is drawn
         from), the model fields an episode edits at reset (``EPISODE_MODEL_FIELDS``), the episode (with
         its hidden state: temperatures evolve), scorer, wrist / finger targets, step count, colours,
-        resting heights, the env's ``np_random`` and the sensor tools' state (``SensorTools.get_state``).
+        resting heights, the env's ``np_random``, the sensor tools' state (``SensorTools.get_state``) and
+        the constructor arguments the rest depends on (``args``: :meth:`state_args`).
         Plain Python / numpy / MjData values: ``copy.deepcopy`` and ``pickle`` work on it.
         """
         if self.episode is None:
@@ -383,6 +438,7 @@ class MuseEnv(gym.Env):
         return {
             "version": STATE_VERSION,
             "task": self.task.name,
+            "args": self.state_args(),
             "data": copy.copy(self.data),
             "data_scalars": _data_scalars(self.data),  # SLEEP_COUNTERS: so that a pickled state restores
             "model": {f: getattr(m, f).copy() for f in EPISODE_MODEL_FIELDS},
@@ -398,12 +454,28 @@ class MuseEnv(gym.Env):
             "tools": None if self.tools is None else self.tools.get_state(),
         }
 
+    def state_args(self) -> dict[str, Any]:
+        """The constructor arguments a state depends on (``STATE_ARGS``), normalised: ``sensors="all"`` and
+        ``("thermal", "acoustic", "mmwave")`` are the same, so are ``image_size=64`` and ``(64, 64)``."""
+        return {"task": self.task.name, "sensors": tuple(self.sensors), "image_size": tuple(self.cfg.image_size),
+                "shadows": bool(self.cfg.shadows), "subtask": self.task.subtask,
+                "n_candidates": self.task.n_candidates, "n_distractors": self.task.n_distractors}
+
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore a :meth:`get_state` result (the state itself is not modified: restore it again at will)."""
+        """Restore a :meth:`get_state` result (the state itself is not modified: restore it again at will).
+        Works on an env never reset. Refuses, naming them, a state of an env made with other arguments
+        (``STATE_ARGS``: task, sensors, image_size, shadows, subtask, n_candidates, n_distractors). The
+        wrappers' state (``TimeLimit``'s step count, ...) is not here: ``muse_envs.set_state(env, state)``."""
         if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
             raise ValueError("set_state: not a MuseEnv.get_state() result of this version "
                              f"(version {state.get('version') if isinstance(state, dict) else None!r}, "
                              f"expected {STATE_VERSION})")
+        mine = self.state_args()
+        differ = {k: (v, mine.get(k)) for k, v in state["args"].items() if v != mine.get(k)}
+        if differ:
+            said = "; ".join(f"{k}: the state's {a!r}, this env's {b!r}" for k, (a, b) in differ.items())
+            raise ValueError(f"set_state: the state is of an env made with other arguments ({said}); make this "
+                             f"env with the state's (only render_mode and render_camera may differ)")
         if state["task"] != self.task.name or state["data"].qpos.shape != self.data.qpos.shape:
             raise ValueError(f"set_state: the state is of a {state['task']!r} env with nq="
                              f"{state['data'].qpos.shape[0]}; this env is {self.task.name!r} with nq={self.model.nq}")

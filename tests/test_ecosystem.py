@@ -298,6 +298,11 @@ BAD_ARGS = [
     ({"n_distractors": -1}, ["n_distractors=-1", "0..2"]),
     ({"subtask": "room-temperature"}, ["subtask='room-temperature'", "'room_can'"]),
     ({"render_mode": "human"}, ["render_mode='human'", "'rgb_array'"]),
+    ({"render_camera": "x"}, ["render_camera='x'", "'overview'", "'head_rgb'", "'thermal_cam'"]),
+    ({"shadows": "no"}, ["shadows='no'", "True or False"]),
+    ({"shadows": 1}, ["shadows=1", "True or False"]),
+    ({"foo": 1}, ["foo=1", "'sensors'", "'image_size'", "'shadows'", "'subtask'", "'n_candidates'",
+                  "'n_distractors'"]),
 ]
 
 
@@ -308,6 +313,26 @@ def test_bad_arguments_raise_value_errors_that_say_what_is_allowed(kwargs, needl
         MuseEnv("ThermalPickPlace", **kwargs)  # gym.make would wrap render_mode="human" for us
     for n in needles:
         assert n in str(e.value), (n, str(e.value))
+
+
+def test_unknown_kwarg_through_gym_make_is_a_value_error_listing_the_allowed():
+    """It was TypeError: Task.__init__() got an unexpected keyword argument; the list is this task's (no
+    n_distractors for a task without distractors)."""
+    with pytest.raises(ValueError, match="foo=1") as e:
+        gym.make("MuseEnvs/RadarBoxOpen-v0", foo=1)
+    msg = str(e.value)
+    assert "'render_camera'" in msg and "'subtask'" in msg and "'n_candidates'" in msg
+    assert "n_distractors" not in msg
+
+
+def test_accepted_shadows_and_cameras():
+    env = MuseEnv("PickPlace", image_size=32, shadows=np.bool_(True), render_mode="rgb_array",
+                  render_camera="head_rgb")
+    assert env.cfg.shadows is True
+    cams = [env.model.camera(i).name for i in range(env.model.ncam)]
+    from muse_envs.env import CAMERAS
+    assert sorted(cams) == sorted(CAMERAS)  # what python -m muse_envs.docs lists
+    env.close()
 
 
 def test_unused_kwarg_is_refused():

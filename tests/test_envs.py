@@ -201,3 +201,47 @@ def test_parked_objects_out_of_view(env_cache):
         if inst not in u.episode.placements:
             assert u.data.xpos[u.scene.instance_body[inst]][0] > 2.0
             assert np.all(u.model.geom_rgba[u.scene.instance_geoms[inst], 3] == 0)
+
+
+def test_reset_options_subtask_is_for_that_episode_only():
+    """reset(options={"subtask": s}) samples the episode an env made with subtask=s samples from the same
+    seed (it was ignored); the next reset without it samples as the env was made."""
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", image_size=32)
+    fixed = gym.make("MuseEnvs/ThermalPickPlace-v0", image_size=32, subtask="cold_can")
+    free = gym.make("MuseEnvs/ThermalPickPlace-v0", image_size=32)
+    for seed in (0, 1, 2):
+        obs, info = env.reset(seed=seed, options={"subtask": "cold_can"})
+        ref_obs, ref_info = fixed.reset(seed=seed)
+        assert info["subtask"] == "cold_can" and info["instruction"] == ref_info["instruction"]
+        assert np.array_equal(obs["rgb"], ref_obs["rgb"])
+        assert env.unwrapped.episode.hidden == fixed.unwrapped.episode.hidden
+    assert env.unwrapped.task.subtask is None  # the constructor's setting is left as it was
+    seen = set()
+    for seed in range(6):
+        obs, info = env.reset(seed=seed)
+        assert info == free.reset(seed=seed)[1] and obs["instruction"] == info["instruction"]
+        seen.add(info["subtask"])
+    assert len(seen) > 1  # sampled again
+    assert fixed.reset(seed=0, options={"subtask": None})[1]["subtask"] == "cold_can"
+    assert env.reset(seed=0, options={})[1] == free.reset(seed=0)[1]
+    for e in (env, fixed, free):
+        e.close()
+
+
+@pytest.mark.parametrize("options,needles", [
+    ({"subtask": "can"}, ["options['subtask']='can'", "'cold_can'", "'room_bottle'"]),
+    ({"subtask": "cold_can", "speed": 2}, ["unknown options ['speed']", "['subtask']"]),
+    ({"seed": 1}, ["unknown options ['seed']", "['subtask']"]),
+    ("cold_can", ["options='cold_can'", "a dict"]),
+])
+def test_bad_reset_options_raise_and_change_nothing(options, needles, env_cache):
+    env = env_cache("MuseEnvs/ThermalPickPlace-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    before = (u.episode, u.data.qpos.copy(), u.np_random.bit_generator.state)
+    with pytest.raises(ValueError) as e:
+        env.reset(seed=5, options=options)
+    for n in needles:
+        assert n in str(e.value), (n, str(e.value))
+    assert u.episode is before[0] and np.array_equal(u.data.qpos, before[1])
+    assert u.np_random.bit_generator.state == before[2]

@@ -1,5 +1,5 @@
 """The README stays true: its ID table is what the code prints, its links resolve inside the repository,
-and every ```python snippet runs (in order, in one namespace, as a reader would paste them)."""
+and every ```python snippet runs on its own (each in a fresh namespace: a reader may paste any one alone)."""
 
 from __future__ import annotations
 
@@ -33,8 +33,8 @@ def test_readme_python_snippets_run(tmp_path, monkeypatch):
     blocks = re.findall(r"```python\n(.*?)```", README, re.S)
     assert len(blocks) >= 5
     monkeypatch.chdir(tmp_path)  # RecordVideo writes videos/ here
-    namespace: dict = {"__name__": "__readme__"}
     for k, code in enumerate(blocks):
+        namespace: dict = {"__name__": "__readme__"}  # its own: a block must carry its imports
         try:
             exec(compile(code, f"README.md python block {k}", "exec"), namespace)
         except Exception as e:  # noqa: BLE001 - name the block that broke

@@ -232,6 +232,7 @@ class Task:
     modality: str = "rgb"
     subtasks: tuple[str, ...] = ()
     uses_distractors: bool = False  # whether its scenes take n_distractors extra objects
+    _episode_subtask: str | None = None  # set by sample_subtask() for the one sample() it makes
 
     def __init__(self, subtask: str | None = None, n_candidates: int | None = None,
                  n_distractors: int | None = None):
@@ -252,8 +253,24 @@ class Task:
         raise NotImplementedError
 
     # helpers for subclasses -------------------------------------------------------------------------
+    def sample_subtask(self, rng: np.random.Generator, subtask: str | None = None) -> Episode:
+        """``sample(rng)`` with ``subtask`` for this one episode (None: the constructor's ``subtask``); the
+        task's own ``subtask`` is left as it was. ``MuseEnv.reset(options={"subtask": ...})`` calls it. The
+        episode is the one a task made with ``subtask=subtask`` samples from the same ``rng``."""
+        if subtask is None:
+            return self.sample(rng)
+        if not isinstance(subtask, str) or subtask not in self.subtasks:
+            raise ValueError(f"{self.name}: subtask={subtask!r} is not allowed; choose one of {self.subtasks} "
+                             "(or None: the env's own setting)")
+        self._episode_subtask = subtask
+        try:
+            return self.sample(rng)
+        finally:
+            self._episode_subtask = None
+
     def _pick_subtask(self, rng: np.random.Generator) -> str:
-        return self.subtask if self.subtask is not None else str(rng.choice(self.subtasks))
+        sub = self._episode_subtask if self._episode_subtask is not None else self.subtask
+        return sub if sub is not None else str(rng.choice(self.subtasks))
 
     def _count(self, rng: np.random.Generator) -> int:
         return self.n_candidates if self.n_candidates is not None else int(rng.integers(2, 4))
