@@ -99,6 +99,40 @@ def place_samples(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, r
 
 
 @numba.njit(cache=True)
+def lit_facets(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, du: np.ndarray, dv: np.ndarray,
+               curv: np.ndarray, phase: np.ndarray, rows: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
+               origin: np.ndarray, rotation: np.ndarray, rects: np.ndarray, table: np.ndarray,
+               one_way: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                             np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The facets of :func:`place_samples` that can echo, in one pass: those facing the radar whose
+    two-way wall loss (:func:`wall_losses` against the occluders ``rects`` / ``table`` / ``one_way``) is
+    finite. Returns their world points, normals, tangents (n, 3), du, dv (n,), curvatures (n, 3),
+    diffuse phases (n,), geom rows (n,) and losses (n,), in facet order: the same values as placing
+    every facet, masking the front ones, testing their losses and masking the finite ones (the
+    per-facet arithmetic is that of those two kernels), without the intermediate arrays."""
+    pts, nrm, tan, front = place_samples(local, local_n, local_t, rows, xpos, xmat, origin)
+    fi = np.flatnonzero(front)
+    loss = wall_losses(pts[fi], origin, rotation, rects, table, one_way)
+    n = 0
+    for j in range(fi.shape[0]):
+        if np.isfinite(loss[j]):
+            n += 1
+    o_p, o_n, o_t, o_c = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    o_du, o_dv, o_ph, o_loss = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    o_rows = np.empty(n, dtype=rows.dtype)
+    k = 0
+    for j in range(fi.shape[0]):
+        if not np.isfinite(loss[j]):
+            continue
+        i = fi[j]
+        for a in range(3):
+            o_p[k, a], o_n[k, a], o_t[k, a], o_c[k, a] = pts[i, a], nrm[i, a], tan[i, a], curv[i, a]
+        o_du[k], o_dv[k], o_ph[k], o_rows[k], o_loss[k] = du[i], dv[i], phase[i], rows[i], loss[j]
+        k += 1
+    return o_p, o_n, o_t, o_du, o_dv, o_c, o_ph, o_rows, o_loss
+
+
+@numba.njit(cache=True)
 def occluder_frames(origin: np.ndarray, rotation: np.ndarray, centres: np.ndarray, rots: np.ndarray,
                     halves: np.ndarray, inset_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Per occluder box (centres (M, 3), rots (M, 3, 3), half sizes (M, 3)), what :func:`wall_losses`

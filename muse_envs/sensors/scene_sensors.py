@@ -25,7 +25,7 @@ from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HAL
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
 from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets
-from muse_envs.sensors.kernels import covering_layer_count, occluder_frames, place_samples, wall_losses
+from muse_envs.sensors.kernels import covering_layer_count, lit_facets, occluder_frames, wall_losses
 from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
 from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel
@@ -402,21 +402,21 @@ class RadarSceneModel:
             frame = self._frame()
         members = np.asarray(members, dtype=int)
         g = self._geoms[members]
-        xmat = d.geom_xmat[g]
-        points, normals, tangents, front = place_samples(local, local_n, local_t, rows, d.geom_xpos[g], xmat,
-                                                         self.pose.origin)
-        # Back faces cannot echo; drop them before the (more costly) wall-loss test.
-        points, normals, tangents = points[front], normals[front], tangents[front]
-        rows_f = rows[front]
-        du_f, dv_f, curv_f = du[front], dv[front], curv[front]
-        loss = self._losses(points, occluders, frame)
+        one_way, r, table = frame[3], frame[4], frame[5]
+        if occluders is not None:
+            one_way, r, table = one_way[occluders], r[occluders], table[occluders]
+        # Back faces and facets hidden behind an opaque item cannot echo: they are dropped (placing, the
+        # wall-loss test and the masks in one compiled pass) before the costly PO integrals, which are
+        # computed for the lit facets only (each facet's amplitude depends on that facet alone).
+        points, normals, tangents, du_f, dv_f, curv_f, phase_f, rows_f, loss = lit_facets(
+            local, local_n, local_t, du, dv, curv, phase, rows, d.geom_xpos[g], d.geom_xmat[g], self.pose.origin,
+            self.pose.rotation, np.ascontiguousarray(r), np.ascontiguousarray(table), np.ascontiguousarray(one_way))
         sel = members[rows_f]  # each facet's selected geom
         mats = self._mat[self._geoms[sel]]
-        amp = SCATTERING.monostatic(points, normals, tangents, du_f, dv_f, mats, phase[front], self.pose.origin,
+        amp = SCATTERING.monostatic(points, normals, tangents, du_f, dv_f, mats, phase_f, self.pose.origin,
                                     self._pol, curv_f)
-        lit = np.isfinite(loss)
-        parts = [Scatterers(points[lit], np.zeros((int(lit.sum()), 3)), amp[lit], loss[lit])]
-        ok = lit & self._image_ok[sel]
+        parts = [Scatterers(points, np.zeros_like(points), amp, loss)]
+        ok = self._image_ok[sel]
         if ok.any():
             mir, mir_mat, mir_group, mir_wall, mir_geom = self._mirrors(frame[0], frame[1], frame[2])
             if occluders is not None:
@@ -432,7 +432,7 @@ class RadarSceneModel:
                                                      self._pol, mir, mir_mat, mir_group, mir_wall, curv_f[idx])
             if len(src):
                 parts.append(Scatterers(txp, np.zeros_like(txp), iamp, loss[idx][src], rx_positions=rxp))
-        return Scatterers.concat(*parts)
+        return parts[0] if len(parts) == 1 else Scatterers.concat(*parts)
 
     def object_scatterers(self) -> Scatterers:
         """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses:
