@@ -380,11 +380,11 @@ class MuseEnv(gym.Env):
         idx = self._geom_inst_index[other]
         return {self._inst_names[k] for k in np.unique(idx[idx >= 0])}
 
-    def _lowest_points(self) -> dict[str, float]:
-        """World height of the lowest point of each placed object's rigid part: the collision geoms of its
-        root body (``tasks.base.lowest_z``; why, beside ``LIFT_COMMIT_DZ``)."""
+    def _lowest_points(self, names=None) -> dict[str, float]:
+        """World height of the lowest point of each placed object's rigid part (or of ``names`` only): the
+        collision geoms of its root body (``tasks.base.lowest_z``; why, beside ``LIFT_COMMIT_DZ``)."""
         m, out = self.model, {}
-        for n in self.episode.placements:
+        for n in (self.episode.placements if names is None else names):
             gs = self.scene.instance_geoms[n]
             collides = (self._contype0[gs] | self._conaff0[gs]) > 0
             rigid = gs[(m.geom_bodyid[gs] == self.scene.instance_body[n]) & collides]
@@ -396,11 +396,13 @@ class MuseEnv(gym.Env):
         lifted, in_basket = set(), set()
         bx, by = self.episode.basket_xy
         margin = 0.005
-        low = self._lowest_points()
+        # Only a touched object can be lifted (hand_lifts): its lowest point is all the rule needs, and the
+        # per-geom loop then costs nothing on the steps the hand touches nothing.
+        low = self._lowest_points(sorted(touching & set(self.episode.placements)))
         for n in self.episode.placements:
             b = self.scene.instance_body[n]
             p = d.xpos[b]
-            if hand_lifts(n in touching, low[n], self.rest_z[n]):
+            if n in low and hand_lifts(True, low[n], self.rest_z[n]):
                 lifted.add(n)
             if (abs(p[0] - bx) < BASKET_INNER_HALF - margin and abs(p[1] - by) < BASKET_INNER_HALF - margin
                     and p[2] < BASKET_HEIGHT + 0.02 and n not in touching):
