@@ -309,6 +309,23 @@ def sphere_pixel_window(centres: np.ndarray, radius: np.ndarray, eye: np.ndarray
 
 
 @numba.njit(cache=True)
+def spheres_meeting_window(centres: np.ndarray, radius: np.ndarray, eye: np.ndarray, fwd: np.ndarray,
+                           right: np.ndarray, up: np.ndarray, near: float, left: float, top: float, pixel: float,
+                           margin: int, width: int, height: int, x0: int, x1: int, y0: int, y1: int) -> np.ndarray:
+    """(n,) bool: whether each sphere's conservative pixel window (:func:`sphere_pixel_window` of that
+    sphere alone, same camera arguments) overlaps the window [x0, x1) x [y0, y1); True for a sphere that
+    touches the near plane (its projection is unbounded). A sphere for which this is False covers no
+    pixel of that window."""
+    n = centres.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        a0, a1, b0, b1, bounded = sphere_pixel_window(centres[i:i + 1], radius[i:i + 1], eye, fwd, right, up, near,
+                                                      left, top, pixel, margin, width, height)
+        out[i] = (not bounded) or (a0 < x1 and x0 < a1 and b0 < y1 and y0 < b1)
+    return out
+
+
+@numba.njit(cache=True)
 def add_sensor_noise(frame: np.ndarray, static_c: np.ndarray, offset: np.float32, draws: np.ndarray,
                      quantiles: np.ndarray) -> None:
     """frame += static_c + offset + quantiles[draws], in place and in that order (float32): the

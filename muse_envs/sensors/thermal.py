@@ -32,7 +32,7 @@ from scipy.special import ndtri
 
 from muse_envs.rendering import offscreen_size
 from muse_envs.sensors.beamforming import SensorGrid
-from muse_envs.sensors.kernels import add_sensor_noise, sphere_pixel_window
+from muse_envs.sensors.kernels import add_sensor_noise, sphere_pixel_window, spheres_meeting_window
 from muse_envs.sensors.materials import material
 
 # Physical constants (CODATA 2018), SI.
@@ -361,6 +361,7 @@ class _SegmentationRenderer:
         self._buf = np.empty((self.height, self.width, 3), dtype=np.uint8)
         self._ids: np.ndarray | None = None  # the last geom-id image (geom_ids)
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # its scene signature and object states
+        self._cull_scene: mujoco.MjvScene | None = None  # a window's scene without the geoms it cannot show
 
     def geom_ids(self, data: mujoco.MjData, hidden_geoms: np.ndarray) -> np.ndarray:
         """(H, W) image of model geom id + 1 (0 = no geom), row 0 = top; uint8 below 255 model geoms.
@@ -409,8 +410,10 @@ class _SegmentationRenderer:
         if x1 <= x0 and self._ids is not None:
             self._last = (sig, state)
             return self._ids
-        lut = self._id_lut(sig)
-        codes = self._draw(window)
+        if (x1 - x0, y1 - y0) == (self.width, self.height):
+            lut, codes = self._id_lut(sig), self._draw(window)
+        else:
+            lut, codes = self._draw_window(data, hidden_geoms, sig, window)
         ids = cv2.LUT(codes, lut) if codes.dtype == np.uint8 and lut.dtype == np.uint8 and len(lut) == 256 \
             else lut[codes]
         if self._ids is None or (x1 - x0, y1 - y0) == (self.width, self.height):
@@ -441,11 +444,70 @@ class _SegmentationRenderer:
         lut[sig[is_geom, 2] + 1] = sig[is_geom, 1] + 1
         return lut
 
-    def _draw(self, window: tuple[int, int, int, int]) -> np.ndarray:
-        """Colour codes (h, w) of the pixel window (x0, x1, y0, y1) (row 0 = top), uint8 below 255 scene geoms."""
+    def _draw_window(self, data: mujoco.MjData, hidden_geoms: np.ndarray, sig: np.ndarray,
+                     window: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """(colour-code -> geom id lut, colour codes) of a sub-window, drawn with only the scene's geoms that
+        can cover one of its pixels.
+
+        Every geom handed to the rasteriser costs its vertex work whether or not it lands in the window
+        (~11 us a geom here: a 1 x 1 window of the 35-geom scene cost 0.50 ms, of an empty one 0.09 ms),
+        and a moving hand's window is a small part of the frame. A geom whose bounding sphere's
+        conservative pixel window (the dirty window's own bound, ``kernels.spheres_meeting_window``)
+        misses this window has no fragment in it, so leaving it out (drawn in a second scene without it,
+        like the hidden background) changes no pixel of the window: the other geoms' fragments and depth
+        tests are the same, in the same order. Their colour codes are that scene's segmentation ids, so
+        the lut is that scene's (tests/sensors/test_thermal.py compares windows with full frames).
+        """
+        m = self._model
+        is_geom = sig[:, 0] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        radius = np.zeros(len(sig))
+        radius[is_geom] = m.geom_rbound[sig[is_geom, 1]]
+        test = np.flatnonzero(is_geom & np.isfinite(radius) & (radius > 0))  # planes and non-geoms stay in
+        eye, fwd, right, up, near, left, top, s = self._view()
+        x0, x1, y0, y1 = window
+        meets = spheres_meeting_window(np.ascontiguousarray(data.geom_xpos[sig[test, 1]]), radius[test], eye, fwd,
+                                       right, up, near, left, top, s, DIRTY_MARGIN_PX, self.width, self.height,
+                                       x0, x1, y0, y1)
+        far = sig[test[~meets], 1]
+        if len(far) == 0:
+            return self._id_lut(sig), self._draw(window)
+        if self._cull_scene is None:
+            self._cull_scene = mujoco.MjvScene(m, maxgeom=self._scene.maxgeom)
+            self._cull_scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+            self._cull_scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        hide = np.concatenate([np.asarray(hidden_geoms, dtype=np.int64), far])
+        alpha = m.geom_rgba[hide, 3].copy()
+        m.geom_rgba[hide, 3] = 0.0
+        try:
+            mujoco.mjv_updateScene(m, data, self._option, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value,
+                                   self._cull_scene)
+        finally:
+            m.geom_rgba[hide, 3] = alpha
+        n = self._cull_scene.ngeom
+        kept = np.array([(g.objtype, g.objid, g.segid) for g in self._cull_scene.geoms[:n]],
+                        dtype=np.int64).reshape(n, 3)
+        return self._id_lut(kept), self._draw(window, self._cull_scene)
+
+    def _view(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, float, float]:
+        """The camera as :func:`kernels.sphere_pixel_window` takes it: eye, forward, right, up, the near
+        plane's distance, its left and top edge, and a pixel's size on it."""
+        c, c1 = self._scene.camera[0], self._scene.camera[1]
+        fwd, up = np.asarray(c.forward, dtype=np.float64), np.asarray(c.up, dtype=np.float64)
+        right = np.array([fwd[1] * up[2] - fwd[2] * up[1], fwd[2] * up[0] - fwd[0] * up[2],
+                          fwd[0] * up[1] - fwd[1] * up[0]])  # fwd x up (np.cross costs ~0.1 ms here)
+        # The two eye cameras sit +-ipd/2 either side; a mono frame is drawn from their mean position.
+        eye = (np.asarray(c.pos, dtype=np.float64) + np.asarray(c1.pos, dtype=np.float64)) / 2
+        s = (c.frustum_top - c.frustum_bottom) / self.height
+        half = c.frustum_width if c.frustum_width else 0.5 * self.width * s
+        return eye, fwd, right, up, c.frustum_near, c.frustum_center - half, c.frustum_top, s
+
+    def _draw(self, window: tuple[int, int, int, int], scene: mujoco.MjvScene | None = None) -> np.ndarray:
+        """Colour codes (h, w) of the pixel window (x0, x1, y0, y1) (row 0 = top), uint8 below 255 scene
+        geoms; ``scene``: what to draw (default: the whole scene of the last update)."""
+        scene = self._scene if scene is None else scene
         x0, x1, y0, y1 = window
         w, h = x1 - x0, y1 - y0
-        cams = self._scene.camera
+        cams = scene.camera
         saved = [(c.frustum_center, c.frustum_width, c.frustum_bottom, c.frustum_top) for c in cams]
         if (w, h) != (self.width, self.height):
             for c in cams:
@@ -460,12 +522,12 @@ class _SegmentationRenderer:
         buf = self._buf[:h, :w] if (w, h) == (self.width, self.height) else np.empty((h, w, 3), dtype=np.uint8)
         try:
             self._gl.make_current()
-            mujoco.mjr_render(rect, self._scene, self._ctx)
+            mujoco.mjr_render(rect, scene, self._ctx)
             mujoco.mjr_readPixels(buf, None, rect, self._ctx)
         finally:
             for c, sv in zip(cams, saved):
                 c.frustum_center, c.frustum_width, c.frustum_bottom, c.frustum_top = sv
-        if self._scene.ngeom < 255:
+        if scene.ngeom < 255:
             return cv2.flip(cv2.extractChannel(buf, 0), 0)
         flipped = buf[::-1].astype(np.int32)
         return flipped[..., 0] | (flipped[..., 1] << 8) | (flipped[..., 2] << 16)
@@ -479,19 +541,11 @@ class _SegmentationRenderer:
         radius = m.geom_rbound[sig[:, 1]]
         if not np.all(np.isfinite(radius) & (radius > 0)):
             return None  # planes (rbound 0 = infinite)
-        c, c1 = self._scene.camera[0], self._scene.camera[1]
-        fwd, up = np.asarray(c.forward, dtype=np.float64), np.asarray(c.up, dtype=np.float64)
-        right = np.array([fwd[1] * up[2] - fwd[2] * up[1], fwd[2] * up[0] - fwd[0] * up[2],
-                          fwd[0] * up[1] - fwd[1] * up[0]])  # fwd x up (np.cross costs ~0.1 ms here)
-        # The two eye cameras sit +-ipd/2 either side; a mono frame is drawn from their mean position.
-        eye = (np.asarray(c.pos, dtype=np.float64) + np.asarray(c1.pos, dtype=np.float64)) / 2
-        s = (c.frustum_top - c.frustum_bottom) / self.height
-        half = c.frustum_width if c.frustum_width else 0.5 * self.width * s
+        eye, fwd, right, up, near, left, top, s = self._view()
         # Sphere bounds on the near plane over both depths, in one compiled pass (kernels.sphere_pixel_window).
         x0, x1, y0, y1, bounded = sphere_pixel_window(
             np.ascontiguousarray(np.concatenate([new[:, :3], old[:, :3]])), np.concatenate([radius, radius]),
-            eye, fwd, right, up, c.frustum_near, c.frustum_center - half, c.frustum_top, s, DIRTY_MARGIN_PX,
-            self.width, self.height)
+            eye, fwd, right, up, near, left, top, s, DIRTY_MARGIN_PX, self.width, self.height)
         if not bounded:
             return None  # touches the near plane: the projection is unbounded
         if x1 <= x0 or y1 <= y0:

@@ -254,8 +254,9 @@ def test_model_errors():
 
 
 def test_incremental_segmentation_equals_full_frames():
-    """geom_ids redraws only the window round what moved; over a rollout that brings the hand down into
-    the view and moves it about (fingers too), every frame equals a from-scratch full frame pixel for pixel."""
+    """geom_ids redraws only the window round what moved, with only the geoms that can reach it; over a
+    rollout that brings the hand down into the view and moves it about (fingers too), every frame equals a
+    from-scratch full frame pixel for pixel."""
     import gymnasium as gym
 
     e = gym.make("MuseEnvs/RadarBoxOpen-v0")
@@ -277,6 +278,7 @@ def test_incremental_segmentation_equals_full_frames():
             assert np.array_equal(got, want), (step, int((got != want).sum()))
             hand_px.append(int(np.isin(want.astype(int) - 1, list(hand)).sum()))
         assert max(hand_px) > 500, "the hand must be in view for this to test anything"
+        assert inc._seg._cull_scene is not None, "some window must have been drawn without the geoms outside it"
     finally:
         inc.close()
         ref.close()
