@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
@@ -94,4 +95,27 @@ def test_noisy_expert_still_finishes_and_differs():
     assert all(i["task_success"] for i in infos)
     n = min(len(t) for t in trajs)
     assert np.abs(trajs[0][:n] - trajs[1][:n]).max() > 0.005  # the noisy demo is a different trajectory
+    env.close()
+
+
+def test_round_object_grasp_yaw_follows_the_scene_continuously():
+    """The squeeze yaw of a can or bottle is the feasible one nearest the hand's current yaw: moving every
+    other object 2 mm changes it by a few degrees at most (the old best-of-four-yaws rule jumped by 90-180
+    deg between such layouts), and a yaw that is clear already is kept."""
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0")
+    u = env.unwrapped
+    ex = ScriptedExpert(env)
+    rng = np.random.default_rng(0)
+    kept = 0
+    for seed in range(50):  # the old rule jumped on seeds 37 (180 deg) and 48 (90 deg)
+        env.reset(seed=seed)
+        target = u.episode.stages[0].targets[0]
+        yaw = ex._clear_yaw(target, ex._grasp_centre(target))
+        kept += yaw == u.wrist_target[3]
+        for o in u.episode.placements:
+            if o != target:
+                u.data.qpos[u._free_qpos[o]:u._free_qpos[o] + 2] += rng.normal(0, 0.002 / np.sqrt(2), 2)
+        mujoco.mj_forward(u.model, u.data)
+        assert abs(ex._clear_yaw(target, ex._grasp_centre(target)) - yaw) < 0.1, seed
+    assert kept >= 10  # where the current yaw is clear, the hand does not turn at all
     env.close()

@@ -83,6 +83,20 @@ IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal 
 RELAXED = np.array([0.6, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
 SAFE_Z = 0.26  # wrist height (world) for transfers: clears boxes (14 cm) with a held object below
 TRANSIT_MARGIN = 0.03  # the hand's lowest point passes this far above the tallest object it might sweep over
+# Labels that are one function of the scene: where a grasp may take several hand yaws, the expert takes the
+# one nearest the hand's current yaw (wrist target) that is good enough, not the best of a few discrete
+# options, so nearly the same scene and hand state give nearly the same label (an argmax over four yaws
+# flipped labels by 90-180 deg between near-identical layouts: a four-mode regression target).
+# Squeeze axes (symmetric under a half turn) take the equivalent yaw nearest the current one, not a fold into
+# [-pi/2, pi/2] (the in-box trowel lies at pi/2 + box yaw: the fold flipped its hand yaw by pi with the box
+# yaw's sign). Choices still binary, left as they are: the lid opening's hand yaw pi + box yaw wraps at the
+# wrist's +-3.1 rad limit (the hand turns a half turn one way or the other by the box yaw's sign, |yaw| <=
+# 0.12); the lid retreat slides toward the table's middle by the sign of the box's x; in a box, where no
+# candidate grasp is collision-free, the least-penetrating one (these follow a fixed preference order).
+# m: a round object's squeeze yaw is feasible where thumb and fingertips clear the walls and objects by this
+# (measured, ThermalPickPlace seeds 0-49: 0.04 -> 49/50, seed 27's can pushed over; 0.05 -> 50/50)
+CLEAR_MIN = 0.05
+YAW_STEP = np.deg2rad(1.0)  # the yaws searched outward from the current one
 
 
 @dataclass
@@ -98,14 +112,13 @@ def _wrap(a: float) -> float:
     return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
-def _squeeze_yaw(a: float) -> float:
-    """A squeeze axis is the same turned by pi: fold its yaw into [-pi/2, pi/2] (least wrist turning)."""
-    a = _wrap(a)
-    if a > np.pi / 2:
-        a -= np.pi
-    if a < -np.pi / 2:
-        a += np.pi
-    return a
+def _squeeze_yaw(a: float, ref: float = 0.0, lo: float = -np.pi, hi: float = np.pi) -> float:
+    """A squeeze axis is the same turned by pi: of its yaws a + k pi within the wrist's range [lo, hi], the
+    one nearest the current yaw ``ref`` (least wrist turning; continuous in ``a`` except where two are
+    equally near, a squeeze axis at right angles to the hand's)."""
+    ks = np.arange(-4, 5)
+    cands = [a + k * np.pi for k in ks if lo <= a + k * np.pi <= hi]
+    return float(min(cands, key=lambda y: abs(y - ref)))
 
 
 class ScriptedExpert:
@@ -214,9 +227,17 @@ class ScriptedExpert:
         R = env.data.xmat[b].reshape(3, 3)
         return p, float(np.arctan2(R[1, 0], R[0, 0]))
 
+    def _yaw_now(self) -> tuple[float, float, float]:
+        """The hand's current yaw (its wrist target) and the wrist yaw joint's range."""
+        lo, hi = (float(v) for v in self.env.hand.ranges[3])
+        return float(np.clip(self.env.wrist_target[3], lo, hi)), lo, hi
+
     def _clear_yaw(self, inst: str, centre: np.ndarray) -> float:
-        """Hand yaw for a round object: of the four squeeze directions, the one whose thumb (behind the
-        object) and fingertips (beyond it) stay farthest from the basket walls and the other objects."""
+        """Hand yaw for a round object (any squeeze direction holds it): the yaw nearest the hand's current
+        one whose thumb (behind the object) and fingertips (beyond it) clear the basket walls and the other
+        objects by CLEAR_MIN, searched outward in YAW_STEP steps (of two equally near, the clearer); where
+        none does, the clearest yaw. The label then follows the scene continuously, instead of jumping
+        between four discrete yaws as their clearance ranking changes."""
         env = self.env
         bx, by = env.episode.basket_xy
         half = BASKET_INNER_HALF + BASKET_WALL
@@ -233,12 +254,21 @@ class ScriptedExpert:
                 d = min(d, float(np.linalg.norm(pt - q)) - r)
             return d
 
-        best, best_score = 0.0, -np.inf
-        for yaw in (0.0, np.pi / 2, -np.pi / 2, np.pi):
+        def score(yaw: float) -> float:
             fwd = np.array([-np.sin(yaw), np.cos(yaw)])
-            score = min(clearance(centre[:2] - fwd * 0.08), clearance(centre[:2] + fwd * 0.07))
-            if score > best_score + 1e-3:  # prefer the earlier (default) yaw on ties
-                best, best_score = yaw, score
+            return min(clearance(centre[:2] - fwd * 0.08), clearance(centre[:2] + fwd * 0.07))
+
+        ref, lo, hi = self._yaw_now()
+        best, best_score = ref, -np.inf
+        for k in range(int(np.ceil((hi - lo) / YAW_STEP)) + 1):
+            scored = [(score(y), y) for y in {ref + k * YAW_STEP, ref - k * YAW_STEP} if lo <= y <= hi]
+            if not scored:
+                break
+            top = max(scored)
+            if top[0] >= CLEAR_MIN:
+                return float(top[1])
+            if top[0] > best_score:
+                best_score, best = top
         return float(best)
 
     def _hand_penetration(self, wrist: np.ndarray, fingers: np.ndarray, ignore: set[int]) -> float:
@@ -377,7 +407,7 @@ class ScriptedExpert:
         if spec.name in ROUND:
             hand_yaw = self._clear_yaw(inst, centre)
         else:
-            hand_yaw = _squeeze_yaw(yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2)
+            hand_yaw = _squeeze_yaw(yaw_obj if hint.width_axis == "y" else yaw_obj + np.pi / 2, *self._yaw_now())
         pitch = 0.0 if not low else LOW_PITCH
         if box is None:
             g = self._grasp(inst, hand_yaw, pitch, False)
@@ -387,7 +417,7 @@ class ScriptedExpert:
             # preference whose hand stays clear of the walls on the way down and when closed.
             box_yaw = self._body_pose(box)[1]
             if spec.name in ROUND:
-                across = _squeeze_yaw(box_yaw + np.pi / 2)  # standing items: across the box's short side first
+                across = _squeeze_yaw(box_yaw + np.pi / 2, *self._yaw_now())  # standing: across the short side first
                 yaws = [box_yaw + k * np.pi / 4 for k in range(8)] if low else \
                     [across, across + np.pi, box_yaw, box_yaw + np.pi]
             else:
