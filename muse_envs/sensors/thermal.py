@@ -689,8 +689,19 @@ class ThermalCamera:
         budget; 65536 equiprobable Gaussian quantiles indexed by random bytes cost a fraction of that. The
         draw is an exact discretisation of the normal distribution (quantile spacing <= 4e-5 sigma near the
         centre), truncated at +-4.3 sigma (probability 2e-5 per pixel), rescaled to the exact sigma.
+
+        The draws are ``rng.bytes(2 H W)``. That call takes 32-bit words from the generator's 64-bit outputs
+        (low half first, the high half kept for the next word) and copies them three times; when no half
+        word is pending and H W is a multiple of 4 it is, bit for bit and in what it leaves of the
+        generator's state (all but the stale half word rng.bytes leaves behind, which no later draw reads),
+        the raw 64-bit outputs read as little-endian 16-bit words, which is what is taken then (93 -> 59 us
+        at 256 x 192 here; tests/sensors/test_thermal.py compares the two streams and what follows them).
         """
-        return np.frombuffer(rng.bytes(2 * self.static_c.size), dtype=np.uint16).reshape(self.config.shape)
+        n = self.static_c.size
+        bg = rng.bit_generator
+        if np.little_endian and n % 4 == 0 and bg.state.get("has_uint32", 1) == 0:
+            return bg.random_raw(n // 4).view(np.uint16).reshape(self.config.shape)
+        return np.frombuffer(rng.bytes(2 * n), dtype=np.uint16).reshape(self.config.shape)
 
     def cache_state(self) -> tuple | None:
         """A copy of the incremental segmentation's memory (the last geom-id image and what it showed);

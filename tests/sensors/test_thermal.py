@@ -283,3 +283,31 @@ def test_incremental_segmentation_equals_full_frames():
         inc.close()
         ref.close()
         e.close()
+
+
+@pytest.mark.parametrize("pending_half_word", [False, True])
+def test_noise_draws_are_the_generators_bytes(can_scene, pending_half_word):
+    """The temporal-noise draws take the generator's raw 64-bit outputs when that is what rng.bytes would
+    give (no 32-bit half word pending); either way they equal rng.bytes(2 H W) read as uint16 and leave
+    the generator where it would draw the same numbers next."""
+    cam = ThermalCamera(can_scene[0])
+    try:
+        for seed in range(3):
+            fast, ref = np.random.default_rng(seed), np.random.default_rng(seed)
+            if pending_half_word:
+                fast.integers(0, 2 ** 32, size=1, dtype=np.uint32)
+                ref.integers(0, 2 ** 32, size=1, dtype=np.uint32)
+            for _ in range(2):
+                got = cam._noise_draws(fast)
+                want = np.frombuffer(ref.bytes(2 * cam.static_c.size), dtype=np.uint16).reshape(cam.config.shape)
+                assert np.array_equal(got, want)
+                a, b = fast.bit_generator.state, ref.bit_generator.state
+                assert a["has_uint32"] == b["has_uint32"] == int(pending_half_word)
+                if not pending_half_word:  # rng.bytes leaves its last high half word in "uinteger", stale
+                    a, b = {**a, "uinteger": 0}, {**b, "uinteger": 0}  # while has_uint32 is 0: never read
+                assert a == b
+            assert fast.random() == ref.random()
+            assert np.array_equal(fast.integers(0, 2 ** 32, size=3, dtype=np.uint32),
+                                  ref.integers(0, 2 ** 32, size=3, dtype=np.uint32))
+    finally:
+        cam.close()
