@@ -136,6 +136,55 @@ def test_background_residual_is_exact():
     env.close()
 
 
+def _group_scatterers_in_full(rm, members, occluders, frame):
+    """The echoing facets of a group the long way (every facet placed, front ones masked, their losses
+    tested, every front facet's PO integral computed, the hidden ones dropped last): what
+    RadarSceneModel._group_scatterers computed before kernels.lit_facets, without its image paths."""
+    from muse_envs.sensors.kernels import place_samples
+    from muse_envs.sensors.scene_sensors import SCATTERING
+
+    d = rm.env.data
+    local, local_n, local_t, du, dv, curv, phase, rows = rm._stacked_samples(members)
+    g = rm._geoms[members]
+    points, normals, tangents, front = place_samples(local, local_n, local_t, rows, d.geom_xpos[g], d.geom_xmat[g],
+                                                     rm.pose.origin)
+    points, normals, tangents = points[front], normals[front], tangents[front]
+    loss = rm._losses(points, occluders, frame)
+    sel = members[rows[front]]
+    amp = SCATTERING.monostatic(points, normals, tangents, du[front], dv[front], rm._mat[rm._geoms[sel]],
+                                phase[front], rm.pose.origin, rm._pol, curv[front])
+    lit = np.isfinite(loss)
+    return points[lit], amp[lit], loss[lit]
+
+
+def test_lit_facets_equal_the_full_computation():
+    """Only facets that face the radar and lie behind no opaque item get a PO integral (kernels.lit_facets);
+    every group's direct echoes are bit for bit those of placing, testing and integrating every facet,
+    with the hand in view and items hidden behind others (the can inside a box)."""
+    env = gym.make("MuseEnvs/RadarBoxOpen-v0", subtask="occupied")
+    u = env.unwrapped
+    u.reset(seed=1)
+    rm = RadarSceneModel(u, scene_radar_config())
+    rm.reset()
+    hidden = 0
+    for a in [None] + [np.r_[0.0, 1.0, -1.0, np.zeros(15)]] * 4 + [np.r_[0.5, 0.3, -0.6, np.zeros(3), np.ones(12) * 0.5]] * 3:
+        if a is not None:
+            u.step(a)
+        frame = rm._frame()
+        near = rm._near(frame)
+        for gi, members in enumerate(rm._groups):
+            occ = np.flatnonzero(near[gi])
+            got = rm._group_scatterers(members, occ, frame)
+            pts, amp, loss = _group_scatterers_in_full(rm, members, occ, frame)
+            n = len(pts)
+            assert np.array_equal(got.positions[:n], pts) and np.array_equal(got.amplitude[:n], amp)
+            assert np.array_equal(got.two_way_loss_db[:n], loss)
+            assert got.rx_positions is None or np.array_equal(got.rx_positions[:n], pts)
+            hidden += int(rm._stacked_samples(members)[0].shape[0]) - n
+    assert hidden > 0
+    env.close()
+
+
 def test_opaque_items_hide_and_walls_attenuate():
     env = gym.make("MuseEnvs/RadarBoxOpen-v0", subtask="occupied")
     u = env.unwrapped
