@@ -17,10 +17,11 @@ figures must not depend on import order (muse_envs limits BLAS to one thread aro
 threadpoolctl; with numpy first, the old environment-variable default did not apply and ``sensors="all"``
 ran 5-6x slower on this 2-core machine).
 
-``--sensors`` adds, per ID: ms per ``tools.read`` of each sensor at its default resolution (a fresh render
-each time: one read after every random-action step, so the radar's per-object caches and the thermal
-camera's incremental segmentation see a moving hand), and env steps/s with ``sensors="all"`` beside the
-RGB-only env, in the same run. ``--vector`` adds env steps/s of one env against
+``--sensors`` adds, per ID: env steps/s of the RGB-only env and of one with ``sensors="all"``, stepped in
+alternated blocks over the same random actions, their ratio (the target: all/RGB >= 0.5), and ms per
+``tools.read`` of each sensor at its default resolution (a fresh render each time: one read after every
+random-action step, so the radar's per-object caches and the thermal camera's incremental segmentation
+see a moving hand). The load average at the start and the end is printed last. ``--vector`` adds env steps/s of one env against
 ``gymnasium.vector.AsyncVectorEnv`` with 2 workers at its defaults (shared memory), counting the steps of
 both. The machine is shared: compare the columns of one run (or runs alternated back to back), not
 figures from different runs.
@@ -112,8 +113,9 @@ def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 
-def measure_sensors(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
-    """ms per read of each sensor, and env steps/s with all sensors vs RGB only (same actions, same run)."""
+def measure_sensors(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str, float]:
+    """ms per read of each sensor, and env steps/s with all sensors vs RGB only (same actions, same run):
+    the two envs step in alternated blocks, so load drifting on a shared machine hits both alike."""
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (steps, 18)).astype(np.float32)
     out: dict[str, float] = {}
@@ -131,15 +133,23 @@ def measure_sensors(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
             u.tools.read(s)
             total += time.perf_counter() - t0
         out[f"{s}_ms"] = total / steps * 1e3
-    for key, sensors in (("rgb_steps_per_s", "none"), ("all_steps_per_s", "all")):
-        e = gym.make(env_id, sensors=sensors)
+    env.close()
+    envs = {key: gym.make(env_id, sensors=sensors) for key, sensors in (("rgb", "none"), ("all", "all"))}
+    for e in envs.values():
         ue = e.unwrapped
         ue.reset(seed=seed)
-        ue.step(actions[0])
+        ue.step(actions[0])  # first frame, first reads and compiled kernels outside the timing
         ue.reset(seed=seed)
-        out[key] = _steps_per_s(ue, actions, seed)
+    n = max(1, steps // blocks)
+    t = {key: 0.0 for key in envs}
+    for b in range(blocks):
+        block = actions[(b * n) % steps:][:n]
+        for key, e in envs.items():
+            t[key] += len(block) / _steps_per_s(e.unwrapped, block, seed)
+    for key, e in envs.items():
+        out[f"{key}_steps_per_s"] = n * blocks / t[key]
         e.close()
-    env.close()
+    out["all_over_rgb"] = out["all_steps_per_s"] / out["rgb_steps_per_s"]
     return out
 
 
@@ -180,6 +190,7 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
     if a.steps < 1:
         p.error(f"--steps must be >= 1, got {a.steps}")
+    load0 = os.getloadavg()
     rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="perf")]
     print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'render ms':>10s} "
           f"{'640x480-buffer ms':>18s} {'floor steps/s':>14s} {'env/floor':>10s}")
@@ -190,11 +201,11 @@ def main(argv: list[str] | None = None) -> None:
 
     if a.sensors:
         srows = [(i, measure_sensors(i, a.steps)) for i in tqdm(a.ids, desc="sensors")]
-        print(f"\n{'env id':34s} {'thermal ms':>10s} {'acoustic ms':>11s} {'mmwave ms':>10s} "
-              f"{'RGB steps/s':>12s} {'all-sensor steps/s':>19s}")
+        print(f"\n{'env id':34s} {'RGB steps/s':>12s} {'all-sensor steps/s':>19s} {'all/RGB':>8s} "
+              f"{'thermal ms':>10s} {'acoustic ms':>11s} {'mmwave ms':>10s}")
         for env_id, r in srows:
-            print(f"{env_id:34s} {r['thermal_ms']:10.2f} {r['acoustic_ms']:11.2f} {r['mmwave_ms']:10.2f} "
-                  f"{r['rgb_steps_per_s']:12.0f} {r['all_steps_per_s']:19.0f}")
+            print(f"{env_id:34s} {r['rgb_steps_per_s']:12.0f} {r['all_steps_per_s']:19.0f} {r['all_over_rgb']:8.2f} "
+                  f"{r['thermal_ms']:10.2f} {r['acoustic_ms']:11.2f} {r['mmwave_ms']:10.2f}")
 
     if a.vector:
         vrows = [(i, measure_vector(i, a.steps)) for i in tqdm(a.ids, desc="vector")]
@@ -202,6 +213,10 @@ def main(argv: list[str] | None = None) -> None:
         for env_id, r in vrows:
             print(f"{env_id:34s} {r['one_env_steps_per_s']:14.0f} {r['async_steps_per_s']:24.0f} "
                   f"{r['speedup']:9.2f}")
+
+
+    print(f"\nload average (1 min) {load0[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end "
+          f"({os.cpu_count()} CPUs)")
 
 
 if __name__ == "__main__":
