@@ -133,6 +133,62 @@ def lit_facets(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, du: 
 
 
 @numba.njit(cache=True)
+def occluder_overlaps(member: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """(G, M) bool: near[g, j] = some geom i of group g (``member`` (G, M) bool) has an angular rectangle
+    (``rects`` (M, 6) of :func:`occluder_frames`) that overlaps geom j's, with j's nearest depth before
+    i's farthest: j may occlude (or mirror for) group g. The same booleans as the (G, M) @ (M, M) logical
+    product of the broadcast overlap tests (``RadarSceneModel._near``), without the (M, M) temporaries."""
+    n_g, m = member.shape
+    out = np.zeros((n_g, m), dtype=np.bool_)
+    for g in range(n_g):
+        for i in range(m):
+            if not member[g, i]:
+                continue
+            for j in range(m):
+                if (not out[g, j] and rects[i, 0] <= rects[j, 1] and rects[j, 0] <= rects[i, 1]
+                        and rects[i, 2] <= rects[j, 3] and rects[j, 2] <= rects[i, 3] and rects[j, 4] < rects[i, 5]):
+                    out[g, j] = True
+    return out
+
+
+@numba.njit(cache=True)
+def tile_overlaps(tiles: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """(T, M) bool: occluder m's angular rectangle (``rects`` (M, 6)) overlaps table tile t's (``tiles``
+    (T, 5): u/v rectangle and farthest depth) and its nearest depth is before the tile's farthest."""
+    n_t, m = tiles.shape[0], rects.shape[0]
+    out = np.empty((n_t, m), dtype=np.bool_)
+    for t in range(n_t):
+        for k in range(m):
+            out[t, k] = (rects[k, 0] <= tiles[t, 1] and tiles[t, 0] <= rects[k, 1] and rects[k, 2] <= tiles[t, 3]
+                         and tiles[t, 2] <= rects[k, 3] and rects[k, 4] < tiles[t, 4])
+    return out
+
+
+@numba.njit(cache=True)
+def group_cache_hits(valid: np.ndarray, cached_key: np.ndarray, key: np.ndarray, cached_pose: np.ndarray,
+                     poses: np.ndarray, tol: float) -> np.ndarray:
+    """(G,) bool: group g's cached profile still holds: it is ``valid``, its key (the geoms it and its
+    possible occluders are, (G, M) bool) is the cached one, and none of those geoms' poses (M, 12) moved
+    by more than ``tol`` in any entry from the cached ones (G, M, 12)."""
+    n_g, m = key.shape
+    out = np.empty(n_g, dtype=np.bool_)
+    for g in range(n_g):
+        ok = valid[g]
+        for j in range(m):
+            if not ok:
+                break
+            if key[g, j] != cached_key[g, j]:
+                ok = False
+            elif key[g, j]:
+                for q in range(poses.shape[1]):
+                    if abs(poses[j, q] - cached_pose[g, j, q]) > tol:
+                        ok = False
+                        break
+        out[g] = ok
+    return out
+
+
+@numba.njit(cache=True)
 def occluder_frames(origin: np.ndarray, rotation: np.ndarray, centres: np.ndarray, rots: np.ndarray,
                     halves: np.ndarray, inset_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Per occluder box (centres (M, 3), rots (M, 3, 3), half sizes (M, 3)), what :func:`wall_losses`

@@ -25,7 +25,8 @@ from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HAL
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
 from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets
-from muse_envs.sensors.kernels import covering_layer_count, lit_facets, occluder_frames, wall_losses
+from muse_envs.sensors.kernels import (covering_layer_count, group_cache_hits, lit_facets, occluder_frames,
+                                      occluder_overlaps, tile_overlaps, wall_losses)
 from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
 from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel
@@ -444,12 +445,8 @@ class RadarSceneModel:
 
     def _near(self, frame: tuple[np.ndarray, ...]) -> np.ndarray:
         """(G, M) bool: the selected geoms whose angular rectangle overlaps (and may occlude or mirror
-        for) each group."""
-        rects = frame[4]
-        overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
-                   & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
-                   & (rects[None, :, 4] < rects[:, None, 5]))  # (M, M): column geom may occlude row geom
-        return self._member @ overlap  # (G, M) bool (logical or of ands)
+        for) each group (``kernels.occluder_overlaps``)."""
+        return occluder_overlaps(self._member, np.ascontiguousarray(frame[4]))
 
     def table_scatterers(self) -> Scatterers:
         """The empty table (what the background capture sees), no losses."""
@@ -494,8 +491,7 @@ class RadarSceneModel:
         # All groups at once: near[g] = the geoms that may occlude group g, key[g] = those and its own.
         near = self._near(frame)
         key = near | self._member
-        moved = np.abs(poses[None, :, :] - self._cache_pose).max(axis=2) > POSE_TOL  # (G, M)
-        hit = self._cache_valid & (key == self._cache_key).all(axis=1) & ~(key & moved).any(axis=1)
+        hit = group_cache_hits(self._cache_valid, self._cache_key, key, self._cache_pose, poses, POSE_TOL)
         total = self._cache_prof[hit].sum(axis=0) if hit.any() else np.zeros((n_bins, 16), dtype=np.complex64)
         pending = [(gi, self._group_scatterers(self._groups[gi], np.flatnonzero(near[gi]), frame))
                    for gi in np.flatnonzero(~hit)]  # groups to recompute: (group, scatterers)
@@ -533,9 +529,7 @@ class RadarSceneModel:
         """
         rects = frame[4]
         tr = self._tile_rects  # (T, 5)
-        ov = ((rects[None, :, 0] <= tr[:, None, 1]) & (tr[:, None, 0] <= rects[None, :, 1])
-              & (rects[None, :, 2] <= tr[:, None, 3]) & (tr[:, None, 2] <= rects[None, :, 3])
-              & (rects[None, :, 4] < tr[:, None, 4]))  # (T, M): occluder m may shadow tile t
+        ov = tile_overlaps(tr, np.ascontiguousarray(rects))  # (T, M): occluder m may shadow tile t
         t = self._table
         step = None
         if self._table_loss is None:

@@ -236,3 +236,35 @@ def test_occupied_box_contrast_10_seeds(item):
 def test_occupied_box_contrast_50_seeds(item):
     c = box_contrast(item, range(50))
     assert np.median(c) >= CONTRAST_50[item], (np.median(c), (c > 0).sum())
+
+
+def test_cache_bookkeeping_kernels_equal_their_array_forms():
+    """The radar's per-read bookkeeping kernels give the booleans of the broadcast array expressions they
+    replaced: the (G, M) @ (M, M) occluder overlap product, the (T, M) tile overlaps and the cache hits."""
+    from muse_envs.sensors.kernels import group_cache_hits, occluder_overlaps, tile_overlaps
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        m, n_g, n_t = int(rng.integers(1, 30)), int(rng.integers(1, 8)), int(rng.integers(1, 40))
+        lo = rng.uniform(-1, 1, (m, 3))
+        rects = np.column_stack([lo[:, 0], lo[:, 0] + rng.uniform(0, 0.6, m), lo[:, 1], lo[:, 1] + rng.uniform(0, 0.6, m),
+                                 lo[:, 2], lo[:, 2] + rng.uniform(0, 0.5, m)])
+        member = rng.random((n_g, m)) < 0.2
+        overlap = ((rects[:, None, 0] <= rects[None, :, 1]) & (rects[None, :, 0] <= rects[:, None, 1])
+                   & (rects[:, None, 2] <= rects[None, :, 3]) & (rects[None, :, 2] <= rects[:, None, 3])
+                   & (rects[None, :, 4] < rects[:, None, 5]))
+        assert np.array_equal(occluder_overlaps(member, rects), member @ overlap)
+        tl = rng.uniform(-1, 1, (n_t, 3))
+        tr = np.column_stack([tl[:, 0], tl[:, 0] + 0.3, tl[:, 1], tl[:, 1] + 0.3, tl[:, 2] + 0.4])
+        want = ((rects[None, :, 0] <= tr[:, None, 1]) & (tr[:, None, 0] <= rects[None, :, 1])
+                & (rects[None, :, 2] <= tr[:, None, 3]) & (tr[:, None, 2] <= rects[None, :, 3])
+                & (rects[None, :, 4] < tr[:, None, 4]))
+        assert np.array_equal(tile_overlaps(tr, rects), want)
+        key, cached_key = rng.random((n_g, m)) < 0.5, rng.random((n_g, m)) < 0.5
+        cached_key[: n_g // 2] = key[: n_g // 2]
+        poses = rng.normal(size=(m, 12))
+        cached = poses[None] + rng.choice([0.0, 2e-6, 2e-5], size=(n_g, m, 12), p=[0.9, 0.05, 0.05])
+        valid = rng.random(n_g) < 0.8
+        moved = np.abs(poses[None, :, :] - cached).max(axis=2) > 1e-5
+        want = valid & (key == cached_key).all(axis=1) & ~(key & moved).any(axis=1)
+        assert np.array_equal(group_cache_hits(valid, cached_key, key, cached, poses, 1e-5), want)
