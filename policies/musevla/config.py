@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
+WRIST_TARGETS = ("absolute", "relative")
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 # The named variants the benchmark reports (registry name -> switches).
@@ -64,6 +65,11 @@ class MuseVLAConfig:
     """Action chunk length (control steps) predicted per inference."""
     exec_steps: int = 8
     """Steps of each chunk executed before the policy observes and plans again."""
+    wrist_targets: str = "absolute"
+    """The frame of the chunk's wrist targets: "absolute" (the commanded wrist pose in the world / joint
+    frame) or "relative" (offsets from the commanded pose at planning time, which the policy adds back).
+    Finger targets are absolute in both. A hyperparameter of the recipe, the same for every row.
+    Checkpoints written before this switch (no key in config.json) are "absolute": the dataclass default."""
     dit_layers: int = 3
     dit_prediction: str = "sample"
     """What the DiT outputs: "epsilon" (the paper's noise prediction) or "sample" (the clean chunk, the
@@ -111,6 +117,8 @@ class MuseVLAConfig:
             raise ValueError(f"d_model {self.d_model} must be divisible by n_heads {self.n_heads}")
         if not 1 <= self.exec_steps <= self.chunk:
             raise ValueError(f"exec_steps must be in 1..chunk={self.chunk}, got {self.exec_steps}")
+        if self.wrist_targets not in WRIST_TARGETS:
+            raise ValueError(f"wrist_targets must be one of {WRIST_TARGETS}, got {self.wrist_targets!r}")
         if self.dit_prediction not in ("epsilon", "sample"):
             raise ValueError(f"dit_prediction must be 'epsilon' or 'sample', got {self.dit_prediction!r}")
         if self.ki_steps > self.chunk:

@@ -20,10 +20,13 @@ Following the paper (Section 4) with every pretrained part replaced by one train
   backbone (the cognition feature is detached), the backbone instead learns discretised action tokens, and
   the discretised robot state is part of the prompt.
 
-Actions are predicted in a normalised *absolute* space (the commanded wrist pose and the finger targets,
-scaled to [-1, 1] by the training data's range); :mod:`policies.musevla.policy` converts them to the env's
+Actions are predicted as normalised *position targets* (the commanded wrist pose and the finger targets,
+scaled to [-1, 1] by the training labels' range); :mod:`policies.musevla.policy` converts them to the env's
 delta interface. Diffusion Policy found position targets far easier to learn than velocities, and here the
-expert's wrist deltas are mostly saturated at +-1, so a delta target says little about where to go.
+expert's wrist deltas are mostly saturated at +-1, so a delta target says little about where to go. The
+wrist targets are absolute or, with ``wrist_targets="relative"``, offsets from the commanded pose at
+planning time (one chunk-wide frame, not per-step deltas); the model is the same either way, only the
+labels, their normalisation range and the policy's conversion differ.
 """
 
 from __future__ import annotations
@@ -278,7 +281,7 @@ class MuseVLAModel(nn.Module):
 
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
-        <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) absolute,
+        <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) targets (wrist in the config's frame),
         target_xy (B,2) in [-1,1] with target_valid (B,)."""
         cfg = self.cfg
         h, prefix_len, state_n = self.forward_sequence(batch)
@@ -413,7 +416,7 @@ class MuseVLAModel(nn.Module):
 
     @torch.no_grad()
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:
-        """Pass 2: sensor image(s) + cognition token -> the denoised absolute action chunk (K, 18)."""
+        """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist frame."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)

@@ -9,16 +9,18 @@ Per chunk (every ``exec_steps`` control steps), from the current observation onl
    A description the segmenter cannot ground (it describes nothing in view) falls back to the RGB frame and
    is counted in ``stats["fallbacks"]``.
 3. **Pass 2**: sensor-image tokens and the cognition token run through the backbone on top of pass 1's KV
-   cache; the action expert denoises the chunk of absolute targets.
+   cache; the action expert denoises the chunk of position targets.
 
 The token is regenerated at every chunk from what the camera sees (never read from the env's stage), so a
 radar -> RGB task switches from ``<mmWave>`` to ``<None>`` once the lid is seen open.
 
-Absolute targets -> the env's delta interface: the policy keeps the commanded wrist pose it has sent (it
+Targets -> the env's delta interface: the policy keeps the commanded wrist pose it has sent (it
 starts at the robot's home pose, ``HOME_WRIST``, and integrates its own actions with the hand's rule and
 joint ranges, so it equals the controller's target exactly); each step's wrist action is the remaining
-difference to the chunk's target over the per-step limit, clipped to [-1, 1]. Finger targets are absolute in
-both.
+difference to the chunk's target over the per-step limit, clipped to [-1, 1]. With
+``wrist_targets="relative"`` the chunk's wrist targets are offsets from the commanded pose at planning time,
+which :meth:`MuseVLAPolicy._plan` adds back once per chunk (the same rule the labels were made with,
+``train.chunk_targets``). Finger targets are absolute in both.
 """
 
 from __future__ import annotations
@@ -196,6 +198,8 @@ class MuseVLAPolicy(TrainablePolicy):
             imgs, types = self._sensor_input(rgb, token, desc)
             chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
                                 generator=self.generator).numpy().astype(np.float64)
+        if cfg.wrist_targets == "relative":  # offsets from the commanded pose the state above carried
+            chunk[:, :6] += self.wrist_cmd
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
         self.last_plan = {"token": token, "description": desc, "images": imgs, "types": types}
@@ -281,9 +285,18 @@ class OracleGroundingPolicy(MuseVLAPolicy):
 
         u = self.env.unwrapped
         token, desc = stage_labels(u.episode, min(u.scorer.stage, len(u.episode.stages) - 1))
-        ids = [SEP, SENSOR_IDS[token]]
-        if self.cfg.generates_description:
-            ids += self.tokenizer.encode(desc)[:self.cfg.max_desc_tokens]
-        ids.append(EOS)
-        cache = self.model.teacher_force(cache, ids)
-        return token, (desc if self.cfg.generates_description else None), cache
+        return given_grounding(self, cache, token, desc)
+
+
+def given_grounding(policy: MuseVLAPolicy, cache, token: str, desc: str):
+    """Pass 1 with a given (true) sensor token and description teacher-forced into the cache instead of
+    generated: what the oracle diagnostic and ``benchmarks.offline_error`` feed the grounded rows. Returns
+    what :meth:`MuseVLAPolicy._grounding` returns; a row that takes no token gets ``<sep>`` alone."""
+    if not policy.cfg.generates_token:
+        return None, None, policy.model.teacher_force(cache, [SEP])
+    ids = [SEP, SENSOR_IDS[token]]
+    if policy.cfg.generates_description:
+        ids += policy.tokenizer.encode(desc)[:policy.cfg.max_desc_tokens]
+    ids.append(EOS)
+    cache = policy.model.teacher_force(cache, ids)
+    return token, (desc if policy.cfg.generates_description else None), cache

@@ -5,7 +5,8 @@
 - Data: the demo file (``policies.data``) loaded into memory; labels are the expert's clean actions (the DART
   label when the demos were collected with noise) turned into absolute targets: the commanded wrist pose
   after the action (``wrist_target`` + the clean delta, clipped to the joint ranges) and the finger
-  targets, chunked over ``chunk`` steps. Token / description labels come from the task's stages (stored per
+  targets, chunked over ``chunk`` steps; with ``wrist_targets="relative"`` the chunk's wrist targets are
+  offsets from the commanded pose at the sample (:func:`chunk_targets`). Token / description labels come from the task's stages (stored per
   step). The current target's pixel position is an auxiliary label (training only).
 - Episodes are split once, by episode, into training and validation (``val_fraction``); the validation
   figures in the log are measured on episodes the model never trains on.
@@ -33,7 +34,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from policies.checkpoint import CheckpointError, read_checkpoint
+from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
 from policies.data import DemoDataset, chunk_index, data_hash
 from policies.labels import SENSOR_TOKENS
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
@@ -76,6 +77,21 @@ def absolute_targets(wrist_target: np.ndarray, expert_action: np.ndarray, lo: np
     """(N, 18): the wrist pose the clean action commands (the env's integration rule) + finger targets."""
     wrist = np.clip(wrist_target + np.clip(expert_action[:, :6], -1, 1) * WRIST_SCALE, lo, hi)
     return np.concatenate([wrist, np.clip(expert_action[:, 6:], -1, 1)], 1).astype(np.float32)
+
+
+def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: np.ndarray | None = None
+                  ) -> np.ndarray:
+    """(B, chunk, 18) float32 training labels of the samples ``idx`` in the config's frame: the absolute
+    targets of the chunk's rows, with ``wrist_targets="relative"`` the wrist part minus the commanded pose at
+    planning time (``wrist_target`` at the sample, the state the policy sees; fingers stay absolute)."""
+    a = data.arrays
+    if rows is None:
+        rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
+    out = data.actions[rows]
+    if cfg.wrist_targets == "relative":
+        out = out.copy()
+        out[..., :6] -= a["wrist_target"][idx][:, None, :].astype(np.float32)
+    return out
 
 
 def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
@@ -133,8 +149,13 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
 
 
 def set_normalisation(model, data: TrainData) -> None:
-    """Action range (min-max to [-1, 1], 2 % margin) and state mean/std from the training split."""
-    acts = data.actions[data.train_idx]
+    """Action range (min-max to [-1, 1], 2 % margin, per dimension over every chunk step) and state
+    mean/std from the training split. The range is that of the labels in the config's frame (absolute
+    targets: the training rows' own targets, as before the switch; relative: the chunks' offsets)."""
+    if model.cfg.wrist_targets == "relative":
+        acts = chunk_targets(model.cfg, data, data.train_idx).reshape(-1, data.actions.shape[1])
+    else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
+        acts = data.actions[data.train_idx]
     lo, hi = acts.min(0), acts.max(0)
     span = np.maximum(hi - lo, 1e-3)
     model.act_lo.copy_(torch.from_numpy(lo - 0.02 * span))
@@ -176,7 +197,7 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         "rgb": torch.from_numpy(rgb), "sensor_imgs": torch.from_numpy(imgs), "sensor_types": torch.from_numpy(types),
         "instr_ids": torch.from_numpy(data.instr_ids[idx]), "instr_valid": torch.from_numpy(data.instr_ids[idx] != PAD),
         "gen_ids": torch.from_numpy(data.gen_ids[idx]), "gen_valid": torch.from_numpy(data.gen_ids[idx] != PAD),
-        "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(data.actions[rows]),
+        "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(chunk_targets(cfg, data, idx, rows)),
         "target_xy": torch.from_numpy(txy), "target_valid": torch.from_numpy(valid),
     }
 
@@ -277,9 +298,11 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     resume_ckpt = None
     if (out / "config.json").exists():
         resume_ckpt = read_checkpoint(out)
-        # how the run is executed (threads, checkpoint cadence) may change on resume; what it trains may not
+        # how the run is executed (threads, checkpoint cadence) may change on resume; what it trains may not.
+        # Keys the checkpoint predates take their defaults (wrist_targets: "absolute", what it trained with).
         runtime = ("threads", "checkpoint_every")
-        same = {k: v for k, v in resume_ckpt.config.items() if k not in runtime}
+        saved = config_from_dict(MuseVLAConfig, resume_ckpt.config, out / "config.json").to_dict()
+        same = {k: v for k, v in saved.items() if k not in runtime}
         if same != {k: v for k, v in cfg.to_dict().items() if k not in runtime}:
             raise ValueError(f"{out}: holds a checkpoint of another config; choose another --out or delete it")
     tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
