@@ -1,0 +1,210 @@
+"""Offline action error of a MuseVLA checkpoint on demonstration files: how far its planned chunk is from
+the expert's clean targets, against the "hold still" baseline (issue 18).
+
+    python -m benchmarks.offline_error --policy assets/checkpoints/musevla-rgb --data data/pp_train.h5 data/pp_unseen.h5
+
+For every ``--every``-th step of ``--episodes`` episodes of each file (evenly spread over the file), the
+policy plans one chunk exactly as it does at inference (:meth:`MuseVLAPolicy._plan`: the same state input,
+proprio + the commanded wrist pose, which here is the file's ``wrist_target`` at that step; the same sensor
+image path, ``tools.read`` / ``tools.grounded_image``, served from the file's heatmaps and the stored mask
+of the step's description, the composition ``muse_envs.perception.grounded_image`` makes live; the same
+sampler, reseeded per sample). Rows that generate a token or description are fed the file's TRUE labels
+(``--grounding true``, the default: what issue 18 measured, so the figure is the action expert's error,
+not pass 1's); ``--grounding generated`` lets the model generate them, and a description other than the
+file's then falls back to the RGB frame (the file has no segmenter for other text).
+
+Per file, one line: the mean over samples of
+
+- wrist position error (cm, Euclidean) at chunk step 0 and at step ``exec_steps - 1`` (the last executed
+  before the next plan), against the absolute clean target of that row (``wrist_target`` + the clean
+  action, clipped to the joint ranges: the training label, ``train.absolute_targets``; rows past the
+  episode's end repeat its last one, as the labels do);
+- the same for "hold still": repeating the commanded pose at planning time;
+- wrist yaw error (degrees) at the same two steps, policy and hold;
+- finger error (mean absolute, action units in [-1, 1]) at the same two steps; its "hold" is the current
+  finger joint pose mapped to action units (``hand.finger_actions``), the nearest policy-visible analogue.
+
+Compare a training-seed file with an unseen-seed one (``muse-bench collect --seed-offset 900000``) to tell
+under-fitting (both bad) from over-fitting (unseen worse).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+STEP_NAMES = ("step0", "step_last")
+
+
+class FileTools:
+    """The sensor tools of one recorded step: heatmaps from the file, the description's stored mask."""
+
+    def __init__(self, rgb: np.ndarray, heat: dict[str, np.ndarray], mask: np.ndarray | None,
+                 description: str):
+        self.rgb, self.heat, self.mask, self.description = rgb, heat, mask, description
+        self.calls = 0
+
+    def read(self, sensor: str) -> np.ndarray:
+        self.calls += 1
+        return self.heat[sensor].astype(np.float32)
+
+    def grounded_image(self, sensor: str, description: str) -> np.ndarray:
+        from muse_envs.perception import grounded_image
+        from muse_envs.sensors.colormap import colorize
+
+        if description != self.description or self.mask is None:
+            raise ValueError(f"the file holds the mask of {self.description!r} only, not of {description!r}")
+        self.calls += 1
+        return grounded_image(self.rgb, self.mask, colorize(sensor, self.read(sensor)))
+
+
+def _hand_ranges() -> np.ndarray:
+    import gymnasium as gym
+
+    import muse_envs  # noqa: F401
+
+    env = gym.make("MuseEnvs/PickPlace-v0", image_size=16)
+    r = env.unwrapped.hand.ranges.copy()
+    env.close()
+    return r
+
+
+def pick_episodes(n_file: int, n: int) -> list[int]:
+    """``n`` episode indices spread evenly over a file of ``n_file`` (all of them when n >= n_file)."""
+    if n >= n_file:
+        return list(range(n_file))
+    return sorted(set(np.linspace(0, n_file - 1, n).round().astype(int).tolist()))
+
+
+def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int = 4, grounding: str = "true",
+                  seed: int = 0) -> dict[str, Any]:
+    """The figures of one file (see the module docstring) as a dict, plus ``per_sample`` arrays."""
+    import functools
+
+    from policies.data import DemoDataset
+    from policies.labels import SENSOR_TOKENS
+    from policies.musevla.config import SENSORS
+    from policies.musevla.policy import given_grounding
+    from policies.musevla.train import absolute_targets
+
+    if grounding not in ("true", "generated"):
+        raise ValueError(f"grounding must be 'true' or 'generated', got {grounding!r}")
+    if every < 1 or episodes < 1:
+        raise ValueError(f"episodes and every must be >= 1, got {episodes} and {every}")
+    cfg = policy.cfg
+    ranges = _hand_ranges()
+    lo, hi = ranges[:6, 0], ranges[:6, 1]
+    f_lo, f_hi = ranges[6:, 0], ranges[6:, 1]
+    last = cfg.exec_steps - 1
+    rec: dict[str, list] = {k: [] for k in ("wrist_cm", "hold_wrist_cm", "yaw_deg", "hold_yaw_deg", "finger",
+                                            "hold_finger")}
+    with DemoDataset(data_path, chunk=cfg.chunk) as ds:
+        if ds.image_size != (cfg.image_size, cfg.image_size):
+            raise ValueError(f"{data_path}: demos are {ds.image_size} px, the policy takes {cfg.image_size}")
+        keys = ["rgb", "proprio", "token", "description", "mask", "wrist_target", "expert_action"]
+        if cfg.sensor_input != "none":
+            keys += list(SENSORS)
+        eps = pick_episodes(len(ds.episodes), episodes)
+        k = 0
+        for e in eps:
+            meta = ds.episodes[e]
+            a = ds.read_episode(e, keys)
+            T = meta.steps
+            target = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi).astype(np.float64)
+            for t in range(0, T, every):
+                token, desc = SENSOR_TOKENS[int(a["token"][t])], str(a["description"][t])
+                heat = {s: a[s][t] for s in SENSORS if s in a}
+                tools = FileTools(a["rgb"][t], heat, a["mask"][t], desc)
+                policy.reset(meta.instruction, tools)
+                policy.wrist_cmd = a["wrist_target"][t].astype(np.float64).copy()
+                cmd = policy.wrist_cmd.copy()
+                if grounding == "true":
+                    policy._grounding = functools.partial(given_grounding, policy, token=token, desc=desc)
+                try:
+                    policy.reseed(seed + k)
+                    policy._plan({"rgb": a["rgb"][t], "proprio": a["proprio"][t], "instruction": meta.instruction})
+                finally:
+                    policy.__dict__.pop("_grounding", None)
+                plan = np.stack(policy.queue)  # (exec_steps, 18) absolute targets, as act() would execute
+                rows = np.minimum(t + np.array([0, last]), T - 1)
+                tgt, pred = target[rows], plan[[0, last]]
+                fingers_now = np.clip(2 * (a["proprio"][t, 6:18] - f_lo) / (f_hi - f_lo) - 1, -1, 1)
+                rec["wrist_cm"].append(100 * np.linalg.norm(pred[:, :3] - tgt[:, :3], axis=1))
+                rec["hold_wrist_cm"].append(100 * np.linalg.norm(cmd[None, :3] - tgt[:, :3], axis=1))
+                rec["yaw_deg"].append(np.degrees(np.abs(pred[:, 3] - tgt[:, 3])))
+                rec["hold_yaw_deg"].append(np.degrees(np.abs(cmd[3] - tgt[:, 3])))
+                rec["finger"].append(np.abs(np.clip(pred[:, 6:], -1, 1) - tgt[:, 6:]).mean(1))
+                rec["hold_finger"].append(np.abs(fingers_now[None] - tgt[:, 6:]).mean(1))
+                k += 1
+    per = {key: np.stack(v) for key, v in rec.items()}  # (n, 2): step 0, step exec_steps - 1
+    out: dict[str, Any] = {"data": str(data_path), "variant": policy.variant,
+                           "wrist_targets": cfg.wrist_targets, "grounding": grounding,
+                           "episodes": len(eps), "samples": k, "every": every, "exec_steps": cfg.exec_steps}
+    for key, v in per.items():
+        for j, name in enumerate(STEP_NAMES):
+            out[f"{key}_{name}"] = float(v[:, j].mean())
+    out["per_sample"] = per
+    return out
+
+
+def format_line(r: dict[str, Any]) -> str:
+    e = r["exec_steps"] - 1
+    return (f"{r['data']}: {r['variant']} ({r['wrist_targets']}, {r['grounding']} grounding) "
+            f"{r['samples']} samples of {r['episodes']} episodes | wrist cm step0 {r['wrist_cm_step0']:.2f} "
+            f"(hold {r['hold_wrist_cm_step0']:.2f}) step{e} {r['wrist_cm_step_last']:.2f} "
+            f"(hold {r['hold_wrist_cm_step_last']:.2f}) | yaw deg step0 {r['yaw_deg_step0']:.2f} "
+            f"(hold {r['hold_yaw_deg_step0']:.2f}) step{e} {r['yaw_deg_step_last']:.2f} "
+            f"(hold {r['hold_yaw_deg_step_last']:.2f}) | finger step0 {r['finger_step0']:.3f} "
+            f"(hold {r['hold_finger_step0']:.3f}) step{e} {r['finger_step_last']:.3f} "
+            f"(hold {r['hold_finger_step_last']:.3f})")
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.offline_error", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", required=True, type=Path, help="a checkpoint folder (a run's --out is one)")
+    p.add_argument("--data", required=True, nargs="+", type=Path, help="demo files; one line each")
+    p.add_argument("--episodes", type=int, default=8, help="episodes per file, spread evenly (default 8)")
+    p.add_argument("--every", type=int, default=4, help="plan at every N-th step of an episode (default 4)")
+    p.add_argument("--grounding", choices=("true", "generated"), default="true",
+                   help="grounded rows: the file's true token/description (default) or the model's own")
+    p.add_argument("--seed", type=int, default=0, help="sampler seed of the first sample (then +1 each)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--json", type=Path, default=None, help="also write the figures (no per-sample arrays)")
+    a = p.parse_args(argv)
+    for path in a.data:
+        if not path.is_file():
+            p.error(f"--data {path}: no such demonstration file")
+    if a.episodes < 1 or a.every < 1 or a.threads < 1:
+        p.error("--episodes, --every and --threads must be >= 1")
+    import torch
+
+    import policies
+    from policies.musevla.policy import MuseVLAPolicy
+
+    torch.set_num_threads(a.threads)
+    try:
+        policy = policies.load(a.policy)
+    except (ValueError, OSError) as e:
+        p.error(str(e))
+    if not isinstance(policy, MuseVLAPolicy):
+        p.error(f"--policy {a.policy}: a {type(policy).__name__}, not a MuseVLA checkpoint")
+    results = []
+    for path in a.data:
+        try:
+            r = offline_error(policy, path, a.episodes, a.every, a.grounding, a.seed)
+        except ValueError as e:
+            p.error(str(e))
+        print(format_line(r), flush=True)
+        results.append({k: v for k, v in r.items() if k != "per_sample"})
+    if a.json is not None:
+        a.json.write_text(json.dumps({"policy": str(a.policy), "results": results}, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,135 @@
+"""benchmarks.offline_error: the hold-still baseline equals an independent computation from the file, a
+policy that plans the expert's chunk scores zero, an untrained one scores worse than holding still."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+import muse_envs  # noqa: F401
+import policies
+from benchmarks.collect import collect
+from benchmarks.offline_error import format_line, main, offline_error, pick_episodes
+from policies.musevla.config import VARIANTS, make_config
+from policies.musevla.train import prepare, set_normalisation
+
+EVERY = 3
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demos") / "demos.h5"
+    collect(["MuseEnvs/PickPlace-v0"], 2, path, image_size=32, noise=0.2, progress=False)
+    return path
+
+
+@pytest.fixture(scope="module")
+def hand():
+    import gymnasium as gym
+
+    env = gym.make("MuseEnvs/PickPlace-v0", image_size=16)
+    h = env.unwrapped.hand
+    yield h
+    env.close()
+
+
+def _expert_chunks(path, hand, chunk):
+    """Independently of the tool: per visited sample (episode order, every EVERY-th step) the commanded pose
+    and the clean absolute target chunk, read straight from the HDF5 with the hand's own integration rule."""
+    out = []
+    with h5py.File(path, "r") as f:
+        keys = sorted(f["episodes"])
+        for k in [keys[i] for i in pick_episodes(len(keys), 8)]:
+            g = f["episodes"][k]
+            wt, ea = g["wrist_target"][:].astype(np.float64), g["expert_action"][:].astype(np.float64)
+            T = len(wt)
+            tgt = np.stack([np.concatenate([hand.integrate_wrist(wt[i], ea[i, :6]), np.clip(ea[i, 6:], -1, 1)])
+                            for i in range(T)])
+            for t in range(0, T, EVERY):
+                out.append((wt[t], tgt[np.minimum(t + np.arange(chunk), T - 1)]))
+    return out
+
+
+def test_hold_still_is_the_commanded_pose_against_the_clean_target(demos, hand):
+    policy = policies.make("musevla", variant="musevla-rgb", preset="tiny")
+    r = offline_error(policy, demos, every=EVERY)
+    e = policy.cfg.exec_steps - 1
+    ref = _expert_chunks(demos, hand, policy.cfg.chunk)
+    assert r["samples"] == len(ref) and r["episodes"] == 2
+    hold0 = np.mean([100 * np.linalg.norm(cmd[:3] - ch[0, :3]) for cmd, ch in ref])
+    hold_e = np.mean([100 * np.linalg.norm(cmd[:3] - ch[e, :3]) for cmd, ch in ref])
+    yaw0 = np.mean([np.degrees(abs(cmd[3] - ch[0, 3])) for cmd, ch in ref])
+    assert r["hold_wrist_cm_step0"] == pytest.approx(hold0, rel=1e-5)
+    assert r["hold_wrist_cm_step_last"] == pytest.approx(hold_e, rel=1e-5)
+    assert r["hold_yaw_deg_step0"] == pytest.approx(yaw0, rel=1e-5, abs=1e-6)
+    # holding still is off by at most one step's motion at step 0 (2 cm per axis), and grows with the step
+    assert 0 < hold0 <= 100 * np.sqrt(3) * 0.02 + 1e-6 and hold_e > hold0
+    assert "hold" in format_line(r)
+
+
+@pytest.mark.parametrize("frame", ["absolute", "relative"])
+def test_a_perfect_planner_scores_zero_and_an_untrained_one_worse_than_holding_still(demos, hand, frame):
+    cfg = make_config("tiny", **VARIANTS["musevla-rgb"], wrist_targets=frame)
+    data, tok, ds = prepare(demos, cfg, None)
+    ds.close()
+    untrained = policies.make("musevla", variant="musevla-rgb", preset="tiny", wrist_targets=frame)
+    set_normalisation(untrained.model, data)  # what training starts from
+    bad = offline_error(untrained, demos, every=EVERY)
+
+    perfect = policies.make("musevla", variant="musevla-rgb", preset="tiny", wrist_targets=frame)
+    visits = iter(_expert_chunks(demos, hand, cfg.chunk))
+
+    def expert_chunk(cache, imgs, types, state_n, generator=None):  # the model's frame: what training labels
+        cmd, ch = next(visits)
+        ch = ch.copy()
+        if frame == "relative":
+            ch[:, :6] -= cmd
+        return torch.from_numpy(ch).float()
+
+    perfect.model.act_chunk = expert_chunk
+    good = offline_error(perfect, demos, every=EVERY)
+    for step in ("step0", "step_last"):
+        assert good[f"wrist_cm_{step}"] < 1e-3 and good[f"yaw_deg_{step}"] < 1e-3 and good[f"finger_{step}"] < 1e-6
+        assert good[f"hold_wrist_cm_{step}"] == bad[f"hold_wrist_cm_{step}"]
+    assert good["wrist_cm_step0"] < bad["hold_wrist_cm_step0"] < bad["wrist_cm_step0"]
+
+
+def test_grounded_rows_get_the_true_labels_and_the_file_sensor_image(demos, monkeypatch):
+    """MuseVLA plans with the file's token and description (teacher-forced, not generated) and the grounded
+    image the live tools would compose from the file's heatmap and mask."""
+    from policies.musevla.policy import sensor_images
+    from policies.musevla.train import prepare as prep
+
+    policy = policies.make("musevla", variant="musevla", preset="tiny")
+    monkeypatch.setattr(policy.model, "generate", lambda *a, **k: pytest.fail("generated instead of given"))
+    seen = []
+    real = policy.model.act_chunk
+
+    def spy(cache, imgs, types, state_n, generator=None):
+        seen.append(imgs[0].numpy().copy())
+        return real(cache, imgs, types, state_n, generator)
+
+    monkeypatch.setattr(policy.model, "act_chunk", spy)
+    r = offline_error(policy, demos, every=EVERY)
+    assert len(seen) == r["samples"]
+    data, _, ds = prep(demos, policy.cfg, policy.tokenizer, val_fraction=0.0)
+    ds.close()
+    a = data.arrays
+    i = int(EVERY)  # the second sample of the first episode
+    from policies.labels import SENSOR_TOKENS
+
+    want, _ = sensor_images(policy.cfg, a["rgb"][i], SENSOR_TOKENS[int(a["token"][i])],
+                            {s: a[s][i].astype(np.float32) for s in ("thermal", "acoustic", "mmwave")}, a["mask"][i])
+    np.testing.assert_array_equal(seen[1], want)
+
+
+def test_cli_prints_one_line_per_file(demos, tmp_path, capsys):
+    policies.make("musevla", variant="musevla-rgb", preset="tiny").save(tmp_path / "ck", train_log=[], data_hash="t")
+    main(["--policy", str(tmp_path / "ck"), "--data", str(demos), str(demos), "--episodes", "1", "--every", "20",
+          "--json", str(tmp_path / "r.json")])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 2 and all("wrist cm step0" in x for x in lines)
+    with pytest.raises(SystemExit):
+        main(["--policy", str(tmp_path / "ck"), "--data", str(tmp_path / "missing.h5")])
