@@ -11,6 +11,9 @@
 - Episodes are split once, by episode, into training and validation (``val_fraction``); the validation
   figures in the log are measured on episodes the model never trains on.
 - Every variant gets the same data, steps, batch size, seed and hyperparameters; only its switches differ.
+- How a step runs (``SpeedLevers``, all on by default, none changes what is computed beyond float32
+  rounding): text padding trimmed to the batch's longest sequence, sensor images built once in
+  :func:`prepare`, fused AdamW, a foreach EMA update; one torch thread in ``small``.
 - Resumable: every ``checkpoint_every`` steps the policy checkpoint (``<out>/``, what ``policies.load``
   takes: EMA weights, config, tokenizer, loss log) and the training state (``<out>.train/step_N/``: raw
   weights, optimizer, RNG states) are written, each atomically, the training state first; a killed run
@@ -58,6 +61,34 @@ class TrainData:
     val_idx: np.ndarray
     wrist_lo: np.ndarray
     wrist_hi: np.ndarray
+    sensor_imgs: np.ndarray | None = None  # (N, S, H, W, 3) uint8, precomputed in prepare (cache_images)
+    sensor_types: np.ndarray | None = None  # (N, S) int64
+
+
+@dataclass(frozen=True)
+class SpeedLevers:
+    """How a training step is executed, not what it computes (issue 18 item 5; each is tested to give the
+    same loss with and without it, tests/policies/test_train_speed.py; benchmarks/train_speed.py times them):
+
+    - ``trim_text``: a batch's instruction / generated-text columns are cut to its longest sequence instead of
+      the config's maximum. Padding keys are masked out of every query, so the result is the same up to
+      float32 summation order (the kernels' reductions run over fewer keys).
+    - ``cache_images``: the sensor images are built once in :func:`prepare` instead of per batch (they are a
+      function of the stored step alone; the random shift is applied per batch afterwards): identical. The
+      heatmaps and masks are then dropped from memory (the images replace them).
+    - ``fused_adamw``: ``torch.optim.AdamW(fused=True)`` where this torch build has it (else the default
+      foreach one): the same update up to float32 rounding.
+    - ``foreach_ema``: the EMA update as one ``torch._foreach_lerp_`` over all parameters: identical.
+    """
+
+    trim_text: bool = True
+    cache_images: bool = True
+    fused_adamw: bool = True
+    foreach_ema: bool = True
+
+
+SLOW = SpeedLevers(False, False, False, False)
+"""The loop as it was before issue 18 item 5 (benchmarks/train_speed.py's baseline)."""
 
 
 def wrist_ranges() -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +134,10 @@ def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
 
 
 def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids: list[str] | None = None,
-            val_fraction: float = 0.05, seed: int = 0) -> tuple[TrainData, TextTokenizer, DemoDataset]:
+            val_fraction: float = 0.05, seed: int = 0, cache_images: bool = False
+            ) -> tuple[TrainData, TextTokenizer, DemoDataset]:
+    """Load the demos into memory (see the module docstring). ``cache_images``: build every step's sensor
+    images now (:class:`SpeedLevers`) and drop the heatmaps and masks they were made from."""
     ds = DemoDataset(path, chunk=cfg.chunk)
     if ds.image_size != (cfg.image_size, cfg.image_size):
         raise ValueError(f"{path}: demos are {ds.image_size} px, the config wants {cfg.image_size}; collect "
@@ -145,7 +179,24 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     is_val = np.isin(a["episode"], list(val_eps))
     data = TrainData(a, actions, state, instr, _pad(gen, glen), np.flatnonzero(~is_val), np.flatnonzero(is_val),
                      lo.astype(np.float32), hi.astype(np.float32))
+    if cache_images:
+        data.sensor_imgs, data.sensor_types = _sensor_images_of(cfg, a, np.arange(len(actions)))
+        for k in (*SENSORS, "mask"):
+            a.pop(k, None)
     return data, tokenizer, ds
+
+
+def _sensor_images_of(cfg: MuseVLAConfig, a: dict[str, np.ndarray], idx: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(B, S, H, W, 3) uint8 sensor images and (B, S) types of the steps ``idx`` from the stored pieces."""
+    imgs, types = [], []
+    for i in idx:
+        token = SENSOR_TOKENS[int(a["token"][i])]
+        heat = {s: a[s][i].astype(np.float32) for s in SENSORS if s in a}
+        im, ty = sensor_images(cfg, a["rgb"][i], token, heat, a["mask"][i])
+        imgs.append(im)
+        types.append(ty)
+    return np.stack(imgs), np.stack(types)
 
 
 def set_normalisation(model, data: TrainData) -> None:
@@ -168,19 +219,21 @@ def set_normalisation(model, data: TrainData) -> None:
 
 
 def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.random.Generator,
-               augment: bool) -> dict[str, torch.Tensor]:
+               augment: bool, trim_text: bool = True) -> dict[str, torch.Tensor]:
+    """One batch of the steps ``idx``. Sensor images come from ``data.sensor_imgs`` when :func:`prepare`
+    cached them, else are built here; ``trim_text`` cuts the text columns to the batch's longest sequence
+    (:class:`SpeedLevers`)."""
     a = data.arrays
     rows, _pad_mask = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
     rgb = a["rgb"][idx]
-    imgs, types = [], []
-    for j, i in enumerate(idx):
-        token = SENSOR_TOKENS[int(a["token"][i])]
-        heat = {s: a[s][i].astype(np.float32) for s in SENSORS if s in a}
-        im, ty = sensor_images(cfg, rgb[j], token, heat, a["mask"][i])
-        imgs.append(im)
-        types.append(ty)
-    imgs = np.stack(imgs)
-    types = np.stack(types)
+    if data.sensor_imgs is not None:
+        imgs, types = data.sensor_imgs[idx], data.sensor_types[idx]
+    else:
+        imgs, types = _sensor_images_of(cfg, a, idx)
+    instr, gen = data.instr_ids[idx], data.gen_ids[idx]
+    if trim_text:  # padding is masked out of every query: only the kernels' summation order changes
+        instr = instr[:, :max(1, int((instr != PAD).sum(1).max()))]
+        gen = gen[:, :max(1, int((gen != PAD).sum(1).max()))]
     txy = a["target_px"][idx].astype(np.float32)
     H = cfg.image_size
     if augment and cfg.shift_px > 0:
@@ -195,8 +248,8 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
     txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
     return {
         "rgb": torch.from_numpy(rgb), "sensor_imgs": torch.from_numpy(imgs), "sensor_types": torch.from_numpy(types),
-        "instr_ids": torch.from_numpy(data.instr_ids[idx]), "instr_valid": torch.from_numpy(data.instr_ids[idx] != PAD),
-        "gen_ids": torch.from_numpy(data.gen_ids[idx]), "gen_valid": torch.from_numpy(data.gen_ids[idx] != PAD),
+        "instr_ids": torch.from_numpy(instr), "instr_valid": torch.from_numpy(instr != PAD),
+        "gen_ids": torch.from_numpy(gen), "gen_valid": torch.from_numpy(gen != PAD),
         "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(chunk_targets(cfg, data, idx, rows)),
         "target_xy": torch.from_numpy(txy), "target_valid": torch.from_numpy(valid),
     }
@@ -214,7 +267,8 @@ def _shift(x: np.ndarray, dx: np.ndarray, dy: np.ndarray, s: int) -> np.ndarray:
 
 
 @torch.no_grad()
-def evaluate(model, cfg: MuseVLAConfig, data: TrainData, n: int = 256, seed: int = 1) -> dict[str, float]:
+def evaluate(model, cfg: MuseVLAConfig, data: TrainData, n: int = 256, seed: int = 1, trim_text: bool = True
+             ) -> dict[str, float]:
     """Validation figures on held-out episodes: the action loss, the sensor-token accuracy (teacher-forced
     first generated position) and the auxiliary target error in pixels."""
     if len(data.val_idx) == 0:
@@ -226,7 +280,7 @@ def evaluate(model, cfg: MuseVLAConfig, data: TrainData, n: int = 256, seed: int
     torch.manual_seed(seed)
     out: dict[str, list[float]] = {}
     for k in range(0, len(idx), cfg.batch_size):
-        b = make_batch(cfg, data, idx[k:k + cfg.batch_size], rng, augment=False)
+        b = make_batch(cfg, data, idx[k:k + cfg.batch_size], rng, augment=False, trim_text=trim_text)
         _, logs = model.loss(b)
         for key, v in logs.items():
             out.setdefault(f"val_{key}", []).append(v)
@@ -286,8 +340,39 @@ def lr_at(step: int, cfg: MuseVLAConfig) -> float:
     return cfg.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, p)))
 
 
+def make_optimizer(model, cfg: MuseVLAConfig, fused: bool = True) -> torch.optim.AdamW:
+    """AdamW, weight decay on matrices only; ``fused`` where this torch build has a fused CPU kernel (else
+    the default implementation: the same update up to float32 rounding)."""
+    decay = [p for n, p in model.named_parameters() if p.ndim >= 2]
+    no_decay = [p for n, p in model.named_parameters() if p.ndim < 2]
+    groups = [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+    if fused:
+        try:
+            return torch.optim.AdamW(groups, lr=cfg.lr, betas=(0.9, 0.99), fused=True)
+        except (RuntimeError, TypeError, ValueError):  # no fused kernel for this build or device
+            pass
+    return torch.optim.AdamW(groups, lr=cfg.lr, betas=(0.9, 0.99))
+
+
+EMA_DECAY = 0.995
+
+
+@torch.no_grad()
+def ema_update(ema, model, step: int, foreach: bool = True) -> None:
+    """ema <- lerp(ema, model, 1 - d) with the warmed-up decay d; buffers copied."""
+    d = min(EMA_DECAY, (1 + step) / (10 + step))
+    if foreach:
+        torch._foreach_lerp_(list(ema.parameters()), list(model.parameters()), 1 - d)
+        torch._foreach_copy_(list(ema.buffers()), list(model.buffers()))
+        return
+    for pe, pm in zip(ema.parameters(), model.parameters()):
+        pe.lerp_(pm, 1 - d)
+    for be, bm in zip(ema.buffers(), model.buffers()):
+        be.copy_(bm)
+
+
 def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
-          progress: bool = True, **overrides) -> MuseVLAPolicy:
+          progress: bool = True, levers: SpeedLevers = SpeedLevers(), **overrides) -> MuseVLAPolicy:
     """Train ``variant`` (a name in ``config.VARIANTS``) and return the EMA policy; see the module docstring."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown policy {variant!r}; choose from {sorted(VARIANTS)}")
@@ -306,7 +391,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         if same != {k: v for k, v in cfg.to_dict().items() if k not in runtime}:
             raise ValueError(f"{out}: holds a checkpoint of another config; choose another --out or delete it")
     tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
-    data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed)
+    data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed,
+                                  cache_images=levers.cache_images)
     dhash = data_hash(data_path)
     policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
     model = policy.model
@@ -315,10 +401,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     ema = copy.deepcopy(model).eval()
     for p in ema.parameters():
         p.requires_grad_(False)
-    decay = [p for n, p in model.named_parameters() if p.ndim >= 2]
-    no_decay = [p for n, p in model.named_parameters() if p.ndim < 2]
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
-                             {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=(0.9, 0.99))
+    opt = make_optimizer(model, cfg, fused=levers.fused_adamw)
     np_rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
     step, log = 0, []
@@ -334,13 +417,12 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
 
         assign_tensors(ema, resume_ckpt.tensors, out / "model.safetensors")
         step = done
-    ema_decay = 0.995
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {variant}", disable=not progress, dynamic_ncols=True)
     run_logs: dict[str, list[float]] = {}
     t0 = time.time() - (log[-1]["wall_s"] if log else 0.0)  # wall_s counts the training time of every session
     while step < cfg.steps:
         idx = np_rng.choice(data.train_idx, size=cfg.batch_size)
-        batch = make_batch(cfg, data, idx, np_rng, augment=True)
+        batch = make_batch(cfg, data, idx, np_rng, augment=True, trim_text=levers.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(step, cfg)
         loss, logs = model.loss(batch)
@@ -348,12 +430,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
         opt.step()
-        with torch.no_grad():
-            d = min(ema_decay, (1 + step) / (10 + step))
-            for pe, pm in zip(ema.parameters(), model.parameters()):
-                pe.lerp_(pm, 1 - d)
-            for be, bm in zip(ema.buffers(), model.buffers()):
-                be.copy_(bm)
+        ema_update(ema, model, step, foreach=levers.foreach_ema)
         step += 1
         for k, v in logs.items():
             run_logs.setdefault(k, []).append(v)
@@ -363,7 +440,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         if step % cfg.checkpoint_every == 0 or step == cfg.steps:
             rec = {"step": step, "lr": lr_at(step - 1, cfg), "wall_s": round(time.time() - t0, 1)}
             rec |= {k: float(np.mean(v)) for k, v in run_logs.items()}
-            rec |= evaluate(ema, cfg, data)
+            rec |= evaluate(ema, cfg, data, trim_text=levers.trim_text)
             log.append(rec)
             run_logs = {}
             _save_train_state(state_root / f"step_{step:07d}", step, model, opt, np_rng, {"variant": variant})

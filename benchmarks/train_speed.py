@@ -1,0 +1,123 @@
+"""Training samples/s with and without the speed levers (issue 18 item 5, ``train.SpeedLevers``), side by side.
+
+    python -m benchmarks.train_speed --data data/pp_train.h5 --variant musevla --steps 30 --rounds 3
+
+Both settings are built once (data in memory, model, EMA copy, optimizer), then timed in alternating
+blocks (old, new, old, new, ...) of ``--steps`` training steps after ``--warmup`` untimed ones, so a change
+in the machine's load hits both alike; the 1-minute load average is printed with every block. A step is
+the whole of ``train()``'s loop body: batch assembly (sensor images, random shift), forward, backward,
+gradient clipping, the optimizer and the EMA update. ``--each`` also times every lever alone against the
+old loop. One torch thread by default (the ``small`` preset's).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overrides: dict):
+    import torch
+
+    from policies.musevla.config import VARIANTS, make_config
+    from policies.musevla.model import MuseVLAModel
+    from policies.musevla.train import make_optimizer, prepare, set_normalisation
+
+    cfg = make_config(preset, **(VARIANTS[variant] | overrides))
+    data, tok, ds = prepare(data_path, cfg, tokenizer, cache_images=levers.cache_images)
+    ds.close()
+    torch.manual_seed(cfg.seed)
+    model = MuseVLAModel(cfg).train()
+    set_normalisation(model, data)
+    ema = copy.deepcopy(model).eval()
+    for p in ema.parameters():
+        p.requires_grad_(False)
+    opt = make_optimizer(model, cfg, fused=levers.fused_adamw)
+    return {"cfg": cfg, "data": data, "model": model, "ema": ema, "opt": opt, "levers": levers,
+            "rng": np.random.default_rng(cfg.seed), "step": 0, "tok": tok}
+
+
+def _steps(s: dict, n: int) -> tuple[float, float]:
+    """Run n steps of train()'s loop body; (seconds, mean sequence length the backbone saw)."""
+    import torch
+
+    from policies.musevla.train import ema_update, lr_at, make_batch
+
+    cfg, data, model, opt, lv = s["cfg"], s["data"], s["model"], s["opt"], s["levers"]
+    seq = []
+    t0 = time.perf_counter()
+    for _ in range(n):
+        idx = s["rng"].choice(data.train_idx, size=cfg.batch_size)
+        batch = make_batch(cfg, data, idx, s["rng"], augment=True, trim_text=lv.trim_text)
+        for g in opt.param_groups:
+            g["lr"] = lr_at(s["step"], cfg)
+        loss, _ = model.loss(batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        ema_update(s["ema"], model, s["step"], foreach=lv.foreach_ema)
+        s["step"] += 1
+        n_img = batch["sensor_imgs"].shape[1] + 1
+        seq.append(n_img * cfg.tokens_per_image + batch["instr_ids"].shape[1] + batch["gen_ids"].shape[1] + 1)
+    return time.perf_counter() - t0, float(np.mean(seq))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.train_speed", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, type=Path, help="a demo file at the preset's image size")
+    p.add_argument("--variant", default="musevla")
+    p.add_argument("--preset", default="small")
+    p.add_argument("--steps", type=int, default=30, help="timed steps per block (default 30)")
+    p.add_argument("--warmup", type=int, default=3, help="untimed steps before each block (default 3)")
+    p.add_argument("--rounds", type=int, default=3, help="old/new block pairs (default 3)")
+    p.add_argument("--batch-size", type=int, default=None, help="default: the preset's")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--each", action="store_true", help="also time each lever alone against the old loop")
+    a = p.parse_args(argv)
+    if not a.data.is_file():
+        p.error(f"--data {a.data}: no such demonstration file")
+    import torch
+
+    from policies.musevla.train import SLOW, SpeedLevers
+
+    torch.set_num_threads(a.threads)
+    over = {} if a.batch_size is None else {"batch_size": a.batch_size}
+    settings = {"old": SLOW, "new": SpeedLevers()}
+    if a.each:
+        for f in dataclasses.fields(SpeedLevers):
+            settings[f"old+{f.name}"] = dataclasses.replace(SLOW, **{f.name: True})
+    t0 = time.perf_counter()
+    built, tok = {}, None
+    for name, lv in settings.items():
+        built[name] = _setup(a.variant, a.preset, a.data, lv, tok, over)
+        tok = built[name]["tok"]
+    cfg = built["old"]["cfg"]
+    print(f"{a.variant} ({a.preset}, batch {cfg.batch_size}, {a.threads} thread(s), torch {torch.__version__}) "
+          f"on {a.data}: {len(built['old']['data'].train_idx)} training steps in memory; setup "
+          f"{time.perf_counter() - t0:.0f} s", flush=True)
+    rates: dict[str, list[float]] = {k: [] for k in settings}
+    for r in range(a.rounds):
+        for name, s in built.items():
+            _steps(s, a.warmup)
+            sec, seq = _steps(s, a.steps)
+            rate = a.steps * cfg.batch_size / sec
+            rates[name].append(rate)
+            print(f"round {r + 1} {name:>18}: {rate:6.1f} samples/s ({1000 * sec / a.steps:.0f} ms/step, "
+                  f"sequence {seq:.1f} tokens) load {os.getloadavg()[0]:.2f}", flush=True)
+    base = float(np.median(rates["old"]))
+    for name, v in rates.items():
+        print(f"median {name:>18}: {np.median(v):6.1f} samples/s (range {min(v):.1f}-{max(v):.1f}), "
+              f"x{np.median(v) / base:.2f} of old", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
