@@ -169,7 +169,14 @@ PRESETS: dict[str, dict] = {
     # success of the suite was 0/72 for every row at 1000 steps and 7-8/72 for the sensing rows at 2000
     # (RESULTS.md), so steps are what the rows lack; 2000 is what the Raw rows fit in 60 min. The budget
     # is the machine's limit, and the same for every row.
-    "small": dict(steps=2000, threads=1, checkpoint_every=250),
+    # wrist_targets="relative" (issue 18 item 3), chosen per the fairness rule on MuseVLA-RGB / PickPlace-v0:
+    # 400 steps at batch 32, seed 0, one thread, the same 112 demos (120 seeds from 100000, noise 0.2), then
+    # benchmarks.offline_error on 8 training-seed and 8 unseen-seed (900000+) episodes: first-step wrist
+    # error 12.4 / 13.1 cm (absolute) -> 6.4 / 6.1 cm (relative), step 7 11.1 / 11.0 -> 7.9 / 7.7 cm (hold
+    # still: 1.6 / 1.6 and 9.2 / 9.5 cm), yaw 42-47 -> 1.6-1.8 deg at step 0. The shipped suite
+    # (assets/checkpoints) predates the switch: its config.json files have no wrist_targets key and load
+    # as "absolute"; a retrain with this preset is a new suite, not comparable row for row.
+    "small": dict(steps=2000, threads=1, checkpoint_every=250, wrist_targets="relative"),
     # an accelerator: 96 px, a wider and deeper model
     "base": dict(image_size=96, enc_channels=(32, 64, 128, 256), d_model=256, n_layers=6, n_heads=8,
                  dit_layers=4, batch_size=128, steps=30000, threads=8),
