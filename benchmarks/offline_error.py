@@ -165,7 +165,7 @@ def format_line(r: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.offline_error", description=__doc__,
+    p = argparse.ArgumentParser(prog="muse-bench offline-error", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", required=True, type=Path, help="a checkpoint folder (a run's --out is one)")
     p.add_argument("--data", required=True, nargs="+", type=Path, help="demo files; one line each")

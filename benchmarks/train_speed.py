@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from policies.musevla.config import PRESETS, VARIANTS
+
 
 def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overrides: dict):
     import torch
@@ -71,11 +73,11 @@ def _steps(s: dict, n: int) -> tuple[float, float]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.train_speed", description=__doc__,
+    p = argparse.ArgumentParser(prog="muse-bench train-speed", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, type=Path, help="a demo file at the preset's image size")
-    p.add_argument("--variant", default="musevla")
-    p.add_argument("--preset", default="small")
+    p.add_argument("--variant", default="musevla", choices=sorted(VARIANTS))
+    p.add_argument("--preset", default="small", choices=sorted(PRESETS))
     p.add_argument("--steps", type=int, default=30, help="timed steps per block (default 30)")
     p.add_argument("--warmup", type=int, default=3, help="untimed steps before each block (default 3)")
     p.add_argument("--rounds", type=int, default=3, help="old/new block pairs (default 3)")
@@ -85,6 +87,11 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file")
+    for name in ("steps", "rounds", "threads"):
+        if getattr(a, name) < 1:
+            p.error(f"--{name} must be >= 1, got {getattr(a, name)}")
+    if a.warmup < 0 or (a.batch_size is not None and a.batch_size < 1):
+        p.error("--warmup must be >= 0 and --batch-size >= 1")
     import torch
 
     from policies.musevla.train import SLOW, SpeedLevers
@@ -98,7 +105,10 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     built, tok = {}, None
     for name, lv in settings.items():
-        built[name] = _setup(a.variant, a.preset, a.data, lv, tok, over)
+        try:  # a corrupt demo file or one at another image size (DemoDataError / ValueError): a usage error
+            built[name] = _setup(a.variant, a.preset, a.data, lv, tok, over)
+        except (ValueError, OSError) as e:
+            p.error(str(e))
         tok = built[name]["tok"]
     cfg = built["old"]["cfg"]
     print(f"{a.variant} ({a.preset}, batch {cfg.batch_size}, {a.threads} thread(s), torch {torch.__version__}) "

@@ -212,3 +212,21 @@ def test_export_checkpoints_refuses_a_missing_runs_folder_and_a_run_that_is_no_c
 
 def test_training_refuses_a_missing_folder(capsys, tmp_path):
     _usage_error(capsys, ["training", str(tmp_path / "none")], "training", "none: no such directory")
+
+
+def test_offline_error_refuses_a_missing_demo_file_and_a_non_checkpoint(capsys, tmp_path, truncated_h5):
+    _usage_error(capsys, ["offline-error", "--policy", str(tmp_path), "--data", str(tmp_path / "none.h5")],
+                 "offline-error", "none.h5", "no such demonstration file")
+    _usage_error(capsys, ["offline-error", "--policy", str(tmp_path), "--data", str(truncated_h5)],
+                 "offline-error", str(tmp_path))
+
+
+def test_train_speed_refuses_a_bad_variant_a_missing_file_and_a_truncated_one(capsys, tmp_path, truncated_h5):
+    _usage_error(capsys, ["train-speed", "--data", str(truncated_h5), "--variant", "musevla-x"], "train-speed",
+                 "--variant", "invalid choice: 'musevla-x'")
+    _usage_error(capsys, ["train-speed", "--data", str(tmp_path / "none.h5")], "train-speed", "none.h5",
+                 "no such demonstration file")
+    _usage_error(capsys, ["train-speed", "--data", str(truncated_h5), "--steps", "0"], "train-speed",
+                 "--steps must be >= 1, got 0")
+    _usage_error(capsys, ["train-speed", "--data", str(truncated_h5)], "train-speed", str(truncated_h5),
+                 "truncated")
