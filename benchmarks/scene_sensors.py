@@ -2,6 +2,8 @@
 
     python -m benchmarks.scene_sensors [--seeds 50] [--gate-top-cut-cm 0]
 
+First line: the radar equation's SNR of the reference can at 0.5 m (RadarConfig's datasheet figures).
+
 Prints, per base task, on how many seeds the target ranks right in its modality (mean heatmap inside each
 candidate's mask: hot/occupied strongest, cold/empty weakest, room in between), and the mmWave contrast of
 the occupied box over the best empty one per hidden item (median, 10th percentile, right box count), and
@@ -30,6 +32,7 @@ import gymnasium as gym  # noqa: E402
 
 from muse_envs.sensors.evaluation import MODALITY, box_contrast, count_right  # noqa: E402
 from muse_envs.sensors import scene_sensors  # noqa: E402
+from muse_envs.sensors.radar import REF_RCS_M2, RadarConfig  # noqa: E402
 from muse_envs.tasks.families import HIDDEN_ITEMS  # noqa: E402
 
 
@@ -64,6 +67,17 @@ def echo_levels_db(seed: int = 0) -> dict[str, float]:
     return out
 
 
+def link_budget_line(config: RadarConfig | None = None) -> str:
+    """The radar equation's figures for the reference can at ref_range_m (RadarConfig's datasheet values)."""
+    c = config or scene_sensors.scene_radar_config()
+    return (f"radar link budget (reference can {REF_RCS_M2:.2f} m^2 at {c.ref_range_m:.2f} m on boresight): "
+            f"P_t {c.tx_power_dbm:g} dBm, G {c.antenna_gain_dbi:g} dBi TX and RX, lambda {1e3 * c.wavelength_m:.2f} mm "
+            f"-> P_r {c.received_power_dbm:.1f} dBm; NF {c.noise_figure_db:g} dB, f_s {c.sample_rate_hz / 1e6:g} Msps, "
+            f"{c.chirp_loops} chirp loops x {c.frames_averaged} frame(s) -> {c.sample_snr_db:.1f} dB per sample, "
+            f"SNR {c.snr_db:.1f} dB per channel in the peak range bin ({c.n_samples}-pt Hann DFT), "
+            f"{c.snr_db + 10 * np.log10(16):.1f} dB after the 16-channel beamformer")
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="muse-bench scene-sensors", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -79,6 +93,7 @@ def main(argv: list[str] | None = None) -> None:
     if a.gate_top_cut_cm:
         scene_sensors.WORKSPACE_Z_M = (lo, hi - a.gate_top_cut_cm / 100)  # read when the imagers are built
         print(f"radar gate slab: {lo:.3f}-{hi - a.gate_top_cut_cm / 100:.3f} m (top cut {a.gate_top_cut_cm} cm)")
+    print(link_budget_line())
     seeds = range(a.seeds)
     ranks = {env_id: count_right(env_id, seeds) for env_id in tqdm(MODALITY, desc="ranking")}
     contrasts = {item: box_contrast(item, seeds) for item in tqdm(ITEMS, desc="radar")}

@@ -44,6 +44,8 @@ from muse_envs.sensors.kernels import echo_terms
 from muse_envs.sensors.scattering import REF_RCS_M2 as _REF_RCS_M2
 
 C_M_S = 299_792_458.0  # speed of light, m/s
+BOLTZMANN_J_K = 1.380649e-23
+T0_K = 290.0  # IEEE reference noise temperature of a noise figure
 
 # Echo amplitude reference: a unit amplitude is the reference can's broadside RCS (scattering.REF_RCS_M2,
 # 2 pi a L^2 / lambda = 0.62 m^2 for the 355 ml can at 60 GHz), so the map reads dB re that can.
@@ -71,10 +73,34 @@ class RadarConfig:
     # from radar_site, the calibration markers on the table 0.80-1.06 m, the boxes' back walls ~0.95 m and
     # the table's back edge 1.2 m. The gate therefore runs 0.3-1.2 m.
     range_gate_m: tuple[float, float] = (0.3, 1.2)
-    # Thermal-noise SNR (dB) of a unit-amplitude point echo (the reference metal can, 0 dB) at
-    # ref_range_m on boresight, on ONE virtual channel in its peak range bin. Spec: the numpy model used
-    # 30 dB. After beamforming the 16-channel array gain adds 12 dB.
-    snr_db: float = 30.0
+    # Thermal noise from the radar equation (spec: "Noise: from the radar equation ..., not a chosen SNR").
+    # Figures of this chip class (60-64 GHz 3T4R/4T4R CMOS FMCW SoCs: TI IWR6843 datasheet SWRS219,
+    # "RF specification"; Calterah's Rhine 60 GHz parts list the same class of figures), each marked
+    # typical (typ) where the datasheet gives a typical rather than a guaranteed value:
+    # - transmit power per TX, 12 dBm (IWR6843: "TX output power 12 dBm", typ; spec: 10-13 dBm). TDM-MIMO
+    #   transmits one TX at a time, so this is the power of every chirp.
+    tx_power_dbm: float = 12.0
+    # - antenna gain of each TX and RX patch on boresight, 7 dBi (TI IWR6843ISK antenna board user guide,
+    #   series-fed patch arrays, ~7 dBi peak, typ; the AOP package variant ~5 dBi). The model's antennas
+    #   are otherwise isotropic point elements (no element pattern across the +-60 deg view).
+    antenna_gain_dbi: float = 7.0
+    # - receiver noise figure, 12 dB (IWR6843: "RX noise figure 12 dB" over 60-64 GHz, typ; spec: 10-14 dB).
+    noise_figure_db: float = 12.0
+    # - IF bandwidth, 10 MHz (IWR6843: "IF bandwidth 10 MHz", max; the ADC's complex rate here is 4 Msps).
+    #   It does not set the noise of a range bin (the bin's noise bandwidth is fs / N = 1 / T_chirp: white
+    #   IF noise of density k T0 F sampled at fs over N samples); it bounds the beat frequencies passed,
+    #   checked in __post_init__ (the gate's far edge beats at 2 S R / c = 0.5 MHz).
+    if_bandwidth_hz: float = 10e6
+    # - chirp loops per frame integrated coherently per virtual channel: 128 (the chip's Doppler-FFT sizes
+    #   are powers of two; 128 loops x 4 TX x (64 us sampling + ~16 us ramp reset and idle) = 41 ms fits the
+    #   env's 50 ms control step; spec: 64-256 chirps a frame). A static scene adds in phase over the loops
+    #   (the zero-Doppler bin), noise in power: a gain of 128 (21.1 dB), with no extra samples drawn.
+    chirp_loops: int = 128
+    # - frames averaged per read: 1 (one frame per 20 Hz control step: the map a policy reads is one frame).
+    frames_averaged: int = 1
+    # - the noise temperature reference T0 = 290 K (IEEE noise-figure definition) and no further RF loss.
+    # The resulting SNR of the reference can at ref_range_m, per virtual channel in its peak range bin of
+    # one frame (Hann window loss included), is the ``snr_db`` property; the 16-channel beamformer adds 12 dB.
     ref_range_m: float = 0.5
     # Echo power of a point scatterer WITH a normal ~ cos(incidence)^obliquity_power (1 = its projected
     # area; 0 = isotropic). The scene's physical-optics facets have zero normals: their amplitude already
@@ -111,8 +137,37 @@ class RadarConfig:
             raise ValueError(f"RadarConfig.obliquity_power must be >= 0, got {self.obliquity_power!r}")
         if self.background_frames < 1:
             raise ValueError(f"RadarConfig.background_frames must be >= 1, got {self.background_frames!r}")
+        for name in ("chirp_loops", "frames_averaged"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"RadarConfig.{name} must be >= 1, got {getattr(self, name)!r}")
+        beat_hz = 2 * self.slope_hz_s * hi / C_M_S
+        if not self.if_bandwidth_hz > beat_hz:
+            raise ValueError(f"RadarConfig.if_bandwidth_hz {self.if_bandwidth_hz:g} Hz does not pass the gate's "
+                             f"far-edge beat frequency {beat_hz:g} Hz")
         if not isinstance(self.grid, SensorGrid):
             raise TypeError(f"RadarConfig.grid must be a SensorGrid, got {type(self.grid).__name__}")
+
+    @property
+    def received_power_dbm(self) -> float:
+        """Echo power (dBm) of the reference can (REF_RCS_M2) at ref_range_m on boresight, the radar equation
+        P_t G_t G_r lambda^2 sigma / ((4 pi)^3 R^4)."""
+        lin = (10 ** (self.tx_power_dbm / 10) * 10 ** (2 * self.antenna_gain_dbi / 10) * self.wavelength_m ** 2
+               * REF_RCS_M2 / ((4 * np.pi) ** 3 * self.ref_range_m ** 4))
+        return float(10 * np.log10(lin))
+
+    @property
+    def sample_snr_db(self) -> float:
+        """SNR (dB) of that echo per complex ADC sample after the frame's coherent chirp loops and frames
+        averaged: P_r / (k T0 F f_s) x loops x frames (noise of density k T0 F in the sampled bandwidth f_s)."""
+        noise_dbm = 10 * np.log10(BOLTZMANN_J_K * T0_K * 1e3) + self.noise_figure_db + 10 * np.log10(self.sample_rate_hz)
+        return float(self.received_power_dbm - noise_dbm + 10 * np.log10(self.chirp_loops * self.frames_averaged))
+
+    @property
+    def snr_db(self) -> float:
+        """SNR (dB) of the reference can at ref_range_m on ONE virtual channel in its peak range bin of a
+        read: ``sample_snr_db`` plus the Hann-windowed N-point DFT's coherent gain (sum w)^2 / sum w^2."""
+        w = np.hanning(self.n_samples + 1)[:-1]
+        return float(self.sample_snr_db + 10 * np.log10(w.sum() ** 2 / (w ** 2).sum()))
 
     @property
     def chirp_s(self) -> float:
@@ -245,7 +300,8 @@ class MmWaveRadar:
         """L with L L^H = covariance of the gated bins' thermal noise, for unit-variance complex draws.
 
         White complex time noise of power sigma^2 per sample, with sigma set so a unit echo at ref_range_m
-        is config.snr_db above the noise of its peak bin, through the same windowed DFT; neighbouring
+        is config.snr_db (the radar equation's) above the noise of its peak bin, through the same windowed
+        DFT; neighbouring
         Hann bins are correlated, so the gated bins are drawn jointly (B x 16 draws instead of N x 16).
         """
         c = self.config

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from benchmarks.sensor_physics import boresight_pose, radar_contrasts
-from muse_envs.sensors.radar import C_M_S, MmWaveRadar, RadarConfig, Scatterers, two_way_wall_loss_db
+from muse_envs.sensors.radar import C_M_S, REF_RCS_M2, MmWaveRadar, RadarConfig, Scatterers, two_way_wall_loss_db
 
 RADAR = MmWaveRadar()
 POSE = boresight_pose()
@@ -154,17 +154,21 @@ def test_background_subtraction_removes_a_static_scene():
 # 20 cm apart at 0.60-0.63 m, viewed from 55 deg above; empty-table background subtracted; range bins
 # combined by max; mean dB in a 5 deg disc, occupied minus best empty box), with the physical-optics +
 # Beckmann facet model (sensors.scattering; monostatic facets, no image paths in this synthetic scene).
-# Measured, median / p10 / right box: 50 seeds: can -0.4 / -2.8 / 21, bottle -0.6 / -2.6 / 18, tape -1.0 /
-# -3.3 / 17, shovel -0.1 / -2.4 / 24 of 50; the first 20 seeds: can -1.0 / 5, bottle -1.2 / 5, tape -1.5
-# / 7, shovel -0.9 / 7 of 20. Chance is 1/3. Smooth cardboard (h = 5 um, lambda = 5 mm) is a mirror: a
-# box's echo is its edges and corners, which vary by tens of dB with its yaw, and an item behind the lid
-# (itself mostly off its specular direction) does not stand above that spread. Floors sit a margin under
-# the measured medians (the right-box counts are at chance and get no floor of their own).
+# Measured with the radar equation's noise (RadarConfig: 96.3 dB per channel for the can at 0.5 m, so the
+# noise is negligible), median / p10 / right box: 50 seeds: can -3.5 / -7.9 / 15, bottle -12.5 / -16.4 /
+# 15, tape -11.6 / -15.7 / 15, shovel -3.9 / -10.9 / 23 of 50; the first 20 seeds: can -3.5 / 6, bottle
+# -13.0 / 6, tape -11.9 / 6, shovel -6.0 / 9 of 20. (With the former free 30 dB SNR: can -0.4, bottle -0.6,
+# tape -1.0, shovel -0.1 over 50 seeds: the noise floor hid the boxes' own spread.) Chance is 1/3. Smooth
+# cardboard (h = 5 um, lambda = 5 mm) is a mirror: a box's echo from this front view is its edges and
+# corners, which vary by tens of dB with its yaw, and an item behind the lid (itself mostly off its
+# specular direction) does not stand above that spread (the env's rig looks diagonally for this reason:
+# scene/builder.py). Floors sit a margin under the measured medians (the right-box counts are at or below
+# chance and get no floor of their own).
 CONTRAST_FLOORS = {  # item: median floor dB for 20 seeds, then for 50 seeds
-    "can": (-2.5, -1.5),
-    "bottle": (-2.5, -1.5),
-    "shovel": (-2.5, -1.5),
-    "tape": (-3.0, -2.0),
+    "can": (-5.0, -5.0),
+    "bottle": (-14.5, -14.0),
+    "shovel": (-7.5, -5.5),
+    "tape": (-13.5, -13.0),
 }
 
 
@@ -200,3 +204,24 @@ def test_range_profiles_split_equals_one_call_per_part():
         want = RADAR.range_profiles(sc, POSE, None, noise=False)
         assert prof.shape == want.shape and prof.dtype == np.complex64
         assert np.abs(prof - want).max() <= 1e-5 * max(np.abs(want).max(), 1e-12)
+
+
+def test_snr_follows_the_radar_equation():
+    """The noise level is the radar equation's, from the datasheet figures (RadarConfig): P_r = P_t G^2
+    lambda^2 sigma / ((4 pi)^3 R^4) over k T0 F f_s per sample, x loops x frames, x the Hann DFT's gain."""
+    c = RadarConfig()
+    lam = C_M_S / 60e9
+    pr_w = 10 ** ((12 - 30) / 10) * 10 ** (14 / 10) * lam ** 2 * REF_RCS_M2 / ((4 * np.pi) ** 3 * 0.5 ** 4)
+    assert 10 * np.log10(pr_w * 1e3) == pytest.approx(c.received_power_dbm, abs=1e-9)
+    assert c.received_power_dbm == pytest.approx(-43.05, abs=0.01)
+    noise_w = 1.380649e-23 * 290 * 10 ** 1.2 * 4e6
+    w = np.hanning(257)[:-1]
+    want = 10 * np.log10(pr_w / noise_w * 128 * w.sum() ** 2 / (w ** 2).sum())
+    assert c.snr_db == pytest.approx(want, abs=1e-9)
+    assert c.snr_db == pytest.approx(96.3, abs=0.05)
+    # Coherent loops and averaged frames add 10 log10 n; the echo falls as R^-4.
+    assert RadarConfig(chirp_loops=256).snr_db - c.snr_db == pytest.approx(10 * np.log10(2), abs=1e-9)
+    assert RadarConfig(frames_averaged=4).snr_db - c.snr_db == pytest.approx(10 * np.log10(4), abs=1e-9)
+    assert RadarConfig(ref_range_m=1.0).snr_db - c.snr_db == pytest.approx(-40 * np.log10(2), abs=1e-9)
+    with pytest.raises(ValueError, match="if_bandwidth_hz"):
+        RadarConfig(if_bandwidth_hz=1e5)
