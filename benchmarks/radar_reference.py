@@ -19,8 +19,8 @@ reflection, diffuse reflection, refraction (transmission through the walls) and 
 sight off (the radar does not see its own TX -> RX leakage). Each path becomes an echo with its delay
 and complex gain (scaled by the radar equation to the model's sqrt(REF_RCS) units) through the radar's
 own FMCW chain (beat signal, Hann range DFT, gated bins), the empty table's paths are subtracted, and
-the map goes through the env's imager and RGB warp; the fast model's clean residual profile goes through
-the same steps. Both are measured the way ``benchmarks.scene_sensors`` does: the mean dB in each box's
+the map goes through the env's back-projection onto the RGB grid (``scene_sensors.BackProjectionImager``,
+the calibrated radar pose); the fast model's clean residual profile goes through the same steps. Both are measured the way ``benchmarks.scene_sensors`` does: the mean dB in each box's
 mask, and the occupied box minus the best empty one.
 
 Printed: per item, the median and 10th percentile of the contrast and the right-box count from each, the
@@ -50,7 +50,6 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from muse_envs.scene.builder import TABLE_HALF  # noqa: E402
-from muse_envs.sensors import calibration as calib_mod  # noqa: E402
 from muse_envs.sensors.evaluation import candidate_means  # noqa: E402
 from muse_envs.sensors.materials import MATERIALS  # noqa: E402
 from muse_envs.sensors.radar import C_M_S, REF_RCS_M2  # noqa: E402
@@ -238,13 +237,11 @@ def scene_parts(env, rm, with_objects: bool = True) -> list[tuple[str, np.ndarra
 
 
 def rgb_map(env, profile: np.ndarray) -> np.ndarray:
-    """The env's mmWave map (RGB grid) from a clean (B, 16) residual profile: its imager and warp."""
+    """The env's mmWave map (RGB grid) from a clean (B, 16) residual profile: its back-projection through
+    the calibrated radar pose (``scene_sensors.BackProjectionImager``)."""
     tools = env.tools
     tools._radar_parts()
-    native = tools._radar_imagers[False].heatmap_db(profile)
-    size = tuple(env.cfg.image_size)
-    cal = tools._calibration("mmwave")
-    return calib_mod.warp_to_rgb(native, cal, size, np.linalg.inv(cal.homography_for(size)))
+    return tools._radar_rgb_imager.heatmap_db(profile)
 
 
 def compare_item(item: str, n_scenes: int, tracer: ReferenceTracer, progress: bool = True) -> dict[str, np.ndarray]:

@@ -40,7 +40,7 @@ THERMAL_RES = (256, 192)  # (width, height)
 # apart, so that each sensor's homography to the RGB image is not the identity.
 THERMAL_OFFSET = (0.045, -0.01, 0.0)
 MIC_OFFSET = (0.0, 0.075, -0.01)
-RADAR_OFFSET = (-0.07, 0.0, 0.0)
+RADAR_OFFSET = (-0.07, 0.0, 0.0)  # the former co-mounted radar (RADAR_MOUNT "rig"), kept for comparison
 
 PARK_X0 = 2.5  # parking shelf: x >= 2.5 m is outside every sensor's frustum
 PARK_PITCH = 0.4
@@ -62,6 +62,50 @@ RIG_ROT = _look_rotation(RIG_POS, RIG_LOOKAT)
 def rig_point(offset: tuple[float, float, float]) -> np.ndarray:
     """World position of a point given in the rig frame (right, up, forward) relative to the RGB camera."""
     return RIG_POS + RIG_ROT @ np.asarray(offset, dtype=float)
+
+
+# The radar on its own bracket (issue 17). Its pose is chosen from the physics of the box scenes: at 5 mm
+# wavelength a cardboard box (h ~5 um) is a mirror, so seen along its face normal (the co-mounted rig looks
+# at the boxes' fronts) each box's front-wall/table corner is a 90-degree dihedral flashing at -22 dB re
+# the reference can when the line of sight meets the edge square on, and -43 dB otherwise, a spread that
+# depends on the box's place and yaw, not on what it holds (can -29.5, trowel -35, tape roll -39.5 dB
+# inside). Viewed from a diagonal, every box and basket edge is off its specular direction while the round
+# can/floor corner still returns. The mount is aimed at the middle of the box row (x 0, y 0.16 m, half a
+# box's height) from RADAR_AZIMUTH_DEG off the boxes' face normal (-y, towards +x: the radar stands at the
+# table's front-right corner), RADAR_DEPRESSION_DEG below horizontal (the RGB camera's own look-down,
+# which keeps the lids near Brewster incidence and so nearly transparent) and RADAR_RANGE_M away (the
+# co-mounted radar's range to that point), on a post at that corner.
+# Measured on seeds 1000-1019 only (RadarThenPick, 20 scenes per hidden item; never the report seeds 0-49),
+# radar-equation noise, back-projected map: `python -m benchmarks.radar_pose --seeds 20 --rig --pose=-45,40
+# ...`, occupied-minus-best-empty contrast median dB / right box per item (can, tape roll, shovel), and
+# the share of radar -> box-interior sight lines the parked hand crosses:
+#   co-mounted rig (RADAR_OFFSET)   can 3.4 / 15  tape 2.2 / 14  shovel 3.6 / 13  = 42/60, hand 0 %
+#   az -45, dep 40 (chosen)         can 9.4 / 19  tape 2.7 / 13  shovel 1.6 / 12  = 44/60, hand 0 %
+#   az +45, dep 40 (other diagonal) can 7.4 / 19  tape -2.7 / 6  shovel -1.5 / 8  = 33/60, hand 9 %
+#   az -30, dep 40                  can 8.3 / 14  tape 5.0 / 11  shovel 5.9 / 11  = 36/60
+#   az -45, dep 55 (steep)          can 2.1 / 19  tape -1.6 / 6  shovel -2.5 / 4  = 29/60
+#   az -45, dep 25 (shallow)        can -1.6 / 7  tape -10.6 / 3 shovel -5.9 / 4  = 14/60
+# With the homography warp instead of the back-projection the same mounts gave 42, 46, 35, 36, 40 and
+# 9 of 60 (and az -60: 41, az 0 on its own bracket: 35). The chosen mount is the issue's 45-degree diagonal
+# on the side where the parked hand is out of the sight lines (the other diagonal has it in 9 % of them),
+# at the RGB camera's own look-down; the steep and shallow views lose the weak items.
+RADAR_AIM = np.array([0.0, 0.16, 0.07])
+RADAR_AZIMUTH_DEG = -45.0
+RADAR_DEPRESSION_DEG = 40.0
+RADAR_RANGE_M = 0.86
+
+
+def radar_mount(azimuth_deg: float, depression_deg: float, range_m: float,
+                aim: np.ndarray = RADAR_AIM) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,), rotation (3, 3) columns right, up, forward) of a radar aimed at ``aim`` from
+    ``azimuth_deg`` off the -y direction (towards +x), ``depression_deg`` below horizontal, ``range_m`` away."""
+    az, el = np.radians(azimuth_deg), np.radians(depression_deg)
+    back = np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)])  # aim -> radar
+    pos = np.asarray(aim, dtype=float) + range_m * back
+    return pos, _look_rotation(pos, np.asarray(aim, dtype=float))
+
+
+RADAR_POS, RADAR_ROT = radar_mount(RADAR_AZIMUTH_DEG, RADAR_DEPRESSION_DEG, RADAR_RANGE_M)
 
 
 @dataclass
@@ -135,8 +179,9 @@ def _add_rig(root: mjcf.RootElement, cfg: SceneConfig) -> None:
     wb.add("camera", name="thermal_cam", pos=list(rig_point(THERMAL_OFFSET)), xyaxes=xy, fovy=THERMAL_FOVY)
     wb.add("site", name="mic_array_site", pos=list(rig_point(MIC_OFFSET)), size=[0.01], rgba=[0.1, 0.7, 0.1, 1],
            group=4)
-    wb.add("site", name="radar_site", pos=list(rig_point(RADAR_OFFSET)), size=[0.01], rgba=[0.7, 0.1, 0.1, 1],
-           group=4)
+    # The radar's bracket: site axes x = right, y = up (its boresight is -z, as a camera's).
+    wb.add("site", name="radar_site", pos=list(RADAR_POS), xyaxes=[*RADAR_ROT[:, 0], *RADAR_ROT[:, 1]],
+           size=[0.01], rgba=[0.7, 0.1, 0.1, 1], group=4)
     wb.add("site", name="thermal_site", pos=list(rig_point(THERMAL_OFFSET)), size=[0.01], group=4)
     # A side view for people watching rollouts (not part of the observation).
     ov_pos = np.array([0.62, -0.42, 0.5])

@@ -59,6 +59,12 @@ CORNER_REFLECTOR_AMPLITUDE = 10.0  # +20 dB over the reference can (a trihedral 
 # (radar to table markers is 0.80-1.06 m). The gate only selects range bins; the angular grid, and so the
 # homography, is the renderer's default grid.
 RADAR_CALIBRATION_GATE_M = (0.3, 1.3)
+# The radar's markers stand on a stand RADAR_MARKER_Z_M above the table: the radar is on its own bracket
+# (scene/builder.py), ~0.67 m from the RGB camera, so its homography is exact only for one plane, and the
+# plane that matters is the middle of the boxes' height band (table top to lid, 0-14 cm), where what the
+# radar task asks about lies: a point at the band's bottom or top is then at most 7 cm off the plane
+# instead of 14 cm for markers on the table.
+RADAR_MARKER_Z_M = 0.07
 ARRAY_READS = 4  # acoustic / radar reads averaged (linear power) per marker
 LOBE_FIT_RADIUS = {"acoustic": 2, "mmwave": 1}  # half-width (px) of the quadratic fit window
 
@@ -206,6 +212,11 @@ class Calibration:
     rgb_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (N, 2) px
     world_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (N, 3) m
     method: str = ""
+    # A ranging sensor's (the radar's) pose estimated from the same markers: (3, 4) [rotation | origin],
+    # world frame, columns right, up, forward (``sensor_pose``); its RMS marker residual in metres. The
+    # radar's map is projected onto the RGB grid through it, depth-aware (scene_sensors.BackProjectionImager).
+    pose: np.ndarray | None = None
+    pose_error_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.sensor not in SENSORS:
@@ -230,6 +241,22 @@ class Calibration:
             n = len(getattr(self, name))
             if n not in (0, self.n_points):
                 raise CalibrationError(f"{name} has {n} rows but n_points is {self.n_points}")
+        if self.pose is not None:
+            self.pose = _matrix(self.pose, (3, 4), "pose")
+            r = self.pose[:, :3]
+            if not np.allclose(r.T @ r, np.eye(3), atol=1e-6):
+                raise CalibrationError("pose[:, :3] is not a rotation matrix; re-run python -m muse_envs.sensors.calibration")
+            e = self.pose_error_m
+            if isinstance(e, bool) or not isinstance(e, (int, float)) or not (math.isfinite(e) and e >= 0):
+                raise CalibrationError(f"pose_error_m must be a finite number >= 0 with a pose, got {e!r}")
+            self.pose_error_m = float(e)
+
+    def sensor_pose(self) -> SensorPose:
+        """The calibrated sensor pose (a ranging sensor's; CalibrationError when the file has none)."""
+        if self.pose is None:
+            raise CalibrationError(f"the {self.sensor} calibration holds no sensor pose; re-run "
+                                   f"python -m muse_envs.sensors.calibration")
+        return SensorPose(self.pose[:, 3].copy(), self.pose[:, :3].copy())
 
     def homography_for(self, rgb_size: tuple[int, int]) -> np.ndarray:
         """(3, 3) sensor px -> RGB px for an RGB image of ``rgb_size`` (H, W) from the same camera."""
@@ -250,6 +277,7 @@ class Calibration:
             "rgb_points": self.rgb_points.tolist(),
             "world_points": self.world_points.tolist(),
             "method": self.method,
+            **({} if self.pose is None else {"pose": self.pose.tolist(), "pose_error_m": self.pose_error_m}),
         }
 
     @classmethod
@@ -257,7 +285,7 @@ class Calibration:
         if not isinstance(d, dict):
             raise CalibrationError(f"{source}: top level must be a JSON object, got {type(d).__name__}")
         required = {"format", "sensor", "H", "rgb_size", "sensor_size", "n_points", "reprojection_error_px"}
-        optional = {"sensor_points", "rgb_points", "world_points", "method"}
+        optional = {"sensor_points", "rgb_points", "world_points", "method", "pose", "pose_error_m"}
         missing = sorted(required - set(d))
         unknown = sorted(set(d) - required - optional)
         if missing:
@@ -272,7 +300,7 @@ class Calibration:
                        sensor_points=d.get("sensor_points", []) or np.zeros((0, 2)),
                        rgb_points=d.get("rgb_points", []) or np.zeros((0, 2)),
                        world_points=d.get("world_points", []) or np.zeros((0, 3)),
-                       method=str(d.get("method", "")))
+                       method=str(d.get("method", "")), pose=d.get("pose"), pose_error_m=d.get("pose_error_m"))
         except CalibrationError as e:
             raise CalibrationError(f"{source}: {e}") from None
 
@@ -459,10 +487,13 @@ def scene_rig() -> Rig:
     mujoco.mj_kinematics(model, data)
     rgb, th = model.camera("head_rgb").id, model.camera("thermal_cam").id
     rgb_pose, th_pose = _camera_pose(data, rgb), _camera_pose(data, th)
-    rot = rgb_pose.rotation  # the rig is rigid: every sensor shares the RGB camera's orientation
+    rot = rgb_pose.rotation  # the microphone array is co-mounted: it shares the RGB camera's orientation
+    rs = model.site("radar_site").id  # the radar's own bracket: site x = right, y = up, boresight -z
+    xmat = data.site_xmat[rs].reshape(3, 3)
+    radar_rot = np.stack([xmat[:, 0], xmat[:, 1], -xmat[:, 2]], axis=1)
     return Rig(rgb_pose, float(model.cam_fovy[rgb]), th_pose, float(model.cam_fovy[th]),
                SensorPose(data.site_xpos[model.site("mic_array_site").id].copy(), rot),
-               SensorPose(data.site_xpos[model.site("radar_site").id].copy(), rot))
+               SensorPose(data.site_xpos[rs].copy(), radar_rot))
 
 
 def marker_positions() -> np.ndarray:
@@ -559,23 +590,73 @@ def calibrate_acoustic(rig: Rig, rng: np.random.Generator) -> Calibration:
     return _fit("acoustic", np.array(src), rig.project_rgb(world), world, (grid.height, grid.width), method)
 
 
+def marker_range_m(radar, profiles: np.ndarray, direction: np.ndarray) -> float:
+    """One-way range (m) of a point echo seen in ``direction`` (sensor frame unit vector): the Bartlett
+    beam towards it in every gated range bin (``profiles`` (B, 16)), its peak bin refined by a parabola
+    through the dB values of the peak and its two neighbours (the Hann range response's top)."""
+    k = 2 * np.pi / radar.config.wavelength_m
+    a = np.exp(-1j * k * (radar.virtual_xy @ np.asarray(direction, dtype=np.float64)[:2])) / len(radar.virtual_xy)
+    p = 10 * np.log10(np.abs(np.asarray(profiles) @ a) ** 2 + 1e-30)
+    i = int(np.argmax(p))
+    if not 0 < i < len(p) - 1:
+        raise CalibrationError("radar marker's range peak sits on the range gate's edge; widen the gate")
+    den = p[i - 1] - 2 * p[i] + p[i + 1]
+    frac = 0.5 * (p[i - 1] - p[i + 1]) / den if den < 0 else 0.0
+    return float(radar.bin_ranges_m[i] + frac * radar.config.range_resolution_m)
+
+
+def fit_rigid_pose(sensor_points: np.ndarray, world_points: np.ndarray, det: float = -1.0) -> tuple[np.ndarray, float]:
+    """((3, 4) [R | t], RMS residual m) with world ~ R sensor + t, least squares (Kabsch / Umeyama, no scale),
+    R orthonormal with determinant ``det``: -1 for the sensors' (right, up, forward) frames, which are
+    left-handed (right x up = -forward, as ``builder._look_rotation`` builds them)."""
+    q, p = np.asarray(sensor_points, dtype=np.float64), np.asarray(world_points, dtype=np.float64)
+    qc, pc = q.mean(axis=0), p.mean(axis=0)
+    u, _, vt = np.linalg.svd((p - pc).T @ (q - qc))
+    d = np.sign(np.linalg.det(u @ vt)) * np.sign(det)
+    r = u @ np.diag([1.0, 1.0, d]) @ vt
+    t = pc - r @ qc
+    res = p - (q @ r.T + t)
+    return np.column_stack([r, t]), float(np.sqrt((res ** 2).sum(axis=1).mean()))
+
+
 def calibrate_mmwave(rig: Rig, rng: np.random.Generator) -> Calibration:
+    """Homography from corner-reflector markers (see the module docstring) and, since the radar ranges,
+    its pose: each marker's sensor-frame position is its lobe-peak direction times its range
+    (:func:`marker_range_m`), and the rigid transform to the markers' world positions is fitted by
+    :func:`fit_rigid_pose`."""
     from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
 
     radar = MmWaveRadar(RadarConfig(range_gate_m=RADAR_CALIBRATION_GATE_M))
     grid = radar.config.grid
     if grid != RadarConfig().grid:
         raise RuntimeError("calibration radar grid differs from the default grid")
-    world = marker_positions()
-    src = []
-    for p in world:
+    world = marker_positions() + np.array([0.0, 0.0, RADAR_MARKER_Z_M])
+    # The pose fit also uses the same grid of markers on the table top: markers in one plane leave a mirror
+    # ambiguity (a rigid pose and its reflection through the plane fit equally), two planes do not.
+    pose_world = np.concatenate([world, marker_positions()])
+    src, local = [], []
+    tx, ty = grid.tan_half
+    for k, p in enumerate(pose_world):
         reflector = Scatterers(p[None], np.zeros((1, 3)), np.array([CORNER_REFLECTOR_AMPLITUDE]), 0.0)
-        maps = [radar.read(reflector, rig.radar_pose, rng) for _ in range(ARRAY_READS)]
-        src.append(lobe_peak(_mean_db(maps), grid, LOBE_FIT_RADIUS["mmwave"]))
+        profiles = [radar.range_profiles(reflector, rig.radar_pose, rng) for _ in range(ARRAY_READS)]
+        uv = lobe_peak(_mean_db([radar.heatmap_db(pr) for pr in profiles]), grid, LOBE_FIT_RADIUS["mmwave"])
+        if k < len(world):
+            src.append(uv)
+        ray = np.array([tx * ((uv[0] + 0.5) / grid.width * 2 - 1), ty * (1 - (uv[1] + 0.5) / grid.height * 2), 1.0])
+        ray /= np.linalg.norm(ray)
+        rng_m = np.mean([marker_range_m(radar, pr, ray) for pr in profiles])
+        local.append(rng_m * ray)
+    pose, pose_err = fit_rigid_pose(np.array(local), pose_world)
     method = (f"corner reflector (point scatterer, amplitude {CORNER_REFLECTOR_AMPLITUDE:g}), MmWaveRadar.read x "
-              f"{ARRAY_READS} with range gate {RADAR_CALIBRATION_GATE_M} m, quadratic fit in direction cosines "
-              f"({2 * LOBE_FIT_RADIUS['mmwave'] + 1}^2 px); RGB px = head_rgb projection")
-    return _fit("mmwave", np.array(src), rig.project_rgb(world), world, (grid.height, grid.width), method)
+              f"{ARRAY_READS} with range gate {RADAR_CALIBRATION_GATE_M} m, markers {RADAR_MARKER_Z_M:g} m above the "
+              f"table, quadratic fit in direction cosines "
+              f"({2 * LOBE_FIT_RADIUS['mmwave'] + 1}^2 px); RGB px = head_rgb projection; pose: lobe direction x "
+              f"parabolic range peak per marker, these and the same grid on the table top, rigid fit (RMS "
+              f"{1e3 * pose_err:.2f} mm)")
+    cal = _fit("mmwave", np.array(src), rig.project_rgb(world), world, (grid.height, grid.width), method)
+    cal.pose, cal.pose_error_m = pose, pose_err
+    cal.__post_init__()
+    return cal
 
 
 CALIBRATORS = {"thermal": calibrate_thermal, "acoustic": calibrate_acoustic, "mmwave": calibrate_mmwave}

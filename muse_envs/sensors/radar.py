@@ -68,10 +68,10 @@ class RadarConfig:
     # one-way range is fs c / 2S = 9.6 m, so nothing on or around the table aliases in range.
     n_samples: int = 256
     sample_rate_hz: float = 4e6
-    # Spec: keep the table's working range (~0.3-0.9 m for its rig). Our rig (scene/builder.py RIG_POS) sits
-    # higher and further back so the RGB camera sees the whole workspace: the basket's front is ~0.45 m
-    # from radar_site, the calibration markers on the table 0.80-1.06 m, the boxes' back walls ~0.95 m and
-    # the table's back edge 1.2 m. The gate therefore runs 0.3-1.2 m.
+    # Spec: keep the table's working range (~0.3-0.9 m for its rig). Our radar stands on its own bracket at
+    # the table's front-left corner (scene/builder.py RADAR_POS), 0.86 m from the middle of the box row:
+    # the basket is ~0.5-0.8 m from radar_site, the boxes 0.55-1.15 m (the far box's far corner), the
+    # calibration markers 0.7-1.13 m. The gate therefore runs 0.3-1.2 m.
     range_gate_m: tuple[float, float] = (0.3, 1.2)
     # Thermal noise from the radar equation (spec: "Noise: from the radar equation ..., not a chosen SNR").
     # Figures of this chip class (60-64 GHz 3T4R/4T4R CMOS FMCW SoCs: TI IWR6843 datasheet SWRS219,

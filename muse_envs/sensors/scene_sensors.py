@@ -21,12 +21,13 @@ import mujoco
 import numpy as np
 
 from muse_envs.objects import BOX_OUTER
-from muse_envs.scene.builder import MIC_OFFSET, RADAR_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
+from muse_envs.scene import builder as _builder
+from muse_envs.scene.builder import MIC_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
-from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorPose, power_to_db
+from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorGrid, SensorPose, power_to_db
 from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets
-from muse_envs.sensors.kernels import (covering_layer_count, group_cache_hits, lit_facets, occluder_frames,
-                                      occluder_overlaps, tile_overlaps, wall_losses)
+from muse_envs.sensors.kernels import (back_project_max, covering_layer_count, group_cache_hits, lit_facets,
+                                      occluder_frames, occluder_overlaps, tile_overlaps, wall_losses)
 from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
 from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel
@@ -64,8 +65,9 @@ def mic_pose() -> SensorPose:
 
 
 def radar_pose() -> SensorPose:
-    """The radar's virtual-array centre on the rig (columns = right, up, forward)."""
-    return SensorPose(origin=rig_point(RADAR_OFFSET), rotation=RIG_ROT)
+    """The radar's virtual-array centre on its bracket (columns = right, up, forward; builder.RADAR_POS /
+    RADAR_ROT, read at call time)."""
+    return SensorPose(origin=np.array(_builder.RADAR_POS, dtype=float), rotation=np.array(_builder.RADAR_ROT))
 
 
 # ---------------------------------------------------------------------------------------- acoustic
@@ -677,3 +679,80 @@ class GatedRadarImager:
 def gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, pose: SensorPose) -> np.ndarray:
     """(H, W) float32 dB: the full-grid map of :class:`GatedRadarImager` (every pixel computed)."""
     return GatedRadarImager(radar, pose).heatmap_db(profiles)
+
+
+# Samples per RGB pixel along its ray through the slab WORKSPACE_Z_M: the longest in-slab stretch of an
+# RGB ray (its shallowest, ~29 deg below horizontal at the image's top) is 0.14 / sin(29 deg) = 0.29 m, and
+# 16 samples keep their spacing (<= 1.8 cm, less in radar range) under half a range bin (3.75 cm); each
+# reads the beam power linearly between bins, so the Hann range response's top (4 bins wide to its
+# nulls) is followed wherever an echo lies along the ray.
+BP_SAMPLES = 16
+
+
+class BackProjectionImager:
+    """The env's radar map on the RGB pixel grid, by back-projection into the workspace volume.
+
+    A real imaging radar focuses its channels on points of the scene. Here each RGB pixel's ray (the
+    ``head_rgb`` camera's pinhole) is followed through the slab WORKSPACE_Z_M (table top to box top, the
+    volume where what the radar tasks ask about lies), sampled BP_SAMPLES times; each sample point is
+    mapped through the radar's CALIBRATED pose (``calibration.Calibration.sensor_pose``: the lobe direction
+    and range of the corner-reflector markers, rigidly fitted) to its radar direction (nearest pixel of the
+    radar's beam grid, 3.1 x 2.4 deg, a fifth of its 14 deg beam) and its range (the beam power linearly
+    between the two range bins round it), range-compensated to ref_range_m, and the pixel keeps the maximum
+    over its samples. So an echo is painted where the RGB camera sees the 3-D point it came from, whatever
+    its height in the band (depth-aware: with the radar on its own bracket a homography is exact for one
+    plane only, and a point 7 cm off it lands ~11 RGB px away at 128 px), and only from ranges where the
+    RGB pixel's own ray is inside the band (range-gated per pixel). Samples outside the radar's grid or
+    range gate are skipped; a pixel with none holds the -120 dB floor.
+
+    ``rgb_pose``, ``rgb_grid``: the RGB camera (``calibration.scene_rig``); ``radar_pose``: the radar's
+    calibrated pose. The beam powers are computed only at the radar pixels and range bins some sample reads.
+    """
+
+    def __init__(self, radar: MmWaveRadar, radar_pose: SensorPose, rgb_pose: SensorPose, rgb_grid: SensorGrid,
+                 z_range_m: tuple[float, float] | None = None, samples: int = BP_SAMPLES) -> None:
+        z_lo, z_hi = WORKSPACE_Z_M if z_range_m is None else z_range_m
+        self.shape = (rgb_grid.height, rgb_grid.width)
+        d = rgb_grid.directions().reshape(-1, 3) @ rgb_pose.rotation.T  # (Q, 3) world ray directions
+        o = rgb_pose.origin
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_lo, t_hi = (z_lo - o[2]) / d[:, 2], (z_hi - o[2]) / d[:, 2]
+        t0 = np.clip(np.minimum(t_lo, t_hi), 0.0, None)
+        t1 = np.maximum(t_lo, t_hi)
+        ok_ray = np.isfinite(t0) & np.isfinite(t1) & (t1 > t0)
+        t0, t1 = np.where(ok_ray, t0, 0.0), np.where(ok_ray, t1, 0.0)
+        s = (np.arange(samples) + 0.5) / samples
+        t = t0[:, None] + (t1 - t0)[:, None] * s[None, :]  # (Q, K)
+        pts = o + t[..., None] * d[:, None, :]  # (Q, K, 3)
+        local = radar_pose.to_sensor(pts.reshape(-1, 3))
+        grid = radar.config.grid
+        uv = grid.project(local)
+        col, row = np.rint(uv[:, 0]), np.rint(uv[:, 1])
+        r = np.linalg.norm(local, axis=1)
+        res = radar.config.range_resolution_m
+        fb = r / res - radar.range_bins[0]  # fractional index into the gated bins
+        ok = (np.isfinite(col) & (col >= 0) & (col < grid.width) & (row >= 0) & (row < grid.height)
+              & (fb >= 0) & (fb < len(radar.range_bins) - 1) & np.repeat(ok_ray, samples))
+        flat = np.where(ok, row * grid.width + col, 0).astype(np.int64)
+        b0 = np.where(ok, np.floor(fb), 0).astype(np.int64)
+        frac = np.where(ok, fb - b0, 0.0)
+        weight = np.where(ok, (r / radar.config.ref_range_m) ** 4, 0.0)
+        # Only the radar pixels and bins some sample reads are beamformed.
+        self._pixels, pix = np.unique(flat[ok], return_inverse=True)
+        pix_all = np.zeros(len(flat), dtype=np.int64)
+        pix_all[ok] = pix
+        lo_bin = int(b0[ok].min()) if ok.any() else 0
+        hi_bin = int(b0[ok].max()) + 2 if ok.any() else 1
+        self._bins = np.arange(lo_bin, hi_bin)
+        q, k = len(d), samples
+        n_pix = max(len(self._pixels), 1)
+        self._index = np.ascontiguousarray(((b0 - lo_bin) * n_pix + pix_all).reshape(q, k), dtype=np.int32)
+        self._w_lo = np.ascontiguousarray((weight * (1 - frac)).reshape(q, k), dtype=np.float32)
+        self._w_hi = np.ascontiguousarray((weight * frac).reshape(q, k), dtype=np.float32)
+        self._bf = PixelBeamformer(radar.virtual_xy, np.array([radar.config.wavelength_m]), grid,
+                                   self._pixels if len(self._pixels) else np.array([0]))
+
+    def heatmap_db(self, profiles: np.ndarray) -> np.ndarray:
+        """(H, W) float32 dB re the reference can at the same range, on the RGB grid, from (B, 16) profiles."""
+        powers = np.ascontiguousarray(self._bf.powers(profiles[self._bins]))  # (B', P) float32
+        return power_to_db(back_project_max(powers, self._index, self._w_lo, self._w_hi).reshape(self.shape))

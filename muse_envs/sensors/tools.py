@@ -31,6 +31,7 @@ from __future__ import annotations
 import copy
 from typing import Any, Callable
 
+import mujoco
 import numpy as np
 
 from muse_envs.perception import Segmenter, SegNoise, SimSegmenter
@@ -40,8 +41,9 @@ from muse_envs.sensors import colormap as colormap_mod
 from muse_envs.sensors import thermal as thermal_mod
 from muse_envs.sensors.acoustic import MicArrayConfig, MicrophoneArray
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
-from muse_envs.sensors.scene_sensors import (GatedRadarImager, RadarSceneModel, acoustic_sources, mic_pose,
-                                             scene_radar_config)
+from muse_envs.sensors.beamforming import SensorGrid
+from muse_envs.sensors.scene_sensors import (BackProjectionImager, GatedRadarImager, RadarSceneModel,
+                                             acoustic_sources, mic_pose, scene_radar_config)
 
 SENSORS = ("thermal", "acoustic", "mmwave")
 
@@ -249,6 +251,9 @@ class SensorTools:
         return self._cache[sensor].copy()
 
     def _read_uncached(self, sensor: str) -> np.ndarray:
+        if sensor == "mmwave":  # back-projected onto the RGB grid through the calibrated radar pose
+            self.renders[sensor] += 1
+            return self._render_radar_rgb()
         native = self._render_native(sensor, full=False)
         self.renders[sensor] += 1
         size = tuple(self.env.cfg.image_size)
@@ -330,11 +335,32 @@ class SensorTools:
             self._radar_scene = RadarSceneModel(self.env, self._radar.config)
             self._radar_scene.reset()
             pose = self._radar_scene.pose
-            self._radar_imagers = {True: GatedRadarImager(self._radar, pose),
-                                   False: GatedRadarImager(self._radar, pose, self._source_pixels("mmwave"))}
+            # Native reads: the radar's own beam grid, volume-gated (diagnostics, read_native). The RGB-grid
+            # read back-projects through the calibrated pose (what a deployment knows), not the true one.
+            self._radar_imagers = {True: GatedRadarImager(self._radar, pose)}
+            model = self.env.model
+            data = mujoco.MjData(model)
+            mujoco.mj_kinematics(model, data)
+            cam = model.camera("head_rgb").id
+            h, w = (int(x) for x in self.env.cfg.image_size)
+            fovy = float(model.cam_fovy[cam])
+            fovx = float(np.degrees(2 * np.arctan(np.tan(np.radians(fovy) / 2) * w / h)))
+            self._radar_rgb_imager = BackProjectionImager(
+                self._radar, self._calibration("mmwave").sensor_pose(), calib_mod._camera_pose(data, cam),
+                SensorGrid(w, h, fovx, fovy))
         return self._radar, self._radar_scene
 
+    def _render_radar_rgb(self) -> np.ndarray:
+        frame = self._radar_frame()  # builds the radar parts on first use
+        return self._radar_rgb_imager.heatmap_db(frame)
+
     def _render_radar(self, full: bool) -> np.ndarray:
+        if not full:
+            return self._render_radar_rgb()
+        return self._radar_imagers[True].heatmap_db(self._radar_frame())
+
+    def _radar_frame(self) -> np.ndarray:
+        """(B, 16) this read's background-subtracted range profiles (clean scene + noise - empty capture)."""
         radar, scene = self._radar_parts()
         rng = self._rngs["mmwave"]
         if self._radar_bg is None:
@@ -343,7 +369,7 @@ class SensorTools:
             # scene - empty table exactly), so what remains of it here is its noise (1/16 the power).
             self._radar_bg = radar.capture_background(Scatterers.concat(), scene.pose, rng)
         noise = radar.noise_profile(rng)  # this frame's thermal noise
-        return self._radar_imagers[full].heatmap_db(scene.residual_profile(radar) + noise - self._radar_bg)
+        return scene.residual_profile(radar) + noise - self._radar_bg
 
     def _thermal_camera(self) -> thermal_mod.ThermalCamera:
         if self._thermal_cam is None:

@@ -10,11 +10,13 @@ import pytest
 
 from muse_envs.sensors.acoustic import AcousticSource, MicArrayConfig, MicrophoneArray
 from muse_envs.sensors.calibration import (
+    RADAR_MARKER_Z_M,
     SENSORS,
     Calibration,
     CalibrationError,
     apply_homography,
     dlt_homography,
+    fit_rigid_pose,
     load_calibration,
     lobe_peak,
     reprojection_error,
@@ -97,9 +99,26 @@ def test_held_out_marker_maps_within_a_pixel_for_array_sensors(rig):
         rgb = rig.project_rgb(p[None])[0]
         ua = lobe_peak(mic.read([AcousticSource(p)], rig.mic_pose, 1.0, rng), mic.config.grid, 2)
         assert np.linalg.norm(apply_homography(ca.H, ua[None])[0] - rgb) < 1.0
-        refl = Scatterers(p[None], np.zeros((1, 3)), np.array([10.0]), 0.0)
+        # The radar's homography is that of its markers' plane, RADAR_MARKER_Z_M above the table (its own
+        # bracket is far from the RGB camera: a homography holds for one plane only).
+        q = p + np.array([0.0, 0.0, RADAR_MARKER_Z_M])
+        refl = Scatterers(q[None], np.zeros((1, 3)), np.array([10.0]), 0.0)
         ur = lobe_peak(radar.read(refl, rig.radar_pose, rng), radar.config.grid, 1)
-        assert np.linalg.norm(apply_homography(cr.H, ur[None])[0] - rgb) < 1.0
+        assert np.linalg.norm(apply_homography(cr.H, ur[None])[0] - rig.project_rgb(q[None])[0]) < 1.0
+
+
+def test_radar_pose_is_calibrated_from_its_markers(rig):
+    """The stored radar pose (lobe direction x range of each marker, rigid fit) is the radar's true pose
+    within 1 mm and 0.05 deg, and the rigid fit recovers an exact left-handed sensor frame."""
+    cal = load_calibration("mmwave")
+    est = cal.sensor_pose()
+    assert cal.pose_error_m < 1e-3
+    assert np.linalg.norm(est.origin - rig.radar_pose.origin) < 1e-3
+    cos = (np.trace(est.rotation.T @ rig.radar_pose.rotation) - 1) / 2
+    assert np.degrees(np.arccos(min(1.0, cos))) < 0.05
+    w = np.random.default_rng(3).uniform(-0.3, 0.3, (12, 3))
+    pose, err = fit_rigid_pose(rig.radar_pose.to_sensor(w), w)
+    assert err < 1e-12 and np.allclose(pose[:, :3], rig.radar_pose.rotation) and np.allclose(pose[:, 3], rig.radar_pose.origin)
 
 
 def test_warp_to_rgb_puts_a_thermal_marker_on_its_rgb_pixel(rig):

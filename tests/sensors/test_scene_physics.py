@@ -21,13 +21,15 @@ from muse_envs.sensors.radar import MmWaveRadar
 from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, covering_layers, mic_pose,
                                              scene_radar_config)
 
-# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 25/50
-# (seeds 0-9: radar 5/10), i.e. the radar is at chance (1/2 to 1/3 per scene): with the physical-optics
-# model a closed cardboard box's own edges, corners and box-table dihedral echo at levels that vary by
-# tens of dB with its pose, and an item behind the lid does not stand above that spread (see the contrast
-# figures below). The radar floors sit a margin under what it reaches.
-REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 19}
-REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 2}
+# Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 32/50
+# (seeds 0-9: radar 7/10) with the radar on its diagonal bracket (scene/builder.py), the radar equation's
+# noise and the back-projected map (scene_sensors.BackProjectionImager); before (co-mounted, 30 dB SNR,
+# homography warp) 25/50, chance. What still limits it: the weak items' echoes (tape roll, shovel) sit at
+# the level of the empty boxes' own structure and of the parked hand's echo, which the 2-row array's
+# ~60 deg elevation lobes back-project onto the boxes at the hand's range (see the contrast figures below).
+# The radar floors sit a margin under what it reaches.
+REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 29}
+REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 6}
 
 
 @pytest.mark.parametrize("env_id", list(MODALITY))
@@ -211,18 +213,21 @@ def test_opaque_items_hide_and_walls_attenuate():
 # box-table image paths (sensors.scattering), each facet integrated to second order (curvature, spherical
 # wavefront). The ray tracer beside it (python -m benchmarks.radar_reference, 20 scenes per item, clean
 # maps) agrees: the occupied box is the loudest on 4-5 of 20 there (4-7 for the fast model).
-#   seeds 0-49: can -0.1 / -6.0 / 25 of 50, shovel -1.5 / -7.3 / 21, tape roll -1.0 / -6.9 / 18
-#   seeds 0-9:  can -3.6 / 3 of 10, shovel -3.0 / 3, tape roll -4.4 / 1
+#   now (diagonal bracket, radar-equation noise, back-projection), seeds 0-49: can 8.4 / 2.2 / 46 of 50,
+#   shovel 1.0 / -5.8 / 27, tape roll 1.8 / -6.6 / 28; seeds 0-9: can 10.0 / 9 of 10, shovel 3.0 / 6,
+#   tape roll 3.7 / 7 (RadarThenThermal's two cans: 10.7 / 3.5 / 49 of 50).
+#   before (co-mounted rig, 30 dB SNR, homography), seeds 0-49: can -0.1 / -6.0 / 25 of 50, shovel -1.5 /
+#   -7.3 / 21, tape roll -1.0 / -6.9 / 18; seeds 0-9: can -3.6 / 3 of 10, shovel -3.0 / 3, tape roll -4.4 / 1
 # (flat facets gave can -0.3 / -6.1 / 24, shovel -1.5 / -7.3 / 20, tape -1.0 / -6.7 / 19 over 50 seeds)
 # (the diffuse area x reflectivity rule this replaced gave can 4.8 / 1.2 / 47, shovel 1.4 / -2.0 / 35,
-# tape 0.4 / -1.7 / 26 over 50 seeds). At 5 mm wavelength cardboard, the can and the table are mirrors; what
-# a closed box returns is its edges, corners and its front wall's dihedral with the table, which depend on
-# its yaw and place by tens of dB (seed 0: -13 to -43 dB re the can for three boxes), and an
-# item seen through the lid at 46 deg, mostly off its specular directions, is weaker than that spread; it
-# also hides the box's inner back-wall / floor corner behind it. The occupied box is at chance. Floors: a
-# margin under the measured medians (the right-box counts are at chance and get no floor of their own).
-CONTRAST_10 = {"can": -6.5, "shovel": -5.5}  # median floor dB
-CONTRAST_50 = {"can": -2.0, "shovel": -3.0, "tape": -2.5}
+# tape 0.4 / -1.7 / 26 over 50 seeds). At 5 mm wavelength cardboard, the can and the table are mirrors; seen
+# along a box's face normal what a closed box returns is its edges, corners and its front wall's dihedral
+# with the table, which depend on its yaw and place by tens of dB; from the diagonal those are off their
+# specular directions and the can (its corner with the box floor) stands above them, but the tape roll and
+# the shovel (-35 to -40 dB re the can) do not always stand above the empty boxes' remaining structure
+# and the hand's back-projected echo. Floors: a margin under the measured medians.
+CONTRAST_10 = {"can": 7.0, "shovel": 1.0, "tape": 1.5}  # median floor dB
+CONTRAST_50 = {"can": 6.5, "shovel": -0.5, "tape": 0.5}
 
 
 @pytest.mark.parametrize("item", list(CONTRAST_10))

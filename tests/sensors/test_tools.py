@@ -121,7 +121,7 @@ def test_check_env_with_all_sensors(env_id):
     e.close()
 
 
-@pytest.mark.parametrize("sensor", ["acoustic", "mmwave"])
+@pytest.mark.parametrize("sensor", ["acoustic"])  # the radar's RGB map is back-projected: test_back_projection
 def test_read_computes_only_what_the_warp_reads_and_loses_nothing(env, sensor):
     """read() beamforms only the native pixels the RGB warp samples: the RGB-grid map is exactly the warp
     of the full native map made from the same noise draws."""
@@ -177,18 +177,32 @@ def test_every_step_sees_the_current_state(env_id, sensor):
     still = obs[sensor][old_mask].mean()
     _shift_body(u, target, 0.12 if u.data.xpos[u.scene.instance_body[target]][0] < 0 else -0.12)
     prev = obs[sensor]
+    noise_state = u.tools._rngs[sensor].bit_generator.state
     obs, *_ = u.step(zero)
     new_mask = SimSegmenter(u).mask_of([target])
     arrived = new_mask & ~old_mask
     gone = obs[sensor][old_mask & ~new_mask].mean()
     there, was = obs[sensor][arrived].mean(), prev[arrived].mean()
-    # thermal: a 50-60 C drink against a 20-25 C room; mmwave: a box (its edges and its wall's dihedral
-    # with the table) against the table it moved onto. The radar's box echo sits a few dB over its
-    # range-compensated noise floor at ~1 m, so its frame-to-frame jitter is larger (measured 1.1 dB), and
-    # the place a box left is not darker than the box was (the neighbours' sidelobes fill it).
-    drop, jitter = {"thermal": (10.0, 3.3), "mmwave": (3.0, 2.0)}[sensor]
+    # thermal: a 50-60 C drink against a 20-25 C room, brighter where it arrived. mmwave: seen from the
+    # radar's diagonal a closed box is no brighter than what its blob covered before (its edges are off
+    # their specular directions and the back-projected blobs are wide), so the test is that the map there
+    # changed, and that it is exactly the map of the scene as it is now, computed without any cache.
+    drop, jitter = {"thermal": (10.0, 3.3), "mmwave": (3.0, 0.5)}[sensor]
     assert abs(still - before) < jitter, "nothing moved: the map only jitters by its noise"
-    assert there - was > drop, (before, still, was, there)
     if sensor == "thermal":
+        assert there - was > drop, (before, still, was, there)
         assert before - gone > drop, (before, still, gone, there)
+    else:
+        from muse_envs.sensors.scene_sensors import RadarSceneModel
+
+        assert abs(there - was) > drop, (before, still, was, there)
+        tools = u.tools
+        radar = tools._radar
+        fresh = RadarSceneModel(u, radar.config)
+        fresh.reset()
+        clean = radar.range_profiles(fresh.residual_scatterers(), fresh.pose, None, noise=False)
+        rng = np.random.default_rng()
+        rng.bit_generator.state = noise_state
+        want = tools._radar_rgb_imager.heatmap_db(clean + radar.noise_profile(rng) - tools._radar_bg)
+        np.testing.assert_allclose(obs[sensor], want, atol=0.05)
     e.close()
