@@ -30,7 +30,7 @@ from tqdm import tqdm  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 
-from muse_envs.sensors.evaluation import MODALITY, box_contrast, count_right  # noqa: E402
+from muse_envs.sensors.evaluation import MODALITY, box_contrast, candidate_means, count_right  # noqa: E402
 from muse_envs.sensors import scene_sensors  # noqa: E402
 from muse_envs.sensors.radar import REF_RCS_M2, RadarConfig  # noqa: E402
 from muse_envs.tasks.families import HIDDEN_ITEMS  # noqa: E402
@@ -67,6 +67,21 @@ def echo_levels_db(seed: int = 0) -> dict[str, float]:
     return out
 
 
+def box_open_contrast(seeds: range) -> np.ndarray:
+    """RadarBoxOpen's margin (dB) per scene: occupied target minus the best empty box, or for the "open the
+    empty box" sub-task the weakest occupied box minus the empty target (> 0: ranked right)."""
+    env = gym.make("MuseEnvs/RadarBoxOpen-v0")
+    u = env.unwrapped
+    out = []
+    for s in seeds:
+        u.reset(seed=s)
+        means, target = candidate_means(u, "mmwave")
+        others = [v for c, v in means.items() if c != target]
+        out.append(min(others) - means[target] if u.episode.subtask == "empty" else means[target] - max(others))
+    env.close()
+    return np.array(out)
+
+
 def link_budget_line(config: RadarConfig | None = None) -> str:
     """The radar equation's figures for the reference can at ref_range_m (RadarConfig's datasheet values)."""
     c = config or scene_sensors.scene_radar_config()
@@ -97,11 +112,19 @@ def main(argv: list[str] | None = None) -> None:
     seeds = range(a.seeds)
     ranks = {env_id: count_right(env_id, seeds) for env_id in tqdm(MODALITY, desc="ranking")}
     contrasts = {item: box_contrast(item, seeds) for item in tqdm(ITEMS, desc="radar")}
+    # The radar chains' first stage (open the occupied box): RadarThenPick per hidden item above; the
+    # thermal chain's box holds two cans.
+    chain = box_contrast(None, seeds, "MuseEnvs/RadarThenThermal-v0")
+    box_open = box_open_contrast(seeds)
     for env_id, n in ranks.items():
         print(f"{env_id:32s} {MODALITY[env_id]:8s} target ranks right on {n}/{a.seeds} seeds")
     for item, c in contrasts.items():
         print(f"mmwave occupied-minus-best-empty box, {item:6s}: median {np.median(c):5.1f} dB, "
               f"p10 {np.percentile(c, 10):5.1f} dB, right box {(c > 0).sum()}/{len(c)}")
+    print(f"mmwave RadarBoxOpen margin (occupied minus best empty / weakest occupied minus empty): median "
+          f"{np.median(box_open):5.1f} dB, p10 {np.percentile(box_open, 10):5.1f} dB, right {(box_open > 0).sum()}/{len(box_open)}")
+    print(f"mmwave occupied-minus-best-empty box, RadarThenThermal (two cans): median {np.median(chain):5.1f} dB, "
+          f"p10 {np.percentile(chain, 10):5.1f} dB, right box {(chain > 0).sum()}/{len(chain)}")
     print("radar echo level re the reference can (seed 0 scene): " +
           ", ".join(f"{k} {v:.1f} dB" for k, v in echo_levels_db().items()))
 

@@ -48,22 +48,24 @@ def ranked_right(env, means: dict[str, float], target: str) -> bool:
     return all(means[target] > means[o] for o in others)
 
 
-def count_right(env_id: str, seeds: range) -> int:
-    """Seeds on which the target ranks right in its task's modality."""
+def count_right(env_id: str, seeds: range, sensor: str | None = None) -> int:
+    """Seeds on which the target of the first stage ranks right in its task's modality (``sensor``: the
+    modality to read, default MODALITY[env_id]; e.g. "mmwave" for a radar chain's first stage)."""
     env = gym.make(env_id)
     u = env.unwrapped
     right = 0
     for s in seeds:
         u.reset(seed=s)
-        means, target = candidate_means(u, MODALITY[env_id])
+        means, target = candidate_means(u, sensor or MODALITY[env_id])
         right += ranked_right(u, means, target)
     env.close()
     return right
 
 
-def box_contrast(item: str, seeds: range) -> np.ndarray:
-    """Occupied box minus the best empty one (dB, mmWave) in RadarThenPick scenes holding ``item``."""
-    env = gym.make("MuseEnvs/RadarThenPick-v0", subtask=item)
+def box_contrast(item: str | None, seeds: range, env_id: str = "MuseEnvs/RadarThenPick-v0") -> np.ndarray:
+    """Occupied box minus the best empty one (dB, mmWave) in the first stage of ``env_id``'s scenes holding
+    ``item`` (a sub-task of RadarThenPick; None: every sub-task, as the env draws them)."""
+    env = gym.make(env_id) if item is None else gym.make(env_id, subtask=item)
     u = env.unwrapped
     out = []
     for s in seeds:
