@@ -6,8 +6,11 @@ from __future__ import annotations
 
 import os
 
+import gymnasium as gym
 import numpy as np
 import pytest
+
+import muse_envs  # noqa: F401  (registers the env IDs)
 
 pytestmark = pytest.mark.slow
 
@@ -51,15 +54,26 @@ def test_metal_plate_echo_matches_the_ray_tracer(tracer):
     assert peak_db(fast) == pytest.approx(peak_db(ref), abs=2.0)
 
 
-def test_box_scenes_agree_with_the_ray_tracer(tracer):
-    """Eight RadarThenPick scenes with a can (benchmarks.radar_reference.compare_item): the two models
-    rank the boxes alike. Measured on these eight: contrast correlation 0.93, the same loudest box in 5,
-    the fast model 18.6 dB louder per box; over 20 scenes per item (python -m benchmarks.radar_reference)
-    the contrasts correlate at 0.94-0.95 and the loudest box is the same in 15-18 of 20, ours ~21 dB
-    louder (its PO edge terms and the yawed walls' dihedral lobes, which a geometric-optics tracer, finding
-    only exact specular chains, lacks)."""
+def test_box_scenes_against_the_ray_tracer(tracer):
+    """Eight RadarThenPick scenes with a can (benchmarks.radar_reference.compare_item) at the radar's
+    diagonal mount. At the former co-mounted rig the two ranked the boxes alike (contrast correlation
+    0.93); from the diagonal they do not: Sionna, tracing exact specular chains on flat triangles, finds no
+    echo from the can (32 flat 11-deg facets never meet the can/floor corner's retro condition) and no wall
+    at its specular geometry, so its map is the structure of the box nearest the radar, loudest in every
+    scene and fading with distance along the row. Measured on these eight: Sionna's loudest box is the
+    nearest in 8 of 8, ours 22.2 dB louder per box, the fast model's occupied box right in 7 of 8, contrast
+    correlation 0.35 (0.46-0.48 over 20 scenes for the can and the tape roll)."""
     from benchmarks.radar_reference import compare_item
     r = compare_item("can", 8, tracer, progress=False)
-    assert np.corrcoef(r["fast_contrast"], r["ref_contrast"])[0, 1] >= 0.7, r
-    assert r["same_loudest"].sum() >= 4, r
     assert 10.0 <= np.mean(r["fast_box"] - r["ref_box"]) <= 30.0, r
+    assert (r["fast_contrast"] > 0).sum() >= 6, r
+    # Boxes are listed per scene from box_0 (the row's -x end, nearest the radar at the front-left corner).
+    env = gym.make("MuseEnvs/RadarThenPick-v0", subtask="can")
+    counts = []
+    for s in range(8):
+        env.unwrapped.reset(seed=s)
+        counts.append(len(env.unwrapped.episode.stages[0].candidates))
+    env.close()
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    nearest_loudest = [int(np.argmax(r["ref_box"][a:a + n]) == 0) for a, n in zip(starts, counts)]
+    assert sum(nearest_loudest) >= 7, (nearest_loudest, r)
