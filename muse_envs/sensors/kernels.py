@@ -453,11 +453,11 @@ def weighted_beam_power(z: np.ndarray, a_t: np.ndarray, weights: np.ndarray) -> 
 
 @numba.njit(cache=True, fastmath=True)
 def back_project_max(powers: np.ndarray, index: np.ndarray, w_lo: np.ndarray, w_hi: np.ndarray) -> np.ndarray:
-    """(Q,) float32 max over k of w_lo[q, k] p[index[q, k]] + w_hi[q, k] p[index[q, k] + P], p = ``powers``
+    """(Q,) float32 dB of the max over k of w_lo[q, k] p[index[q, k]] + w_hi[q, k] p[index[q, k] + P], p = ``powers``
     (B, P) float32 flattened (``scene_sensors.BackProjectionImager``): each output pixel's samples along
     its ray, each the beam power of its radar pixel linearly between the two range bins round its range
     (index = bin * P + pixel; w_lo, w_hi the range-compensated interpolation weights, 0 for a sample
-    outside the radar's grid or gate). 0 where no sample is kept."""
+    outside the radar's grid or gate), in dB (10 log10, floored at 1e-12 = -120 dB where none is kept)."""
     n_q, n_k = index.shape
     n_p = powers.shape[1]
     flat = powers.reshape(-1)
@@ -468,5 +468,5 @@ def back_project_max(powers: np.ndarray, index: np.ndarray, w_lo: np.ndarray, w_
             i = index[q, k]
             v = w_lo[q, k] * flat[i] + w_hi[q, k] * flat[i + n_p]
             best = max(best, v)
-        out[q] = best
+        out[q] = np.float32(10.0) * np.log10(max(best, np.float32(1e-12)))
     return out

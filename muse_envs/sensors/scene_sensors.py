@@ -681,20 +681,13 @@ def gated_heatmap_db(radar: MmWaveRadar, profiles: np.ndarray, pose: SensorPose)
     return GatedRadarImager(radar, pose).heatmap_db(profiles)
 
 
-# Samples per RGB pixel along its ray through the slab WORKSPACE_Z_M: the longest in-slab stretch of an
-# RGB ray (its shallowest, ~29 deg below horizontal at the image's top) is 0.14 / sin(29 deg) = 0.29 m, and
-# 16 samples keep their spacing (<= 1.8 cm, less in radar range) under half a range bin (3.75 cm); each
-# reads the beam power linearly between bins, so the Hann range response's top (4 bins wide to its
-# nulls) is followed wherever an echo lies along the ray.
-BP_SAMPLES = 16
-
-
 class BackProjectionImager:
     """The env's radar map on the RGB pixel grid, by back-projection into the workspace volume.
 
     A real imaging radar focuses its channels on points of the scene. Here each RGB pixel's ray (the
     ``head_rgb`` camera's pinhole) is followed through the slab WORKSPACE_Z_M (table top to box top, the
-    volume where what the radar tasks ask about lies), sampled BP_SAMPLES times; each sample point is
+    volume where what the radar tasks ask about lies), sampled at its ends and range-bin crossings; each
+    sample point is
     mapped through the radar's CALIBRATED pose (``calibration.Calibration.sensor_pose``: the lobe direction
     and range of the corner-reflector markers, rigidly fitted) to its radar direction (nearest pixel of the
     radar's beam grid, 3.1 x 2.4 deg, a fifth of its 14 deg beam) and its range (the beam power linearly
@@ -702,7 +695,8 @@ class BackProjectionImager:
     over its samples. So an echo is painted where the RGB camera sees the 3-D point it came from, whatever
     its height in the band (depth-aware: with the radar on its own bracket a homography is exact for one
     plane only, and a point 7 cm off it lands ~11 RGB px away at 128 px), and only from ranges where the
-    RGB pixel's own ray is inside the band (range-gated per pixel). Samples outside the radar's grid or
+    RGB pixel's own ray is inside the band (range-gated per pixel). The samples are the band segment's ends
+    and its crossings of the range bins' centres (see ``__init__``). Samples outside the radar's grid or
     range gate are skipped; a pixel with none holds the -120 dB floor.
 
     ``rgb_pose``, ``rgb_grid``: the RGB camera (``calibration.scene_rig``); ``radar_pose``: the radar's
@@ -710,7 +704,7 @@ class BackProjectionImager:
     """
 
     def __init__(self, radar: MmWaveRadar, radar_pose: SensorPose, rgb_pose: SensorPose, rgb_grid: SensorGrid,
-                 z_range_m: tuple[float, float] | None = None, samples: int = BP_SAMPLES) -> None:
+                 z_range_m: tuple[float, float] | None = None) -> None:
         z_lo, z_hi = WORKSPACE_Z_M if z_range_m is None else z_range_m
         self.shape = (rgb_grid.height, rgb_grid.width)
         d = rgb_grid.directions().reshape(-1, 3) @ rgb_pose.rotation.T  # (Q, 3) world ray directions
@@ -721,20 +715,36 @@ class BackProjectionImager:
         t1 = np.maximum(t_lo, t_hi)
         ok_ray = np.isfinite(t0) & np.isfinite(t1) & (t1 > t0)
         t0, t1 = np.where(ok_ray, t0, 0.0), np.where(ok_ray, t1, 0.0)
-        s = (np.arange(samples) + 0.5) / samples
-        t = t0[:, None] + (t1 - t0)[:, None] * s[None, :]  # (Q, K)
-        pts = o + t[..., None] * d[:, None, :]  # (Q, K, 3)
+        # Samples: the in-band segment's two ends and every point where its radar range crosses a range
+        # bin's centre (|o + t d - c| = R_b, a quadratic in t). Between two such crossings the power read
+        # linearly between bins is linear in range, so its maximum along the segment is at a crossing or
+        # an end: these samples find the segment's maximum of the range response exactly (up to the
+        # radar pixel and the R^4 weight changing along it), with ~6 samples a ray.
+        res = radar.config.range_resolution_m
+        r_bins = radar.bin_ranges_m  # (B,)
+        oc = o - radar_pose.origin
+        beta = d @ oc  # (Q,)
+        gamma = oc @ oc
+        disc = beta[:, None] ** 2 - gamma + r_bins[None, :] ** 2  # (Q, B)
+        with np.errstate(invalid="ignore"):
+            root = np.sqrt(disc)
+        cand = np.concatenate([t0[:, None], t1[:, None], -beta[:, None] - root, -beta[:, None] + root], axis=1)
+        inside = np.isfinite(cand) & (cand >= t0[:, None]) & (cand <= t1[:, None]) & ok_ray[:, None]
+        cand = np.sort(np.where(inside, cand, np.inf), axis=1)
+        k = max(int(inside.sum(axis=1).max()), 1)
+        t = cand[:, :k]  # (Q, K), inf = no sample
+        has = np.isfinite(t)
+        pts = o + np.where(has, t, 0.0)[..., None] * d[:, None, :]  # (Q, K, 3)
         local = radar_pose.to_sensor(pts.reshape(-1, 3))
         grid = radar.config.grid
         uv = grid.project(local)
         col, row = np.rint(uv[:, 0]), np.rint(uv[:, 1])
         r = np.linalg.norm(local, axis=1)
-        res = radar.config.range_resolution_m
-        fb = r / res - radar.range_bins[0]  # fractional index into the gated bins
+        fb = np.round(r / res - radar.range_bins[0], 9)  # fractional index into the gated bins (crossings: whole)
         ok = (np.isfinite(col) & (col >= 0) & (col < grid.width) & (row >= 0) & (row < grid.height)
-              & (fb >= 0) & (fb < len(radar.range_bins) - 1) & np.repeat(ok_ray, samples))
+              & (fb >= 0) & (fb <= len(radar.range_bins) - 1) & has.reshape(-1))
         flat = np.where(ok, row * grid.width + col, 0).astype(np.int64)
-        b0 = np.where(ok, np.floor(fb), 0).astype(np.int64)
+        b0 = np.where(ok, np.minimum(np.floor(fb), len(radar.range_bins) - 2), 0).astype(np.int64)
         frac = np.where(ok, fb - b0, 0.0)
         weight = np.where(ok, (r / radar.config.ref_range_m) ** 4, 0.0)
         # Only the radar pixels and bins some sample reads are beamformed.
@@ -742,9 +752,9 @@ class BackProjectionImager:
         pix_all = np.zeros(len(flat), dtype=np.int64)
         pix_all[ok] = pix
         lo_bin = int(b0[ok].min()) if ok.any() else 0
-        hi_bin = int(b0[ok].max()) + 2 if ok.any() else 1
+        hi_bin = int(b0[ok].max()) + 2 if ok.any() else 2
         self._bins = np.arange(lo_bin, hi_bin)
-        q, k = len(d), samples
+        q = len(d)
         n_pix = max(len(self._pixels), 1)
         self._index = np.ascontiguousarray(((b0 - lo_bin) * n_pix + pix_all).reshape(q, k), dtype=np.int32)
         self._w_lo = np.ascontiguousarray((weight * (1 - frac)).reshape(q, k), dtype=np.float32)
@@ -755,4 +765,4 @@ class BackProjectionImager:
     def heatmap_db(self, profiles: np.ndarray) -> np.ndarray:
         """(H, W) float32 dB re the reference can at the same range, on the RGB grid, from (B, 16) profiles."""
         powers = np.ascontiguousarray(self._bf.powers(profiles[self._bins]))  # (B', P) float32
-        return power_to_db(back_project_max(powers, self._index, self._w_lo, self._w_hi).reshape(self.shape))
+        return back_project_max(powers, self._index, self._w_lo, self._w_hi).reshape(self.shape)

@@ -21,44 +21,66 @@ def setup():
     return rig, radar, imager
 
 
-def _reference_map(radar, pose, rig, profiles, size, samples):
+@pytest.fixture(scope="module")
+def imager32():
+    rig = scene_rig()
+    radar = MmWaveRadar(scene_radar_config())
+    return BackProjectionImager(radar, load_calibration("mmwave").sensor_pose(), rig.rgb_pose, rig.rgb_grid((32, 32)))
+
+
+def _reference_map(radar, pose, rig, profiles, size):
     """The same back-projection, written out: every gated bin beamformed on the whole grid, every RGB
-    pixel's ray sampled through the slab, the max over its samples of the range-compensated power
+    pixel's ray sampled at the ends of its stretch inside the slab and wherever its radar range crosses a
+    bin centre (found by bisection here), the max over its samples of the range-compensated power
     interpolated between bins."""
     grid = radar.config.grid
     pw = beam_powers(profiles, radar.virtual_xy, np.full(len(profiles), radar.config.wavelength_m), grid)
     rgb = rig.rgb_grid(size)
     d = rgb.directions().reshape(-1, 3) @ rig.rgb_pose.rotation.T
     o = rig.rgb_pose.origin
+    res = radar.config.range_resolution_m
     out = np.zeros(len(d))
     z_lo, z_hi = WORKSPACE_Z_M
     for q in range(len(d)):
         t_a, t_b = sorted(((z_hi - o[2]) / d[q, 2], (z_lo - o[2]) / d[q, 2]))
         t_a = max(t_a, 0.0)
-        for s in (np.arange(samples) + 0.5) / samples:
-            p = o + (t_a + (t_b - t_a) * s) * d[q]
-            loc = pose.to_sensor(p[None])
+
+        def rng_at(t):
+            return np.linalg.norm(o + t * d[q] - pose.origin)
+        ts = [t_a, t_b]
+        grid_t = np.linspace(t_a, t_b, 201)
+        rr = np.array([rng_at(t) for t in grid_t])
+        for rb in radar.bin_ranges_m:
+            for i in np.flatnonzero(np.diff(np.sign(rr - rb)) != 0):
+                lo, hi = grid_t[i], grid_t[i + 1]
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    lo, hi = (mid, hi) if (rng_at(mid) - rb) * (rr[i] - rb) > 0 else (lo, mid)
+                ts.append(0.5 * (lo + hi))
+        for t in ts:
+            loc = pose.to_sensor((o + t * d[q])[None])
             u, v = np.rint(grid.project(loc)[0])
             r = np.linalg.norm(loc)
-            fb = r / radar.config.range_resolution_m - radar.range_bins[0]
-            if not (0 <= u < grid.width and 0 <= v < grid.height and 0 <= fb < len(radar.range_bins) - 1):
+            fb = round(r / res - radar.range_bins[0], 9)
+            if not (0 <= u < grid.width and 0 <= v < grid.height and 0 <= fb <= len(radar.range_bins) - 1):
                 continue
-            b = int(fb)
+            b = min(int(fb), len(radar.range_bins) - 2)
             pix = int(v) * grid.width + int(u)
             val = (r / radar.config.ref_range_m) ** 4 * ((1 - (fb - b)) * pw[b, pix] + (fb - b) * pw[b + 1, pix])
             out[q] = max(out[q], val)
     return 10 * np.log10(np.maximum(out, 1e-12)).reshape(size)
 
 
-def test_back_projection_equals_its_written_out_form(setup):
-    rig, radar, imager = setup
+def test_back_projection_equals_its_written_out_form(setup, imager32):
+    rig, radar, _ = setup
+    imager = imager32
     rng = np.random.default_rng(4)
     pts = np.column_stack([rng.uniform(-0.25, 0.25, 30), rng.uniform(0.05, 0.3, 30), rng.uniform(0, 0.14, 30)])
     sc = Scatterers(pts, np.zeros_like(pts), rng.normal(size=30) * np.exp(2j * np.pi * rng.random(30)), 0.0)
     pose = load_calibration("mmwave").sensor_pose()
     prof = radar.range_profiles(sc, rig.radar_pose, rng)
     got = imager.heatmap_db(prof)
-    want = _reference_map(radar, pose, rig, prof, (64, 64), 16)
+    want = _reference_map(radar, pose, rig, prof, (32, 32))
     np.testing.assert_allclose(got, want, atol=2e-3)
 
 

@@ -213,9 +213,9 @@ def test_opaque_items_hide_and_walls_attenuate():
 # box-table image paths (sensors.scattering), each facet integrated to second order (curvature, spherical
 # wavefront). The ray tracer beside it (python -m benchmarks.radar_reference, 20 scenes per item, clean
 # maps) agrees: the occupied box is the loudest on 4-5 of 20 there (4-7 for the fast model).
-#   now (diagonal bracket, radar-equation noise, back-projection), seeds 0-49: can 8.4 / 2.2 / 46 of 50,
-#   shovel 1.0 / -5.8 / 27, tape roll 1.8 / -6.6 / 28; seeds 0-9: can 10.0 / 9 of 10, shovel 3.0 / 6,
-#   tape roll 3.7 / 7 (RadarThenThermal's two cans: 10.7 / 3.5 / 49 of 50).
+#   now (diagonal bracket, radar-equation noise, back-projection), seeds 0-49: can 8.8 / 2.1 / 46 of 50,
+#   shovel 0.9 / -5.9 / 27, tape roll 1.9 / -6.7 / 27; seeds 0-9: can 10.2 / 9 of 10, shovel 2.9 / 6,
+#   tape roll 3.5 / 7 (RadarThenThermal's two cans: 11.0 / 3.5 / 49 of 50).
 #   before (co-mounted rig, 30 dB SNR, homography), seeds 0-49: can -0.1 / -6.0 / 25 of 50, shovel -1.5 /
 #   -7.3 / 21, tape roll -1.0 / -6.9 / 18; seeds 0-9: can -3.6 / 3 of 10, shovel -3.0 / 3, tape roll -4.4 / 1
 # (flat facets gave can -0.3 / -6.1 / 24, shovel -1.5 / -7.3 / 20, tape -1.0 / -6.7 / 19 over 50 seeds)
