@@ -9,7 +9,10 @@
     tools.grounded_image(sensor, text)  -> (H, W, 3) uint8: colorized heatmap inside the mask, RGB elsewhere
     tools.colorize(sensor, heatmap)     -> (H, W, 3) uint8 with the sensor's fixed colormap and range
 
-and ``tools.counts`` says how often each sensor and the segmenter were invoked (observations assembled by
+The thermal and acoustic maps reach the RGB grid through their calibrated homographies
+(``calibration``); the radar's is back-projected onto it through the radar's calibrated pose
+(``scene_sensors.BackProjectionImager``: the radar stands on its own bracket, where one plane's homography
+would misplace echoes by their height). ``tools.counts`` says how often each sensor and the segmenter were invoked (observations assembled by
 the env do not count). Rendering is lazy: nothing is rendered for a sensor nobody asks for, and every
 result is cached for the current env step, so two reads in one step cost one render (``tools.renders``
 counts the actual renders).
