@@ -24,6 +24,7 @@ from dataclasses import dataclass
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
 WRIST_TARGETS = ("absolute", "relative")
+ACTION_NORMS = ("dim", "step")
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 # The named variants the benchmark reports (registry name -> switches).
@@ -70,6 +71,13 @@ class MuseVLAConfig:
     frame) or "relative" (offsets from the commanded pose at planning time, which the policy adds back).
     Finger targets are absolute in both. A hyperparameter of the recipe, the same for every row.
     Checkpoints written before this switch (no key in config.json) are "absolute": the dataclass default."""
+    action_norm: str = "dim"
+    """How the chunk's targets are scaled to [-1, 1]: "dim" (one min-max range per action dimension over
+    every chunk step, ``act_lo``/``act_hi`` of shape (18,)) or "step" (one range per chunk step and
+    dimension, shape (chunk, 18)). With relative wrist targets on the PickPlace-v0 demos, step 0's position
+    offsets span 4.2 cm (one step's +-2 cm) and step 15's 45-65 cm, the chunk-wide range: under "dim" a
+    normalised error of 0.1 at step 0 is ~3 cm, under "step" ~0.2 cm. Checkpoints without the key are "dim"
+    (the dataclass default; the shipped suite)."""
     dit_layers: int = 3
     dit_prediction: str = "sample"
     """What the DiT outputs: "epsilon" (the paper's noise prediction) or "sample" (the clean chunk, the
@@ -119,6 +127,8 @@ class MuseVLAConfig:
             raise ValueError(f"exec_steps must be in 1..chunk={self.chunk}, got {self.exec_steps}")
         if self.wrist_targets not in WRIST_TARGETS:
             raise ValueError(f"wrist_targets must be one of {WRIST_TARGETS}, got {self.wrist_targets!r}")
+        if self.action_norm not in ACTION_NORMS:
+            raise ValueError(f"action_norm must be one of {ACTION_NORMS}, got {self.action_norm!r}")
         if self.dit_prediction not in ("epsilon", "sample"):
             raise ValueError(f"dit_prediction must be 'epsilon' or 'sample', got {self.dit_prediction!r}")
         if self.ki_steps > self.chunk:

@@ -21,7 +21,8 @@ Following the paper (Section 4) with every pretrained part replaced by one train
   the discretised robot state is part of the prompt.
 
 Actions are predicted as normalised *position targets* (the commanded wrist pose and the finger targets,
-scaled to [-1, 1] by the training labels' range); :mod:`policies.musevla.policy` converts them to the env's
+scaled to [-1, 1] by the training labels' range,
+per dimension or, with ``action_norm="step"``, per chunk step and dimension); :mod:`policies.musevla.policy` converts them to the env's
 delta interface. Diffusion Policy found position targets far easier to learn than velocities, and here the
 expert's wrist deltas are mostly saturated at +-1, so a delta target says little about where to go. The
 wrist targets are absolute or, with ``wrist_targets="relative"``, offsets from the commanded pose at
@@ -209,8 +210,10 @@ class MuseVLAModel(nn.Module):
             self.ki_head = nn.Linear(d, cfg.ki_steps * ACTION_DIM * cfg.ki_bins)
         self.register_buffer("alpha_bar", cosine_alpha_bar(cfg.diffusion_steps))
         # Normalisation, set from the training data (saved with the weights).
-        self.register_buffer("act_lo", -torch.ones(ACTION_DIM))
-        self.register_buffer("act_hi", torch.ones(ACTION_DIM))
+        # (18,) with action_norm "dim", (chunk, 18) with "step": both broadcast over (B, chunk, 18)
+        act_shape = (ACTION_DIM,) if cfg.action_norm == "dim" else (cfg.chunk, ACTION_DIM)
+        self.register_buffer("act_lo", -torch.ones(act_shape))
+        self.register_buffer("act_hi", torch.ones(act_shape))
         self.register_buffer("state_mean", torch.zeros(STATE_DIM))
         self.register_buffer("state_std", torch.ones(STATE_DIM))
         self.register_buffer("wrist_lo", -torch.ones(6))
@@ -218,6 +221,8 @@ class MuseVLAModel(nn.Module):
 
     # --- normalisation ------------------------------------------------------------------------------
     def norm_actions(self, a: torch.Tensor) -> torch.Tensor:
+        """(..., chunk, 18) targets -> [-1, 1] by the training labels' range (per dimension, or per chunk step
+        and dimension with ``action_norm="step"``); :meth:`denorm_actions` inverts it inside the range."""
         return (2 * (a - self.act_lo) / (self.act_hi - self.act_lo) - 1).clamp(-1.5, 1.5)
 
     def denorm_actions(self, a: torch.Tensor) -> torch.Tensor:
@@ -282,47 +287,54 @@ class MuseVLAModel(nn.Module):
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
         <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) targets (wrist in the config's frame),
-        target_xy (B,2) in [-1,1] with target_valid (B,)."""
+        target_xy (B,2) in [-1,1] with target_valid (B,).
+
+        L = L_sensor + L_target + aux_weight * L_aux + lambda_diffusion * L_action (+ L_ki for flow_ki), summed in
+        that order from :meth:`loss_terms`."""
+        terms = self.loss_terms(batch)
+        total = next(iter(terms.values()))[1].new_zeros(())
+        logs: dict[str, float] = {}
+        for name, (w, t) in terms.items():
+            total = total + (t if w == 1.0 else w * t)
+            logs[name] = t.item()
+        logs["loss"] = total.item()
+        return total, logs
+
+    def loss_terms(self, batch: dict) -> dict[str, tuple[float, torch.Tensor]]:
+        """Each loss term unweighted with its weight in L, in summation order: ``sensor``, ``target`` (the
+        text losses, weight 1, variants that generate), ``aux`` (``aux_weight``), ``action``
+        (``lambda_diffusion``), ``ki_tokens`` (flow_ki, weight 1). :meth:`loss` sums them;
+        ``benchmarks.loss_mix`` takes each term's gradient on the shared weights separately."""
         cfg = self.cfg
         h, prefix_len, state_n = self.forward_sequence(batch)
         gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
         B, dev = h.shape[0], h.device
-        logs: dict[str, float] = {}
-        total = h.new_zeros(())
+        terms: dict[str, tuple[float, torch.Tensor]] = {}
         # sensor token and description: output at generated position j predicts token j+1
         if cfg.generates_token:
             g0 = prefix_len
             logits = h[:, g0:g0 + gen_ids.shape[1] - 1] @ self.tok_emb.weight.T  # (B, Lg-1, V)
             tgt = gen_ids[:, 1:].masked_fill(~gen_valid[:, 1:], -100)
             sensor_ids = torch.tensor(sorted(SENSOR_IDS.values()), device=dev)
-            l_sensor = F.cross_entropy(logits[:, 0][:, sensor_ids], torch.searchsorted(sensor_ids, tgt[:, 0].contiguous()))
-            total = total + l_sensor
-            logs["sensor"] = l_sensor.item()
+            terms["sensor"] = (1.0, F.cross_entropy(logits[:, 0][:, sensor_ids],
+                                                     torch.searchsorted(sensor_ids, tgt[:, 0].contiguous())))
             if cfg.generates_description and tgt.shape[1] > 1:
-                l_target = F.cross_entropy(logits[:, 1:].reshape(-1, logits.shape[-1]), tgt[:, 1:].reshape(-1),
-                                           ignore_index=-100)
-                total = total + l_target
-                logs["target"] = l_target.item()
+                terms["target"] = (1.0, F.cross_entropy(logits[:, 1:].reshape(-1, logits.shape[-1]),
+                                                         tgt[:, 1:].reshape(-1), ignore_index=-100))
         cog = h[:, -1]
         # auxiliary: where the current target is in the image (training-only label)
         tv = batch["target_valid"]
         if cfg.aux_weight > 0 and bool(tv.any()):
-            l_aux = F.smooth_l1_loss(self.aux(cog)[tv], batch["target_xy"][tv], beta=0.05)
-            total = total + cfg.aux_weight * l_aux
-            logs["aux"] = l_aux.item()
+            terms["aux"] = (cfg.aux_weight, F.smooth_l1_loss(self.aux(cog)[tv], batch["target_xy"][tv], beta=0.05))
         a0 = self.norm_actions(batch["actions"])
-        l_act = self._action_loss(a0, cog.detach() if cfg.action_head == "flow_ki" else cog, state_n)
-        total = total + cfg.lambda_diffusion * l_act
-        logs["action"] = l_act.item()
+        terms["action"] = (cfg.lambda_diffusion,
+                           self._action_loss(a0, cog.detach() if cfg.action_head == "flow_ki" else cog, state_n))
         if cfg.action_head == "flow_ki":
             bins = cfg.ki_bins
             q = ((a0[:, :cfg.ki_steps].clamp(-1, 1) + 1) / 2 * (bins - 1)).round().long()
             logits = self.ki_head(cog).view(B, cfg.ki_steps, ACTION_DIM, bins)
-            l_ki = F.cross_entropy(logits.reshape(-1, bins), q.reshape(-1))
-            total = total + l_ki
-            logs["ki_tokens"] = l_ki.item()
-        logs["loss"] = total.item()
-        return total, logs
+            terms["ki_tokens"] = (1.0, F.cross_entropy(logits.reshape(-1, bins), q.reshape(-1)))
+        return terms
 
     def _action_loss(self, a0, cog, state_n):
         B = a0.shape[0]

@@ -200,10 +200,13 @@ def _sensor_images_of(cfg: MuseVLAConfig, a: dict[str, np.ndarray], idx: np.ndar
 
 
 def set_normalisation(model, data: TrainData) -> None:
-    """Action range (min-max to [-1, 1], 2 % margin, per dimension over every chunk step) and state
+    """Action range (min-max to [-1, 1], 2 % margin, per dimension over every chunk step; with
+    ``action_norm="step"`` per chunk step and dimension, over the same chunks) and state
     mean/std from the training split. The range is that of the labels in the config's frame (absolute
     targets: the training rows' own targets, as before the switch; relative: the chunks' offsets)."""
-    if model.cfg.wrist_targets == "relative":
+    if model.cfg.action_norm == "step":  # one range per chunk step and dimension: (chunk, 18)
+        acts = chunk_targets(model.cfg, data, data.train_idx)
+    elif model.cfg.wrist_targets == "relative":
         acts = chunk_targets(model.cfg, data, data.train_idx).reshape(-1, data.actions.shape[1])
     else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
         acts = data.actions[data.train_idx]
