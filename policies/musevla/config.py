@@ -94,7 +94,14 @@ class MuseVLAConfig:
     """pi0.5 (flow_ki): chunk steps the backbone predicts as discrete tokens."""
     # --- loss -----------------------------------------------------------------------------------------
     lambda_diffusion: float = 1e-2
-    """Weight of the action loss: L = L_sensor + L_target + lambda * L_diffusion (the paper's 1e-2)."""
+    """Weight of the action loss: L = L_sensor + L_target + lambda * L_diffusion (the paper's 1e-2, the
+    dataclass default and the shipped suite's; ``small`` uses 1.0, see PRESETS; the paper's value stays an
+    option: ``make_config("small", lambda_diffusion=1e-2)``). Measured with ``benchmarks.loss_mix`` (the
+    gradient of each term on the shared encoder + backbone, 4 batches of 32): at 1e-2 with aux_weight 0.1 the
+    action term is 0.2-0.6% of the shared gradient (MuseVLA-RGB after 400 and 2000 steps, MuseVLA after 2000,
+    whose text losses are then ~1e-5 and ~0% of it), 4.5-7% at 1e-1, 53-66% at 1. Under AdamW only the ratio
+    lambda / aux_weight matters (the update is invariant to the loss scale and the clip at 1.0 is not reached:
+    total norms 0.1-0.5), and the action expert's own weights train the same at any lambda."""
     aux_weight: float = 0.1
     """Weight of the auxiliary loss on the current target's pixel position (training-only label, same for
     every variant): the from-scratch encoder must learn where objects are (DESIGN.md, the BC probe)."""
@@ -186,7 +193,22 @@ PRESETS: dict[str, dict] = {
     # still: 1.6 / 1.6 and 9.2 / 9.5 cm), yaw 42-47 -> 1.6-1.8 deg at step 0. The shipped suite
     # (assets/checkpoints) predates the switch: its config.json files have no wrist_targets key and load
     # as "absolute"; a retrain with this preset is a new suite, not comparable row for row.
-    "small": dict(steps=2000, threads=1, checkpoint_every=250, wrist_targets="relative"),
+    # lambda_diffusion=1.0 (issue 18 item 4; the paper's 1e-2 is the override lambda_diffusion=1e-2), chosen the
+    # same way (MuseVLA-RGB, PickPlace-v0, 400 steps at batch 32, one thread, only lambda changes, relative
+    # targets): it moves the action term's share of the shared-weight gradient from 0.5% to 61%
+    # (benchmarks.loss_mix on the 400-step model); offline, with action_norm "step" (the recipe), mean of
+    # seeds 0 and 1, train / unseen, lambda 1e-2 -> 1: wrist step 0 1.44 / 1.40 ->
+    # 1.42 / 1.39 cm, step 7 7.37 / 7.31 -> 7.31 / 7.27 cm (seed-to-seed spread 0.3 cm: a tie), yaw equal,
+    # finger step 0 0.197 / 0.176 -> 0.175 / 0.166, step 7 0.135 / 0.142 -> 0.121 / 0.123 (better in 12 of
+    # 12 paired seed x file x step comparisons, including "dim" at seed 0), val action loss 5-7% lower, val
+    # aux loss 4-6% higher. Under "dim" (seed 0) lambda 1 was 0.3 cm worse at step 0 (6.67 / 6.49 vs 6.39 /
+    # 6.14) and 0.05-0.1 cm better at step 7; 1e-1 no better than 1e-2 (6.61 / 6.30 at step 0). The wrist
+    # error is a tie at 400 steps; the fingers and the action loss decide it.
+    # action_norm="step" (issue 18): a (chunk, 18) min-max range; wrist step-0 error 6.39 / 6.14 -> 1.43 /
+    # 1.39 cm (under hold still, 1.63 / 1.58), step 7 7.85 / 7.65 -> 7.24 / 7.13 (seed 0, lambda 1e-2).
+    # RESULTS.md "Recipe ablation" has every row and its command.
+    "small": dict(steps=2000, threads=1, checkpoint_every=250, wrist_targets="relative", lambda_diffusion=1.0,
+                  action_norm="step"),
     # an accelerator: 96 px, a wider and deeper model
     "base": dict(image_size=96, enc_channels=(32, 64, 128, 256), d_model=256, n_layers=6, n_heads=8,
                  dit_layers=4, batch_size=128, steps=30000, threads=8),
