@@ -167,7 +167,7 @@ def format_table(r: dict[str, Any], label: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.loss_mix", description=__doc__,
+    p = argparse.ArgumentParser(prog="muse-bench loss-mix", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", required=True,
                    help="a checkpoint folder, or a variant name (musevla-rgb, musevla, ...) for a fresh model")

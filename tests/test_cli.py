@@ -230,3 +230,12 @@ def test_train_speed_refuses_a_bad_variant_a_missing_file_and_a_truncated_one(ca
                  "--steps must be >= 1, got 0")
     _usage_error(capsys, ["train-speed", "--data", str(truncated_h5)], "train-speed", str(truncated_h5),
                  "truncated")
+
+
+def test_loss_mix_refuses_a_missing_file_a_bad_count_and_a_non_checkpoint(capsys, tmp_path, truncated_h5):
+    _usage_error(capsys, ["loss-mix", "--policy", "musevla-rgb", "--data", str(tmp_path / "none.h5")],
+                 "loss-mix", "none.h5", "no such demonstration file")
+    _usage_error(capsys, ["loss-mix", "--policy", "musevla-rgb", "--data", str(truncated_h5), "--batches", "0"],
+                 "loss-mix", "must be >= 1")
+    _usage_error(capsys, ["loss-mix", "--policy", str(tmp_path / "nope"), "--data", str(truncated_h5)],
+                 "loss-mix", "neither a checkpoint folder nor a variant")
