@@ -374,6 +374,18 @@ def ema_update(ema, model, step: int, foreach: bool = True) -> None:
         be.copy_(bm)
 
 
+def optimizer_step(model, opt, ema, batch: dict, step: int, foreach_ema: bool = True) -> tuple[torch.Tensor, dict]:
+    """One training step on ``batch`` (the learning rate already set): loss, backward, clip at 1.0, AdamW,
+    EMA; returns the loss and its logged terms. The training loop and the speed-lever tests share it."""
+    loss, logs = model.loss(batch)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+    opt.step()
+    ema_update(ema, model, step, foreach=foreach_ema)
+    return loss, logs
+
+
 def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
           progress: bool = True, levers: SpeedLevers = SpeedLevers(), **overrides) -> MuseVLAPolicy:
     """Train ``variant`` (a name in ``config.VARIANTS``) and return the EMA policy; see the module docstring."""
@@ -428,12 +440,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         batch = make_batch(cfg, data, idx, np_rng, augment=True, trim_text=levers.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(step, cfg)
-        loss, logs = model.loss(batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema_update(ema, model, step, foreach=levers.foreach_ema)
+        loss, logs = optimizer_step(model, opt, ema, batch, step, levers.foreach_ema)
         step += 1
         for k, v in logs.items():
             run_logs.setdefault(k, []).append(v)

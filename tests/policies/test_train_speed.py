@@ -16,7 +16,7 @@ import torch
 from benchmarks.collect import collect
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.model import MuseVLAModel
-from policies.musevla.train import (SLOW, SpeedLevers, ema_update, make_batch, make_optimizer, prepare,
+from policies.musevla.train import (SLOW, SpeedLevers, make_batch, make_optimizer, optimizer_step, prepare,
                                     set_normalisation, train)
 
 STEPS = 5
@@ -46,12 +46,7 @@ def _run(demos, variant: str, levers: SpeedLevers, tokenizer=None):
         idx = rng.choice(data.train_idx, size=cfg.batch_size)
         batch = make_batch(cfg, data, idx, rng, augment=True, trim_text=levers.trim_text)
         width = batch["instr_ids"].shape[1] + batch["gen_ids"].shape[1]
-        loss, _ = model.loss(batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema_update(ema, model, step, foreach=levers.foreach_ema)
+        loss, _ = optimizer_step(model, opt, ema, batch, step, levers.foreach_ema)
         losses.append(loss.item())
     return losses, ema.state_dict(), model.state_dict(), width, tok
 
