@@ -13,7 +13,6 @@ old loop. One torch thread by default (the ``small`` preset's).
 from __future__ import annotations
 
 import argparse
-import copy
 import dataclasses
 import os
 import sys
@@ -30,7 +29,7 @@ def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overri
 
     from policies.musevla.config import VARIANTS, make_config
     from policies.musevla.model import MuseVLAModel
-    from policies.musevla.train import make_optimizer, prepare, set_normalisation
+    from policies.musevla.train import make_ema, make_optimizer, prepare, set_normalisation
 
     cfg = make_config(preset, **(VARIANTS[variant] | overrides))
     data, tok, ds = prepare(data_path, cfg, tokenizer, cache_images=levers.cache_images)
@@ -38,9 +37,7 @@ def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overri
     torch.manual_seed(cfg.seed)
     model = MuseVLAModel(cfg).train()
     set_normalisation(model, data)
-    ema = copy.deepcopy(model).eval()
-    for p in ema.parameters():
-        p.requires_grad_(False)
+    ema = make_ema(model)
     opt = make_optimizer(model, cfg, fused=levers.fused_adamw)
     return {"cfg": cfg, "data": data, "model": model, "ema": ema, "opt": opt, "levers": levers,
             "rng": np.random.default_rng(cfg.seed), "step": 0, "tok": tok}
@@ -48,9 +45,7 @@ def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overri
 
 def _steps(s: dict, n: int) -> tuple[float, float]:
     """Run n steps of train()'s loop body; (seconds, mean sequence length the backbone saw)."""
-    import torch
-
-    from policies.musevla.train import ema_update, lr_at, make_batch
+    from policies.musevla.train import lr_at, make_batch, optimizer_step
 
     cfg, data, model, opt, lv = s["cfg"], s["data"], s["model"], s["opt"], s["levers"]
     seq = []
@@ -60,12 +55,7 @@ def _steps(s: dict, n: int) -> tuple[float, float]:
         batch = make_batch(cfg, data, idx, s["rng"], augment=True, trim_text=lv.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(s["step"], cfg)
-        loss, _ = model.loss(batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema_update(s["ema"], model, s["step"], foreach=lv.foreach_ema)
+        optimizer_step(model, opt, s["ema"], batch, s["step"], lv.foreach_ema)
         s["step"] += 1
         n_img = batch["sensor_imgs"].shape[1] + 1
         seq.append(n_img * cfg.tokens_per_image + batch["instr_ids"].shape[1] + batch["gen_ids"].shape[1] + 1)

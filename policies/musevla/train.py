@@ -360,6 +360,14 @@ def make_optimizer(model, cfg: MuseVLAConfig, fused: bool = True) -> torch.optim
 EMA_DECAY = 0.995
 
 
+def make_ema(model):
+    """The EMA copy of ``model``: eval mode, no gradients (``ema_update`` moves it after each step)."""
+    ema = copy.deepcopy(model).eval()
+    for p in ema.parameters():
+        p.requires_grad_(False)
+    return ema
+
+
 @torch.no_grad()
 def ema_update(ema, model, step: int, foreach: bool = True) -> None:
     """ema <- lerp(ema, model, 1 - d) with the warmed-up decay d; buffers copied."""
@@ -413,9 +421,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     model = policy.model
     set_normalisation(model, data)
     model.train()
-    ema = copy.deepcopy(model).eval()
-    for p in ema.parameters():
-        p.requires_grad_(False)
+    ema = make_ema(model)
     opt = make_optimizer(model, cfg, fused=levers.fused_adamw)
     np_rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)

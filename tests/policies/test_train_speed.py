@@ -5,7 +5,6 @@ kernel differs, with the reason)."""
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 
@@ -16,8 +15,8 @@ import torch
 from benchmarks.collect import collect
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.model import MuseVLAModel
-from policies.musevla.train import (SLOW, SpeedLevers, make_batch, make_optimizer, optimizer_step, prepare,
-                                    set_normalisation, train)
+from policies.musevla.train import (SLOW, SpeedLevers, make_batch, make_ema, make_optimizer, optimizer_step,
+                                    prepare, set_normalisation, train)
 
 STEPS = 5
 
@@ -38,7 +37,7 @@ def _run(demos, variant: str, levers: SpeedLevers, tokenizer=None):
     torch.manual_seed(0)
     model = MuseVLAModel(cfg)
     set_normalisation(model, data)
-    ema = copy.deepcopy(model)
+    ema = make_ema(model)
     opt = make_optimizer(model, cfg, fused=levers.fused_adamw)
     rng = np.random.default_rng(0)
     losses, width = [], 0
