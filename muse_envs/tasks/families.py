@@ -320,3 +320,13 @@ class PickPlace(Task):
 
 TASKS: dict[str, type[Task]] = {t.name: t for t in (ThermalPickPlace, AcousticSearch, RadarBoxOpen, RadarThenPick,
                                                     RadarThenThermal, PickPlace)}
+
+
+# The unseen-task study's tasks (issue 19; never in any training file) and the variety source task for data
+# synthesis (procedural object variants) live in their own modules and join the registry here, at the end of
+# this module, so their modules can import the families above.
+from muse_envs.tasks.unseen import UNSEEN_TASKS  # noqa: E402
+from muse_envs.tasks.variety import VARIETY_TASKS  # noqa: E402
+
+TASKS.update(UNSEEN_TASKS)
+TASKS.update(VARIETY_TASKS)
