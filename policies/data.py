@@ -27,6 +27,16 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
     /attempts              (n,) compound [env_id |S64, seed int64, success bool, steps int32]: every seed
                            tried, successful or not, so a resumed collection neither repeats nor retries one
 
+Synthetic files (issue 19, ``muse_envs.synthesis``): a file written with ``DemoWriter(..., sensors=(),
+synthetic=True)`` has the root attribute ``synthetic=True``, no heatmap datasets and one more per-step dataset::
+
+        sensor_image   (T, H, W, 3) uint8     the synthesized grounded sensor image of the step's token (the
+                                              keyword's colour over the description's mask, clone-shift
+                                              negatives; equal to rgb for a <None> step)
+
+  Its episodes' ``env_id`` starts with ``synth/``; everything else (actions, labels, masks) is as above. A
+  file without the attribute is a collected one (``synthetic`` False), so older files read as before.
+
 Heatmap quantum. The three float16 heatmaps are most of the bytes, and their low mantissa bits are the
 sensors' own noise (frame-to-frame sigma about 0.2 deg C thermal, 1.2 dB acoustic, 0.5-1 dB mmWave at
 64 px), which no compressor shrinks: stored as plain float16 they take about 3.5 + 4.7 + 4.8 KB per step
@@ -80,6 +90,8 @@ ACTION_KEYS = ("expert_action", "action")
 # A derived sample key: the heatmap of the sensor the step's token names (zeros for <None>), (H, W) float16;
 # one heatmap of memory per step instead of three for the variants that use the selected sensor only.
 SENSOR_HEATMAP = "sensor_heatmap"
+# The synthesized grounded sensor image of a synthetic file's step (see "Synthetic files").
+SENSOR_IMAGE = "sensor_image"
 
 
 class DemoDataError(ValueError):
@@ -88,8 +100,9 @@ class DemoDataError(ValueError):
     episode and dataset) and says how to fix it."""
 
 
-def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS) -> dict[str, tuple[tuple, str]]:
-    """Dataset name -> (shape after T, dtype) of one episode group."""
+def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS, synthetic: bool = False
+                ) -> dict[str, tuple[tuple, str]]:
+    """Dataset name -> (shape after T, dtype) of one episode group (``synthetic``: plus ``sensor_image``)."""
     H, W = image_size
     s: dict[str, tuple[tuple, str]] = {
         "rgb": ((H, W, 3), "uint8"), "proprio": ((PROPRIO_DIM,), "float32"), "action": ((ACTION_DIM,), "float32"),
@@ -99,6 +112,8 @@ def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS) -
     }
     for sensor in sensors:
         s[sensor] = ((H, W), "float16")
+    if synthetic:
+        s[SENSOR_IMAGE] = ((H, W, 3), "uint8")
     return s
 
 
@@ -140,8 +155,9 @@ class DemoWriter:
 
     def __init__(self, path: str | Path, image_size: int | tuple[int, int] = 64,
                  sensors: Sequence[str] = SENSORS, heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM,
-                 compression: str = "gzip", compression_level: int = 6):
+                 compression: str = "gzip", compression_level: int = 6, synthetic: bool = False):
         self.path = Path(path)
+        self.synthetic = bool(synthetic)
         if isinstance(image_size, (int, np.integer)):
             image_size = (int(image_size), int(image_size))
         self.image_size = tuple(int(v) for v in image_size)
@@ -174,6 +190,8 @@ class DemoWriter:
             a["compression"] = json.dumps({"filter": compression, "level": compression_level})
             a["collector_version"] = COLLECTOR_VERSION
             a["created"] = _now()
+            if self.synthetic:
+                a["synthetic"] = True
             self.f.create_group("episodes")
             self.f.create_dataset("attempts", shape=(0,), maxshape=(None,), dtype=ATTEMPT_DTYPE, chunks=(256,))
             self.f.flush()
@@ -181,7 +199,7 @@ class DemoWriter:
         self.heatmap_quantum: dict[str, float | None] = json.loads(_s(a["heatmap_quantum"]))
         comp = json.loads(_s(a["compression"]))
         self.compression, self.compression_level = comp["filter"], comp["level"]
-        self.schema = step_schema(self.image_size, self.sensors)
+        self.schema = step_schema(self.image_size, self.sensors, self.synthetic)
         self.done: set[tuple[str, int]] = set()
         for key, g in self.f["episodes"].items():
             self.done.add((_s(g.attrs["env_id"]), int(g.attrs["seed"])))
@@ -205,6 +223,10 @@ class DemoWriter:
         if size != self.image_size or sensors != self.sensors:
             raise DemoDataError(f"{where}: holds image_size {size} and sensors {sensors}, asked for "
                                 f"{self.image_size} and {self.sensors}; use the file's settings or another --out")
+        if bool(a.get("synthetic", False)) != self.synthetic:
+            kind = {True: "synthetic", False: "collected"}
+            raise DemoDataError(f"{where}: is a {kind[bool(a.get('synthetic', False))]} demo file, asked to append "
+                                f"{kind[self.synthetic]} episodes; use another --out")
         eps = self.f["episodes"]
         for key in list(eps):
             if not bool(eps[key].attrs.get("complete", False)):
@@ -362,8 +384,8 @@ class DemoDataset:
             self.f.close()
             raise
         # default: every observation key this file has (a file collected with fewer sensors lacks some)
-        self.keys = tuple(k for k in OBS_KEYS if k not in SENSORS or k in self.sensors) if keys is None \
-            else tuple(keys)
+        self.keys = tuple(k for k in OBS_KEYS if k not in SENSORS or k in self.sensors) \
+            + ((SENSOR_IMAGE,) if self.synthetic else ()) if keys is None else tuple(keys)
         self._check_keys(self.keys)
         self._cache: tuple[int, dict[str, np.ndarray]] | None = None
 
@@ -381,11 +403,12 @@ class DemoDataset:
             self.image_size = tuple(int(v) for v in a["image_size"])
             self.sensors = tuple(s for s in _s(a["sensors"]).split(",") if s)
             self.heatmap_quantum = json.loads(_s(a["heatmap_quantum"]))
+            self.synthetic = bool(a.get("synthetic", False))
         except (KeyError, ValueError) as e:
             raise DemoDataError(f"{where}: missing or malformed file attribute ({e})") from e
         if "episodes" not in f:
             raise DemoDataError(f"{where}: no /episodes group")
-        schema = step_schema(self.image_size, self.sensors)
+        schema = step_schema(self.image_size, self.sensors, self.synthetic)
         self.schema = schema
         self.episodes: list[EpisodeMeta] = []
         start = 0

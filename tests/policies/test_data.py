@@ -297,3 +297,43 @@ def test_cli_help_explains_the_seed_offset(capsys):
     assert e.value.code == 0
     out = capsys.readouterr().out
     assert "--seed-offset" in out and "100000" in out and "evaluat" in out
+
+
+def _synthetic_steps(T: int = 5, H: int = 16) -> dict:
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (T, H, H, 3), dtype=np.uint8)
+    img = rgb.copy()
+    img[:, 4:8, 4:8] = (250, 200, 30)
+    return {"rgb": rgb, "proprio": np.zeros((T, 36)), "action": np.zeros((T, 18)), "expert_action": np.zeros((T, 18)),
+            "wrist_target": np.zeros((T, 6)), "stage": np.zeros(T), "token": np.ones(T),
+            "description": ["the spice jars"] * T, "mask": np.zeros((T, H, H), bool),
+            "target_px": np.zeros((T, 2)), "sensor_image": img}
+
+
+def _synthetic_attrs(seed: int) -> dict:
+    return {"env_id": "synth/MuseEnvs/PickPlace-v0", "seed": seed, "subtask": "can", "instruction": "Grab the hot jar.",
+            "task_success": True, "sensing_success": True, "manipulation_success": True, "steps": 5, "noise": 0.2,
+            "stage_results": []}
+
+
+def test_synthetic_files_carry_a_sensor_image_and_no_heatmaps(tmp_path):
+    from policies.data import SENSOR_IMAGE, DemoDataError, DemoDataset, DemoWriter
+
+    path = tmp_path / "synth.h5"
+    steps = _synthetic_steps()
+    with DemoWriter(path, image_size=16, sensors=(), synthetic=True) as w:
+        w.write_episode(steps, _synthetic_attrs(0))
+    with DemoDataset(path, chunk=4) as ds:
+        assert ds.synthetic and ds.sensors == ()
+        assert SENSOR_IMAGE in ds.keys and "thermal" not in ds.keys
+        a = ds.load_all()
+        np.testing.assert_array_equal(a[SENSOR_IMAGE], steps["sensor_image"])
+        assert list(a["description"]) == ["the spice jars"] * 5
+    # a synthetic step needs its image; a collected file cannot take synthetic episodes, nor the reverse
+    with DemoWriter(path, image_size=16, sensors=(), synthetic=True) as w:
+        bad = dict(steps)
+        bad.pop(SENSOR_IMAGE)
+        with pytest.raises(ValueError, match="sensor_image"):
+            w.write_episode(bad, _synthetic_attrs(1))
+    with pytest.raises(DemoDataError, match="synthetic demo file"):
+        DemoWriter(path, image_size=16, sensors=(), synthetic=False)
