@@ -39,11 +39,13 @@ from tqdm import tqdm
 
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
 from policies.data import DemoDataset, chunk_index, data_hash
-from policies.labels import SENSOR_TOKENS
+from policies.labels import SENSOR_TOKENS, TOKEN_SENSOR
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
+from policies.musevla.model import IMAGE_TYPES
 from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP, TextTokenizer
 
+TOKEN_SENSOR_OF = [TOKEN_SENSOR[t] for t in SENSOR_TOKENS]  # token index -> sensor name (None for <None>)
 STATE_FILE = "state.json"
 OPT_FILE = "train_state.safetensors"
 
@@ -63,6 +65,7 @@ class TrainData:
     wrist_hi: np.ndarray
     sensor_imgs: np.ndarray | None = None  # (N, S, H, W, 3) uint8, precomputed in prepare (cache_images)
     sensor_types: np.ndarray | None = None  # (N, S) int64
+    synth_idx: np.ndarray | None = None  # training rows from a synthetic file (empty without one)
 
 
 @dataclass(frozen=True)
@@ -133,15 +136,71 @@ def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
     return out
 
 
+# Synthetic episodes' rows get episode numbers from here on in the merged arrays (they never enter validation).
+SYNTH_EPISODE_BASE = 1_000_000
+
+
+def _load_synthetic(path: Path, cfg: MuseVLAConfig) -> tuple[dict[str, np.ndarray], DemoDataset]:
+    """A synthetic file's steps (``policies.data``, "Synthetic files") with their sensor images already made
+    (``sensor_imgs`` / ``sensor_types``): the synthesized grounded image for MuseVLA, none for the RGB rows."""
+    from policies.data import SENSOR_IMAGE
+
+    ds = DemoDataset(path, chunk=cfg.chunk)
+    if not ds.synthetic:
+        raise ValueError(f"{path}: is not a synthetic demo file (write one with `python -m muse_envs.synthesis`)")
+    if ds.image_size != (cfg.image_size, cfg.image_size):
+        raise ValueError(f"{path}: synthetic episodes are {ds.image_size} px, the config wants {cfg.image_size}")
+    if cfg.sensor_input not in ("none", "grounded_selected"):
+        raise ValueError(f"{path}: synthetic episodes carry grounded sensor images only, which sensor_input "
+                         f"{cfg.sensor_input!r} does not take (its rows read raw heatmaps)")
+    keys = ["rgb", "proprio", "instruction", "token", "description", "target_px", "wrist_target", "expert_action",
+            SENSOR_IMAGE]
+    a = ds.load_all(keys)
+    N, H = len(a["token"]), cfg.image_size
+    if cfg.sensor_input == "none":
+        a["sensor_imgs"], a["sensor_types"] = np.zeros((N, 0, H, H, 3), np.uint8), np.zeros((N, 0), np.int64)
+    else:
+        sensor = [TOKEN_SENSOR_OF[int(k)] for k in a["token"]]
+        a["sensor_imgs"] = a.pop(SENSOR_IMAGE)[:, None]
+        a["sensor_types"] = np.array([[IMAGE_TYPES[s or "rgb"]] for s in sensor], dtype=np.int64)
+    a.pop(SENSOR_IMAGE, None)
+    return a, ds
+
+
+def _merge(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Rows of ``b`` appended to ``a`` (the keys both have), chunk bookkeeping and episode numbers offset."""
+    n_rows, n_eps = len(a["token"]), len(a["episode_len"])
+    out = {}
+    for k in a:
+        if k not in b:
+            continue
+        v = b[k]
+        if k == "episode_start":
+            v = v + n_rows
+        elif k == "episode_row":
+            v = v + n_eps
+        elif k == "episode":
+            v = v + SYNTH_EPISODE_BASE
+        out[k] = np.concatenate([a[k], v])
+    return out
+
+
 def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids: list[str] | None = None,
-            val_fraction: float = 0.05, seed: int = 0, cache_images: bool = False
+            val_fraction: float = 0.05, seed: int = 0, cache_images: bool = False, synth_path: Path | None = None
             ) -> tuple[TrainData, TextTokenizer, DemoDataset]:
     """Load the demos into memory (see the module docstring). ``cache_images``: build every step's sensor
-    images now (:class:`SpeedLevers`) and drop the heatmaps and masks they were made from."""
+    images now (:class:`SpeedLevers`) and drop the heatmaps and masks they were made from. ``synth_path``: a
+    synthetic file (``muse_envs.synthesis``) whose steps join the training split (``data.synth_idx``; the
+    validation split stays collected episodes only); it needs ``cache_images``."""
     ds = DemoDataset(path, chunk=cfg.chunk)
+    if ds.synthetic:
+        raise ValueError(f"{path}: is a synthetic demo file; pass it as the synthetic data (--synth), the "
+                         "collected demos as --data")
     if ds.image_size != (cfg.image_size, cfg.image_size):
         raise ValueError(f"{path}: demos are {ds.image_size} px, the config wants {cfg.image_size}; collect "
                          f"with --image-size {cfg.image_size}")
+    if synth_path is not None and not cache_images:
+        raise ValueError("synthetic data needs the cached sensor images (SpeedLevers.cache_images)")
     eps = [i for i, e in enumerate(ds.episodes) if ids is None or e.env_id in ids]
     if not eps:
         raise ValueError(f"{path}: no episodes of {ids}")
@@ -150,8 +209,15 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     if cfg.sensor_input != "none":
         keys += list(SENSORS)
     a = ds.load_all(keys, episodes=eps)
+    syn = None
+    if synth_path is not None:
+        syn, sds = _load_synthetic(Path(synth_path), cfg)
+        sds.close()
     if tokenizer is None:
-        texts = list(dict.fromkeys(list(a["instruction"]) + list(a["description"]))) + default_corpus()
+        texts = list(a["instruction"]) + list(a["description"])
+        if syn is not None:
+            texts += list(syn["instruction"]) + list(syn["description"])
+        texts = list(dict.fromkeys(texts)) + default_corpus()
         tokenizer = TextTokenizer.train(texts, vocab_size=cfg.vocab_size)
     cache: dict[str, list[int]] = {}
 
@@ -160,6 +226,12 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
             cache[t] = tokenizer.encode(t)
         return cache[t]
 
+    n_real = len(a["token"])
+    if syn is not None:
+        a["sensor_imgs"], a["sensor_types"] = _sensor_images_of(cfg, a, np.arange(n_real))
+        for k in (*SENSORS, "mask"):
+            a.pop(k, None)
+        a = _merge(a, syn)
     instr = _pad([enc(t) for t in a["instruction"]], cfg.max_instr_tokens)
     tok_ids = [SENSOR_IDS[SENSOR_TOKENS[int(k)]] for k in a["token"]]
     if cfg.generates_description:
@@ -177,9 +249,14 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     n_val = max(1, int(round(val_fraction * len(eps)))) if len(eps) > 1 else 0
     val_eps = set(np.asarray(eps)[order[:n_val]].tolist())
     is_val = np.isin(a["episode"], list(val_eps))
+    is_syn = np.arange(len(a["token"])) >= n_real
     data = TrainData(a, actions, state, instr, _pad(gen, glen), np.flatnonzero(~is_val), np.flatnonzero(is_val),
                      lo.astype(np.float32), hi.astype(np.float32))
-    if cache_images:
+    data.synth_idx = np.flatnonzero(is_syn & ~is_val)
+    data.train_idx = np.flatnonzero(~is_syn & ~is_val)
+    if syn is not None:
+        data.sensor_imgs, data.sensor_types = a.pop("sensor_imgs"), a.pop("sensor_types")
+    elif cache_images:
         data.sensor_imgs, data.sensor_types = _sensor_images_of(cfg, a, np.arange(len(actions)))
         for k in (*SENSORS, "mask"):
             a.pop(k, None)
@@ -200,16 +277,18 @@ def _sensor_images_of(cfg: MuseVLAConfig, a: dict[str, np.ndarray], idx: np.ndar
 
 
 def set_normalisation(model, data: TrainData) -> None:
-    """Action range (min-max to [-1, 1], 2 % margin, per dimension over every chunk step; with
+    """Action range (min-max to [-1, 1], 2 % margin, per dimension over every chunk step (over the training
+    rows of both the collected and any synthetic file: the model emits both); with
     ``action_norm="step"`` per chunk step and dimension, over the same chunks) and state
     mean/std from the training split. The range is that of the labels in the config's frame (absolute
     targets: the training rows' own targets, as before the switch; relative: the chunks' offsets)."""
+    rows = data.train_idx if data.synth_idx is None else np.concatenate([data.train_idx, data.synth_idx])
     if model.cfg.action_norm == "step":  # one range per chunk step and dimension: (chunk, 18)
-        acts = chunk_targets(model.cfg, data, data.train_idx)
+        acts = chunk_targets(model.cfg, data, rows)
     elif model.cfg.wrist_targets == "relative":
-        acts = chunk_targets(model.cfg, data, data.train_idx).reshape(-1, data.actions.shape[1])
+        acts = chunk_targets(model.cfg, data, rows).reshape(-1, data.actions.shape[1])
     else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
-        acts = data.actions[data.train_idx]
+        acts = data.actions[rows]
     lo, hi = acts.min(0), acts.max(0)
     span = np.maximum(hi - lo, 1e-3)
     model.act_lo.copy_(torch.from_numpy(lo - 0.02 * span))
@@ -394,9 +473,26 @@ def optimizer_step(model, opt, ema, batch: dict, step: int, foreach_ema: bool = 
     return loss, logs
 
 
+def batch_rows(data: TrainData, batch_size: int, rng: np.random.Generator, synth_fraction: float) -> np.ndarray:
+    """A batch's training rows: ``round(synth_fraction * batch_size)`` from the synthetic file's rows, the rest
+    from the collected ones (all collected without a synthetic file: the draw is then what it always was)."""
+    if data.synth_idx is None or len(data.synth_idx) == 0:
+        return rng.choice(data.train_idx, size=batch_size)
+    n_syn = int(round(synth_fraction * batch_size))
+    return np.concatenate([rng.choice(data.train_idx, size=batch_size - n_syn), rng.choice(data.synth_idx, size=n_syn)])
+
+
 def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
-          progress: bool = True, levers: SpeedLevers = SpeedLevers(), **overrides) -> MuseVLAPolicy:
-    """Train ``variant`` (a name in ``config.VARIANTS``) and return the EMA policy; see the module docstring."""
+          progress: bool = True, levers: SpeedLevers = SpeedLevers(), synth_path: str | Path | None = None,
+          synth_fraction: float = 0.5, **overrides) -> MuseVLAPolicy:
+    """Train ``variant`` (a name in ``config.VARIANTS``) and return the EMA policy; see the module docstring.
+
+    ``synth_path``: co-train on a synthetic file as well (the paper's pretraining on synthesized data mixed with
+    the collected demos, issue 19): ``synth_fraction`` of every batch comes from it, the same steps and recipe
+    otherwise. 0.5 is our choice, not the paper's (it mixes the datasets without stating a ratio): half keeps
+    the collected tasks' action signal at half the rate of a collected-only run of the same steps."""
+    if synth_path is not None and not 0.0 < synth_fraction < 1.0:
+        raise ValueError(f"synth_fraction must be in (0, 1), got {synth_fraction!r}")
     if variant not in VARIANTS:
         raise ValueError(f"unknown policy {variant!r}; choose from {sorted(VARIANTS)}")
     out = Path(out)
@@ -415,8 +511,13 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
             raise ValueError(f"{out}: holds a checkpoint of another config; choose another --out or delete it")
     tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
     data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed,
-                                  cache_images=levers.cache_images)
+                                  cache_images=levers.cache_images, synth_path=synth_path)
     dhash = data_hash(data_path)
+    if synth_path is not None:  # the checkpoint names both files' data and the mix
+        dhash = f"{dhash}+synth:{data_hash(synth_path)}@{synth_fraction}"
+    if resume_ckpt is not None and resume_ckpt.data_hash not in (None, dhash):
+        raise ValueError(f"{out}: was trained on other data (data_hash {resume_ckpt.data_hash[:16]}..., this run's "
+                         f"{dhash[:16]}...); choose another --out or delete it")
     policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
     model = policy.model
     set_normalisation(model, data)
@@ -442,7 +543,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     run_logs: dict[str, list[float]] = {}
     t0 = time.time() - (log[-1]["wall_s"] if log else 0.0)  # wall_s counts the training time of every session
     while step < cfg.steps:
-        idx = np_rng.choice(data.train_idx, size=cfg.batch_size)
+        idx = batch_rows(data, cfg.batch_size, np_rng, synth_fraction)
         batch = make_batch(cfg, data, idx, np_rng, augment=True, trim_text=levers.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(step, cfg)
@@ -484,6 +585,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--data", required=True, type=Path, help="demo file written by muse-bench collect")
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--ids", nargs="*", default=None, help="train on these env IDs' episodes only")
+    p.add_argument("--synth", type=Path, default=None,
+                   help="a synthetic demo file (python -m muse_envs.synthesis) to co-train on (MuseVLA / RGB rows)")
+    p.add_argument("--synth-fraction", type=float, default=0.5,
+                   help="share of every batch drawn from --synth (default 0.5)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: the preset's; 1 is faster when other jobs share the cores)")
@@ -494,11 +599,13 @@ def main(argv: list[str] | None = None) -> None:
         v = getattr(a, name)
         if v is not None and v < 1:
             p.error(f"--{name} must be >= 1, got {v}")
+    if a.synth is not None and not a.synth.is_file():
+        p.error(f"--synth {a.synth}: no such synthetic demo file; write one with `python -m muse_envs.synthesis`")
     if a.out.exists() and not a.out.is_dir():
         p.error(f"--out {a.out}: is a file, expected a checkpoint folder")
     over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads)) if v is not None}
     try:
-        train(a.policy, a.data, a.out, a.config, a.ids, **over)
+        train(a.policy, a.data, a.out, a.config, a.ids, synth_path=a.synth, synth_fraction=a.synth_fraction, **over)
     except (ValueError, OSError) as e:  # DemoDataError / CheckpointError are ValueErrors; a missing file
         p.error(str(e))
 
