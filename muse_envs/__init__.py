@@ -38,6 +38,15 @@ ENV_IDS: dict[str, dict] = {
     "MuseEnvs/RadarThenPick-v0": {"task": "RadarThenPick", "max_episode_steps": 420},
     "MuseEnvs/RadarThenThermal-v0": {"task": "RadarThenThermal", "max_episode_steps": 420},
     "MuseEnvs/PickPlace-v0": {"task": "PickPlace", "max_episode_steps": 260},
+    # Unseen tasks (issue 19, muse_envs/tasks/unseen.py): held out of every training file and default collection.
+    "MuseEnvs/UnseenThermalMug-v0": {"task": "UnseenThermalMug", "max_episode_steps": 260},
+    "MuseEnvs/UnseenThermalThermos-v0": {"task": "UnseenThermalThermos", "max_episode_steps": 260},
+    "MuseEnvs/UnseenAcousticBag-v0": {"task": "UnseenAcousticBag", "max_episode_steps": 260},
+    "MuseEnvs/UnseenAcousticNapkin-v0": {"task": "UnseenAcousticNapkin", "max_episode_steps": 260},
+    "MuseEnvs/UnseenRadarShoebox-v0": {"task": "UnseenRadarShoebox", "max_episode_steps": 200},
+    "MuseEnvs/UnseenRadarContents-v0": {"task": "UnseenRadarContents", "max_episode_steps": 200},
+    # Procedural object variants (issue 19), one variant set per env: gym.make(..., variant_set=k).
+    "MuseEnvs/PickPlaceVariety-v0": {"task": "PickPlaceVariety", "max_episode_steps": 260},
 }
 
 # Cloning a gym.make env, wrappers and all (muse_envs/cloning.py; the MuseEnv alone: env.unwrapped.get_state()).

@@ -224,8 +224,9 @@ def _boxes_mesh(boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray,
 
 
 def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A lidded cardboard box of outer size ``spec.size`` (the carton: BOX_OUTER; the shoe box: its own)."""
     mats: dict[str, str] = {}
-    hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2] / 2
+    hx, hy, hz = spec.size[0] / 2, spec.size[1] / 2, spec.size[2] / 2
     w = BOX_WALL / 2
     wall = dict(type="box", rgba=rgba, condim=3, friction=[0.8, 0.01, 0.001])
     m = (spec.mass - 0.05) / 5
@@ -252,7 +253,9 @@ def _build_box(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]
     # from ~45 deg open upward, while a closed lid still lifts at a touch. The limit stops it lying flat.
     lid.add("joint", name=f"{inst}_{LID_HINGE}", type="hinge", axis=[-1, 0, 0], range=[0, 2.1],
             damping=0.02, frictionloss=0.03, armature=0.0005)
-    _geom(lid, f"{inst}_lid_top", mats, "cardboard", size=[hx + 0.002, hy, w], pos=[0, -hy, w], mass=0.035,
+    # The lid is one board: its mass scales with its area (35 g for the carton's 16 x 22 cm).
+    lid_mass = 0.035 * (hx * hy) / (BOX_OUTER[0] * BOX_OUTER[1] / 4)
+    _geom(lid, f"{inst}_lid_top", mats, "cardboard", size=[hx + 0.002, hy, w], pos=[0, -hy, w], mass=lid_mass,
           **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
     _geom(lid, f"{inst}_lid_tab", mats, "cardboard", size=[0.04, LID_TAB / 2, w], pos=[0, -2 * hy - LID_TAB / 2, w],
           mass=0.005, **{**wall, "condim": 4, "friction": [1.1, 0.02, 0.001]})
@@ -309,3 +312,122 @@ def spec(name: str) -> ObjectSpec:
 
 def by_category(category: str) -> list[ObjectSpec]:
     return [s for s in CATALOG.values() if s.category == category]
+
+
+
+# --------------------------------------------------------------------------------------------------
+# Unseen-task objects (issue 19; muse_envs/tasks/unseen.py): targets, coverings, a sound source and a box
+# shape that no training task uses. Appended after the training catalog, which they leave unchanged.
+MUG_R, MUG_H = 0.041, 0.095  # a standard 300 ml mug: 8.2 cm across, 9.5 cm tall
+
+
+def _build_mug(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A glazed ceramic mug with a drink in it: the cup (a solid cylinder for contacts: the hand grips it
+    from outside), the drink's surface (visual) and a C handle along +x (three boxes)."""
+    mats: dict[str, str] = {}
+    r, h = MUG_R, MUG_H
+    _geom(body, f"{inst}_body", mats, "ceramic_water", type="cylinder", size=[r, h / 2], pos=[0, 0, h / 2],
+          mass=spec.mass * 0.94, rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_drink", mats, "glass_water", type="cylinder", size=[r - 0.005, 0.0008],
+          pos=[0, 0, h + 0.0003], rgba=[0.25, 0.14, 0.07, 1], contype=0, conaffinity=0, mass=0.001)
+    arm = dict(type="box", rgba=rgba, condim=3, friction=[1.0, 0.01, 0.001])
+    _geom(body, f"{inst}_handle_top", mats, "ceramic", size=[0.009, 0.006, 0.004], pos=[r + 0.007, 0, 0.077],
+          mass=spec.mass * 0.015, **arm)
+    _geom(body, f"{inst}_handle_bottom", mats, "ceramic", size=[0.009, 0.006, 0.004], pos=[r + 0.007, 0, 0.025],
+          mass=spec.mass * 0.015, **arm)
+    _geom(body, f"{inst}_handle_grip", mats, "ceramic", size=[0.004, 0.006, 0.03], pos=[r + 0.016, 0, 0.051],
+          mass=spec.mass * 0.03, **arm)
+    return mats
+
+
+THERMOS_R, THERMOS_H = 0.034, 0.17  # a slim 350 ml flask: 6.8 cm across, 17 cm body + 3 cm cup-lid
+
+
+def _build_thermos(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A vacuum flask standing: a painted double-walled steel body and a plastic cup-lid on top."""
+    mats: dict[str, str] = {}
+    r, h = THERMOS_R, THERMOS_H
+    _geom(body, f"{inst}_body", mats, "painted_steel", type="cylinder", size=[r, h / 2], pos=[0, 0, h / 2],
+          mass=spec.mass * 0.92, rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_cap", mats, "plastic", type="cylinder", size=[r * 0.9, 0.015], pos=[0, 0, h + 0.015],
+          mass=spec.mass * 0.08, rgba=[0.15, 0.15, 0.16, 1], **_GRIP)
+    return mats
+
+
+def _build_timer(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A flat digital kitchen timer (7 x 7 x 1.8 cm ABS case, a piezo buzzer inside) and its display."""
+    mats: dict[str, str] = {}
+    sx, sy, sz = (s / 2 for s in spec.size)
+    _geom(body, f"{inst}_body", mats, "plastic", type="box", size=[sx, sy, sz], pos=[0, 0, sz], mass=spec.mass,
+          rgba=rgba, **_GRIP)
+    _geom(body, f"{inst}_display", mats, "phone", type="box", size=[sx * 0.7, sy * 0.4, 0.0005],
+          pos=[0, sy * 0.25, 2 * sz + 0.0003], rgba=[0.55, 0.62, 0.55, 1], contype=0, conaffinity=0, mass=0.001)
+    return mats
+
+
+def _build_cloth_bag(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A canvas tote lying flat over what it holds: its gathered middle (the top layer and the hem with the
+    handles folded onto it, what a hand pinches) is the rigid centre; the bag's two ends are flaps hinged
+    on the +-x edges and the handles one strap flap over the +y edge. The bag's bottom layer, under the
+    item, is left out (1 mm of canvas under the phone changes neither the sound above it nor the grasp)."""
+    mats: dict[str, str] = {}
+    cx, cy, cz = 0.045, 0.05, 0.011
+    _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
+          mass=spec.mass - 0.036, rgba=rgba, **_GRIP)
+    mount = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.003])
+    _add_flap(mount, inst, mats, "end_l", (-cx, 0.0), (0, -1, 0), (0.045, cy + 0.01, 0.003), rgba)
+    _add_flap(mount, inst, mats, "end_r", (cx, 0.0), (0, 1, 0), (0.045, cy + 0.01, 0.003), rgba)
+    _add_flap(mount, inst, mats, "straps", (0.0, cy), (-1, 0, 0), (0.015, 0.03, 0.003), rgba)
+    return mats
+
+
+def _build_napkin(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
+    """A cloth napkin folded in three and laid over a small object: the folded middle (three layers pressed
+    together, rigid here) rests on it, the two ends hang over its sides to the table."""
+    mats: dict[str, str] = {}
+    cx, cy, cz = 0.05, 0.05, 0.006
+    _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
+          mass=spec.mass - 0.024, rgba=rgba, **_GRIP)
+    mount = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.002])
+    _add_flap(mount, inst, mats, "end_l", (-cx, 0.0), (0, -1, 0), (0.045, cy, 0.002), rgba)
+    _add_flap(mount, inst, mats, "end_r", (cx, 0.0), (0, 1, 0), (0.045, cy, 0.002), rgba)
+    return mats
+
+
+# A women's shoe box: 17 x 28 x 10 cm, lower and longer than the carton, same corrugated board and lid.
+SHOEBOX_OUTER = (0.17, 0.28, 0.10)
+TIMER_SIZE = (0.07, 0.07, 0.018)
+
+_register(ObjectSpec("mug", "drink", ("mugs", "coffee mug"), ("white", "red", "blue", "yellow",
+                     "black"), (2 * MUG_R + 0.024, 2 * MUG_R, MUG_H), 0.35, "ceramic_water", _build_mug,
+                     # Squeezed across y: the handle sticks out along +x, away from thumb and fingers.
+                     grasp=GraspHint(height=0.07, width_axis="y", close=0.72, width=2 * MUG_R),
+                     # spec: the outer surface of a mug reads about 2 C below the liquid (at a hot drink's
+                     # ~30 C over room, the unit of wall_offset_c); tau about 45 min for an open mug.
+                     wall_offset_c=-2.0, tau_s=45 * 60.0))
+# The flask's outer shell is what the camera sees, and the vacuum between its walls is what it is for: a
+# typical 350-500 ml flask keeps 95 C coffee above ~75 C for 6 h, i.e. ~0.5 kg x 4186 J/(kg K) x 20 K /
+# 21600 s = 1.9 W at ~63 K inside-room, a wall conductance G ~ 0.031 W/K. The shell sheds heat to the room
+# at h ~ 10 W/(m^2 K) (natural convection ~4 + radiation ~6 at e 0.92) over its 0.046 m^2: 0.46 W/K. So the
+# shell sits a fraction G / (G + hA) = 0.063 of the way from room to the drink: wall_offset_c (the offset
+# from the liquid per 30 K over room) = 30 x (0.063 - 1) = -28.1 C. A 55 C drink at 22 C shows +2.1 C, a
+# 6 C one -1.0 C: the thermal signal of a hot drink in a vacuum flask is small, as it is in reality.
+# Cooling: tau = m c / G = 0.3 kg x 4186 / 0.031 ~ 11 h.
+_register(ObjectSpec("thermos", "drink", ("flask", "vacuum flask", "thermoses", "flasks"),
+                     ("red", "blue", "green", "black", "grey"), (2 * THERMOS_R, 2 * THERMOS_R, THERMOS_H + 0.03),
+                     0.42, "painted_steel", _build_thermos,
+                     grasp=GraspHint(height=0.12, close=0.72, width=2 * THERMOS_R),
+                     wall_offset_c=-28.1, tau_s=11 * 3600.0))
+_register(ObjectSpec("cloth bag", "covering", ("bag", "pouch", "tote", "tote bag", "canvas bag"),
+                     ("red", "blue", "green", "yellow", "white", "brown"), (0.27, 0.15, 0.022), 0.08,
+                     "cotton_folded", _build_cloth_bag,
+                     grasp=GraspHint(height=0.011, close=0.9, width=0.1, pinch_dz=PINCH_DZ_TOWEL)))
+_register(ObjectSpec("napkin", "covering", ("serviette", "cloth napkin"), ("white", "red", "blue", "yellow",
+                     "pink"), (0.28, 0.1, 0.012), 0.05, "cotton_folded", _build_napkin,
+                     # Low pinch: the thumb tip 4 mm over the napkin's base (its body rests on the timer,
+                     # 1.8 cm up), level with the folded middle's lower half.
+                     grasp=GraspHint(height=0.006, close=0.9, width=0.1, pinch_dz=0.004)))
+_register(ObjectSpec("kitchen timer", "device", ("timer", "egg timer", "digital timer"), ("white", "black",
+                     "red"), TIMER_SIZE, 0.06, "plastic", _build_timer, graspable=False))
+_register(ObjectSpec("shoe box", "box", ("shoebox", "shoe boxes", "shoeboxes"), ("white", "black", "brown"),
+                     SHOEBOX_OUTER, 0.3, "cardboard", _build_box, graspable=False))

@@ -487,7 +487,8 @@ class ScriptedExpert:
         p, yaw = self._body_pose(box)
         c, s = np.cos(yaw), np.sin(yaw)
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-        hx, hy, hz = BOX_OUTER[0] / 2, BOX_OUTER[1] / 2, BOX_OUTER[2]
+        size = self.env.scene.slots[box].size  # the carton's is BOX_OUTER; a shoe box has its own
+        hx, hy, hz = size[0] / 2, size[1] / 2, size[2]
         hinge = p + R @ np.array([0.0, hy, hz])
         d_tab = 2 * hy + LID_TAB * LID_HOOK_DEPTH  # hinge to the hook point under the lid's front tab
 
@@ -513,7 +514,7 @@ class ScriptedExpert:
         last = wps[-1].wrist.copy()
         side = last.copy()
         toward_centre = 1.0 if p[0] < 0 else -1.0  # slide toward the table's middle, where there is room
-        side[:3] += R @ np.array([toward_centre * 0.17, 0.0, 0.04])
+        side[:3] += R @ np.array([toward_centre * (2 * hx + 0.01), 0.0, 0.04])
         front = side.copy()
         front[:3] += R @ np.array([0.0, -0.3, 0.0])
         front[2] = max(front[2], SAFE_Z - WRIST_BASE[2] + 0.05)

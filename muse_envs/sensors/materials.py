@@ -121,6 +121,14 @@ MATERIALS: dict[str, Material] = {
     "table": Material("table", 0.90, RadarSurface((), CHIPBOARD, H_MELAMINE)),
     # Sponge: 3 cm of open-cell foam.
     "foam": Material("foam", 0.90, RadarSurface((Layer(FOAM, 0.03),), "air", H_FOAM_CELLS)),
+    # Unseen-task objects (issue 19) ------------------------------------------------------------------
+    # Solid glazed ceramic (a mug's handle, ~8 mm thick, nothing behind it): spec ceramic 0.90-0.94 -> 0.93.
+    "ceramic": Material("ceramic", 0.93, RadarSurface((Layer(CERAMIC, 8e-3),), "air", H_GLASS)),
+    # Powder-coated / painted steel (a vacuum flask's outer shell): bare steel would read near room
+    # temperature (polished stainless e ~0.1-0.2), but a paint or powder coat is a dielectric film with e
+    # ~0.90-0.95 in 8-14 um (Incropera & DeWitt, Fundamentals of Heat and Mass Transfer, Table A.11: paints
+    # 0.90-0.98) -> 0.92. At 60 GHz the ~50-100 um coat is electrically invisible: a conductor.
+    "painted_steel": Material("painted_steel", 0.92, RadarSurface((), "pec", H_SHEET_METAL)),
 }
 
 

@@ -71,10 +71,23 @@ def radar_pose() -> SensorPose:
 
 
 # ---------------------------------------------------------------------------------------- acoustic
+# Spectra of SoundSource kinds: (fundamental Hz, partials). "ringtone": the phone's harmonic ringtone
+# (acoustic.Ringtone's default, 1-4 kHz). "beep": a kitchen timer's piezo buzzer, a disc driven at its
+# resonance (piezo transducers resonate at ~2-4 kHz; 3.2 kHz is a common part) with a square wave whose odd
+# harmonics (9.6 kHz up) fall above the analysed 1-4 kHz band: one tone in band.
+SOUND_KINDS: dict[str, tuple[float, tuple[int, ...]]] = {"ringtone": (200.0, tuple(range(5, 21))),
+                                                         "beep": (3200.0, (1,))}
+
+
 def ringtone_of(source) -> Ringtone:
-    """A :class:`Ringtone` from a task's ``SoundSource`` (level at 1 m, pulse period, on time, start)."""
-    return Ringtone(level_db_spl_1m=float(source.level_db), period_s=float(source.period_s),
-                    on_s=float(source.on_s), start_s=float(source.start_s))
+    """A :class:`Ringtone` from a task's ``SoundSource`` (spectrum of its kind, level at 1 m, pulse period,
+    on time, start)."""
+    try:
+        f0, partials = SOUND_KINDS[source.kind]
+    except KeyError:
+        raise ValueError(f"unknown sound source kind {source.kind!r}; known: {sorted(SOUND_KINDS)}") from None
+    return Ringtone(fundamental_hz=f0, harmonics=partials, level_db_spl_1m=float(source.level_db),
+                    period_s=float(source.period_s), on_s=float(source.on_s), start_s=float(source.start_s))
 
 
 def _geom_half_extent(model: mujoco.MjModel, g: int) -> np.ndarray:

@@ -13,6 +13,7 @@ scoring is separate from reward and shared by all tasks (:class:`Scorer`), follo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -229,6 +230,9 @@ class Task:
     """Base class. Subclasses set the class attributes and implement ``slots`` and ``sample``."""
 
     name: str = ""
+    # "train": a training task; "unseen": held out for the unseen-task study (muse_envs/tasks/unseen.py), never
+    # in any training file, tokenizer corpus or default collection.
+    split: ClassVar[str] = "train"
     modality: str = "rgb"
     subtasks: tuple[str, ...] = ()
     uses_distractors: bool = False  # whether its scenes take n_distractors extra objects

@@ -173,6 +173,9 @@ class RadarBoxOpen(Task):
     name = "RadarBoxOpen"
     modality = "mmwave"
     subtasks = ("occupied", "empty")
+    box_object = "box"  # catalog name of the boxes (the unseen shoe-box task sets its own)
+    box_prefix = "box"  # their instance names: box_0, box_1, ...
+    box_row_y = (0.14, 0.18)  # sample_row's y range: the front walls stay behind the basket
 
     def slots(self) -> dict[str, str]:
         s = {f"box_{i}": "box" for i in range(N_MAX)}
@@ -181,21 +184,20 @@ class RadarBoxOpen(Task):
         return s
 
     def _boxes(self, rng, n: int, occupied: list[int], items: list[str]) -> tuple[dict, HiddenState, list]:
-        pts = sample_row(rng, n, BOX_PITCH)
+        pts = sample_row(rng, n, BOX_PITCH, y_range=self.box_row_y)
         placements: dict[str, Placement] = {}
         hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))
         boxes = []
         for i, p in enumerate(pts):
             yaw = float(rng.uniform(-0.12, 0.12))
-            b = f"box_{i}"
+            b = f"{self.box_prefix}_{i}"
             boxes.append(b)
             placements[b] = Placement((float(p[0]), float(p[1]), 0.0), yaw)
             hidden.box_contents[b] = []
         for k, i in enumerate(occupied):
-            item = f"{items[k]}_h{i}"
-            placements[item] = _item_inside(items[k], np.asarray(placements[f"box_{i}"].pos[:2]),
-                                            placements[f"box_{i}"].yaw, rng)
-            hidden.box_contents[f"box_{i}"].append(item)
+            item, b = f"{items[k]}_h{i}", boxes[i]
+            placements[item] = _item_inside(items[k], np.asarray(placements[b].pos[:2]), placements[b].yaw, rng)
+            hidden.box_contents[b].append(item)
         return placements, hidden, boxes
 
     def sample(self, rng: np.random.Generator) -> Episode:
