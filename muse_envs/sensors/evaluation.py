@@ -35,17 +35,26 @@ def candidate_means(env, sensor: str, heat: np.ndarray | None = None) -> tuple[d
 def ranked_right(env, means: dict[str, float], target: str) -> bool:
     """Hot: the strongest; cold: the weakest; room: between every cold and every hot one; acoustic and
     occupied box: the strongest; empty box: the weakest."""
+    return target_margin(env, means, target) > 0
+
+
+def target_margin(env, means: dict[str, float], target: str) -> float:
+    """How far the target stands out the way ``ranked_right`` asks (> 0: ranked right), in the heatmap's
+    units: hot / acoustic / occupied: target minus the strongest other; cold / empty: the weakest other minus
+    the target; room: the smaller of its gaps to the colder and to the warmer candidates."""
     others = [c for c in means if c != target]
-    if env.task.name == "ThermalPickPlace":
+    stage = env.episode.stages[0]
+    if stage.modality == "thermal":
         cls = env.episode.hidden.temperature_class
-        ok = True
+        gaps = []
         for o in others:
             warmer = cls[o] == "hot" or (cls[o] == "room" and cls[target] == "cold")
-            ok &= means[target] < means[o] if warmer else means[target] > means[o]
-        return bool(ok)
-    if env.task.name == "RadarBoxOpen" and env.episode.subtask == "empty":
-        return all(means[target] < means[o] for o in others)
-    return all(means[target] > means[o] for o in others)
+            gaps.append(means[o] - means[target] if warmer else means[target] - means[o])
+        return float(min(gaps))
+    if stage.name == "open_box" and env.episode.subtask == "empty":
+        return float(min(means[o] for o in others) - means[target])
+    return float(means[target] - max(means[o] for o in others))
+
 
 
 def count_right(env_id: str, seeds: range, sensor: str | None = None) -> int:

@@ -83,9 +83,9 @@ class UnseenThermalThermos(_UnseenThermal):
 
     name = "UnseenThermalThermos"
     drink = "thermos"
-    instructions = {"hot": "Move the thermos holding a steaming drink to the basket.",
-                    "cold": "Move the thermos holding an iced drink to the basket.",
-                    "room": "Move the thermos holding a drink at room temperature to the basket."}
+    instructions = {"hot": "Move the thermos whose drink is steaming to the basket.",
+                    "cold": "Move the thermos whose drink is iced to the basket.",
+                    "room": "Move the thermos whose drink is at room temperature to the basket."}
 
 
 class _UnseenAcoustic(AcousticSearch):

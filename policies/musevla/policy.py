@@ -53,14 +53,17 @@ def variant_name(cfg: MuseVLAConfig) -> str:
 
 
 def default_corpus(n_per_task: int = 60, seed: int = 0) -> list[str]:
-    """Instructions and descriptions of every registered task (sampled from the task hooks, no scene built):
-    the tokenizer's corpus besides the training data's."""
+    """Instructions and descriptions of every registered training task (sampled from the task hooks, no scene
+    built): the tokenizer's corpus besides the training data's. The unseen tasks (``split == "unseen"``)
+    are left out: their words must stay unseen."""
     from muse_envs.tasks.families import TASKS
     from policies.labels import stage_labels
 
     rng = np.random.default_rng(seed)
     out: list[str] = []
     for cls in TASKS.values():
+        if cls.split == "unseen":
+            continue
         task = cls()
         for _ in range(n_per_task):
             ep = task.sample(rng)
