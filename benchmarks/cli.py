@@ -17,6 +17,7 @@
     muse-bench offline-error --policy runs/musevla --data data/train.h5 data/unseen.h5   # chunk vs expert
     muse-bench train-speed --data data/demos.h5 --variant musevla      # training samples/s, levers on / off
     muse-bench loss-mix --policy runs/musevla --data data/demos.h5     # loss terms' gradient shares
+    muse-bench generation --policies musevla=assets/checkpoints/musevla --n 200   # Table 2: pass-1 accuracy
 
 ``muse-bench <command> --help`` lists a command's options. Every usage error (a bad argument, a missing or
 corrupt file, an unknown preset) ends with one line, ``muse-bench <command>: error: <what is wrong>``, and
@@ -35,7 +36,7 @@ COMMANDS = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics
             "table": "benchmarks.tables", "training": "benchmarks.training_summary",
             "export-checkpoints": "benchmarks.export_checkpoints", "export": "benchmarks.export_lerobot",
             "offline-error": "benchmarks.offline_error", "train-speed": "benchmarks.train_speed",
-            "loss-mix": "benchmarks.loss_mix"}
+            "loss-mix": "benchmarks.loss_mix", "generation": "benchmarks.generation"}
 """Sub-command -> ``module[:function]`` (default function ``main``), imported only when chosen."""
 
 USAGE = "usage: muse-bench <command> [options]    (muse-bench <command> --help: the command's options)"
