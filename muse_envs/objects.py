@@ -368,24 +368,24 @@ def _build_timer(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, st
 def _build_cloth_bag(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
     """A canvas tote lying flat over what it holds: its gathered middle (the top layer and the hem with the
     handles folded onto it, what a hand pinches) is the rigid centre; the bag's two ends are flaps hinged
-    on the +-x edges and the handles one strap flap over the +y edge. The bag's bottom layer, under the
-    item, is left out (1 mm of canvas under the phone changes neither the sound above it nor the grasp)."""
+    on the +-x edges. The handles lie folded on the middle (part of the centre: a strap hanging over a +-y
+    edge would be where thumb and fingers close). The bag's bottom layer, under the item, is left out (1 mm
+    of canvas under the phone changes neither the sound above it nor the grasp)."""
     mats: dict[str, str] = {}
     cx, cy, cz = 0.045, 0.05, 0.011
     _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
-          mass=spec.mass - 0.036, rgba=rgba, **_GRIP)
+          mass=spec.mass - 0.024, rgba=rgba, **_GRIP)
     mount = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.003])
     _add_flap(mount, inst, mats, "end_l", (-cx, 0.0), (0, -1, 0), (0.045, cy + 0.01, 0.003), rgba)
     _add_flap(mount, inst, mats, "end_r", (cx, 0.0), (0, 1, 0), (0.045, cy + 0.01, 0.003), rgba)
-    _add_flap(mount, inst, mats, "straps", (0.0, cy), (-1, 0, 0), (0.015, 0.03, 0.003), rgba)
     return mats
 
 
 def _build_napkin(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, str]:
-    """A cloth napkin folded in three and laid over a small object: the folded middle (three layers pressed
-    together, rigid here) rests on it, the two ends hang over its sides to the table."""
+    """A cloth napkin bunched up over a small object: the gathered middle (2 cm of loosely folded cloth, rigid
+    here, as a towel's crumpled centre) rests on it, the two ends hang over its sides to the table."""
     mats: dict[str, str] = {}
-    cx, cy, cz = 0.05, 0.05, 0.006
+    cx, cy, cz = 0.05, 0.05, 0.01
     _geom(body, f"{inst}_centre", mats, "cotton_folded", type="box", size=[cx, cy, cz], pos=[0, 0, cz],
           mass=spec.mass - 0.024, rgba=rgba, **_GRIP)
     mount = body.add("body", name=f"{inst}_mount", pos=[0, 0, 2 * cz - 0.002])
@@ -423,10 +423,11 @@ _register(ObjectSpec("cloth bag", "covering", ("bag", "pouch", "tote", "tote bag
                      "cotton_folded", _build_cloth_bag,
                      grasp=GraspHint(height=0.011, close=0.9, width=0.1, pinch_dz=PINCH_DZ_TOWEL)))
 _register(ObjectSpec("napkin", "covering", ("serviette", "cloth napkin"), ("white", "red", "blue", "yellow",
-                     "pink"), (0.28, 0.1, 0.012), 0.05, "cotton_folded", _build_napkin,
-                     # Low pinch: the thumb tip 4 mm over the napkin's base (its body rests on the timer,
-                     # 1.8 cm up), level with the folded middle's lower half.
-                     grasp=GraspHint(height=0.006, close=0.9, width=0.1, pinch_dz=0.004)))
+                     "pink"), (0.28, 0.1, 0.02), 0.05, "cotton_folded", _build_napkin,
+                     # Low pinch: the thumb tip 1.3 cm over the napkin's base (its body rests on the timer's
+                     # top): the 8 mm finger capsules then close on cloth 5 mm clear of the timer, 7 mm under
+                     # the middle's top.
+                     grasp=GraspHint(height=0.01, close=0.9, width=0.1, pinch_dz=0.013)))
 _register(ObjectSpec("kitchen timer", "device", ("timer", "egg timer", "digital timer"), ("white", "black",
                      "red"), TIMER_SIZE, 0.06, "plastic", _build_timer, graspable=False))
 _register(ObjectSpec("shoe box", "box", ("shoebox", "shoe boxes", "shoeboxes"), ("white", "black", "brown"),
