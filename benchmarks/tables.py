@@ -234,8 +234,67 @@ def efficiency_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def _other_id(env_id: str) -> bool:
-    """An ID outside Table 1 and the multi-stage table (e.g. PickPlace-v0)."""
-    return env_id not in MODALITIES and env_id not in MULTI
+    """An ID outside Table 1, the multi-stage table and the unseen tasks (e.g. PickPlace-v0)."""
+    return env_id not in MODALITIES and env_id not in MULTI and unseen_modality(env_id) is None
+
+
+def unseen_modality(env_id: str) -> str | None:
+    """The modality column ("Thermal", "Acoustic", "mmWave") of an unseen-task ID, None for any other ID."""
+    from muse_envs import ENV_IDS
+    from muse_envs.tasks.families import TASKS
+
+    spec = ENV_IDS.get(env_id)
+    cls = TASKS.get(spec["task"]) if spec else None
+    if cls is None or getattr(cls, "split", "train") != "unseen":
+        return None
+    return {"thermal": "Thermal", "acoustic": "Acoustic", "mmwave": "mmWave"}.get(cls.modality)
+
+
+# --- Table 3 ----------------------------------------------------------------------------------------------
+PRETRAINED = "musevla-pretrained"
+"""Table 3's reference row: MuseVLA co-trained on synthesized data (issue 19)."""
+
+
+def table3(recs: list[dict], reference: str = PRETRAINED) -> list[dict[str, Any]]:
+    """Seen (the base tasks) and unseen (the unseen-task IDs, by modality) task success per row, with Fisher's
+    two-sided p of the pooled unseen success against ``reference`` (the paper's Table 3). Rows without
+    unseen-task lines are left out."""
+    mods = list(MODALITIES.values())
+    groups = by_policy(recs)
+    ref = [r for r in groups.get(reference, []) if unseen_modality(r["env_id"])]
+    ref_k, ref_n = sum(r["task_success"] for r in ref), len(ref)
+    rows = []
+    for label, rs in groups.items():
+        unseen = [r for r in rs if unseen_modality(r["env_id"])]
+        if not unseen:
+            continue
+        seen = [r for r in rs if r["env_id"] in MODALITIES]
+        row: dict[str, Any] = {"policy": label}
+        for mod in mods:
+            cs = [r for r in seen if MODALITIES[r["env_id"]] == mod]
+            cu = [r for r in unseen if unseen_modality(r["env_id"]) == mod]
+            row |= {f"seen_{mod}": sum(r["task_success"] for r in cs), f"seen_{mod}_n": len(cs),
+                    f"unseen_{mod}": sum(r["task_success"] for r in cu), f"unseen_{mod}_n": len(cu)}
+        k, n = sum(r["task_success"] for r in unseen), len(unseen)
+        row |= {"seen": sum(r["task_success"] for r in seen), "seen_n": len(seen), "unseen": k, "unseen_n": n,
+                "p_unseen_vs_reference": (None if label == reference or not ref_n else
+                                          fisher_exact(k, n - k, ref_k, ref_n - ref_k))}
+        rows.append(row)
+    return rows
+
+
+def table3_markdown(rows: list[dict[str, Any]], reference: str = PRETRAINED) -> str:
+    if not rows:
+        return "(no unseen-task lines)"
+    mods = list(MODALITIES.values())
+    head = ("| Policy | " + " | ".join(f"seen {m}" for m in mods) + " | seen avg | "
+            + " | ".join(f"unseen {m}" for m in mods) + f" | unseen avg | p (unseen) vs {reference} |")
+    out = [head, "|" + "---|" * (2 * len(mods) + 4)]
+    for r in rows:
+        cells = [_pct(r[f"seen_{m}"], r[f"seen_{m}_n"]) for m in mods] + [_pct(r["seen"], r["seen_n"])]
+        cells += [_pct(r[f"unseen_{m}"], r[f"unseen_{m}_n"]) for m in mods] + [_pct(r["unseen"], r["unseen_n"])]
+        out.append(f"| {r['policy']} | " + " | ".join(cells) + f" | {_p(r['p_unseen_vs_reference'])} |")
+    return "\n".join(out)
 
 
 # --- grounding ------------------------------------------------------------------------------------------
@@ -249,8 +308,10 @@ def grounding(recs: list[dict]) -> list[dict[str, Any]]:
 
     rows = []
     for label, all_rs in by_policy(recs).items():
-        for group, ids in (("base tasks", MODALITIES), ("multi-stage", MULTI), ("other", None)):
-            rs = [r for r in all_rs if (r["env_id"] in ids if ids is not None else _other_id(r["env_id"]))]
+        for group, ids in (("base tasks", MODALITIES), ("multi-stage", MULTI), ("unseen", "unseen"), ("other", None)):
+            rs = [r for r in all_rs if (_other_id(r["env_id"]) if ids is None else
+                                        unseen_modality(r["env_id"]) is not None if ids == "unseen" else
+                                        r["env_id"] in ids)]
             pairs_t = [(g, t) for r in rs for g, t in zip(r.get("tokens", []), r.get("true_tokens", []))]
             pairs_d = [(g, t) for r in rs for g, t in zip(r.get("descriptions", []), r.get("true_descriptions", []))]
             if not pairs_t:
@@ -374,6 +435,9 @@ def render(recs: list[dict]) -> str:
     ms = multistage(recs)
     if ms:
         parts += ["", "## Multi-stage tasks", multistage_markdown(ms)]
+    t3 = table3(recs)
+    if t3:
+        parts += ["", "## Table 3: seen and unseen tasks (pretraining on synthesized data)", table3_markdown(t3)]
     parts += ["", "## Sensor token and description (pass 1)", grounding_markdown(grounding(recs)),
               "", "## Efficiency", efficiency_markdown(efficiency(recs)), "", "## Findings",
               findings_markdown(findings(recs))]
@@ -432,6 +496,7 @@ def write_all(recs: list[dict], out_dir: Path) -> list[Path]:
     written = []
     for name, rows, md in (("table1", table1(recs), table1_markdown), ("commitment", commitment(recs), commitment_markdown),
                            ("multistage", multistage(recs), multistage_markdown),
+                           ("table3", table3(recs), table3_markdown),
                            ("grounding", grounding(recs), grounding_markdown),
                            ("efficiency", efficiency(recs), efficiency_markdown),
                            ("findings", findings(recs), findings_markdown)):
