@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 
 import muse_envs  # noqa: E402
 from muse_envs.sensors.evaluation import candidate_means, target_margin  # noqa: E402
-from muse_envs.tasks.unseen import UNSEEN_TASKS  # noqa: E402
+from muse_envs.tasks.families import TASKS  # noqa: E402  (imports the unseen tasks after the families)
 
 
 def margins(env_id: str, seeds: range) -> dict[str, list[float]]:
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, default=50)
     a = p.parse_args(argv)
-    ids = [i for i, s in muse_envs.ENV_IDS.items() if s["task"] in UNSEEN_TASKS]
+    ids = [i for i, s in muse_envs.ENV_IDS.items() if TASKS[s["task"]].split == "unseen"]
     for env_id in ids:
         by_sub = margins(env_id, range(a.seeds))
         allm = np.concatenate([np.asarray(v) for v in by_sub.values()])
