@@ -14,9 +14,10 @@ before it acts), and the output is scored against the stage's labels (``policies
   that scene; a description it cannot ground at all is wrong.
 
 Splits: ``train`` cycles the three base tasks (the demonstrations' tasks), ``unseen`` the unseen-task IDs
-(``muse_envs.tasks.unseen``), ``plain`` the hand-written instructions of :data:`PLAIN` (each replaces the
-env's own instruction on a scene of the sub-task it names; written before the synthesis grammar was read, from
-everyday English, never generated). ``--caption`` rows are caption-only models (``policies.musevla.caption``,
+(``muse_envs.tasks.unseen``), ``plain`` / ``plain-unseen`` the hand-written instructions of :data:`PLAIN` for
+the base / unseen tasks (each replaces the env's own instruction on a scene of the sub-task it names, repeated
+over seeds 0, 1, ... up to ``--n``; written before the synthesis grammar was read, from everyday English,
+never generated). ``--caption`` rows are caption-only models (``policies.musevla.caption``,
 the base-VLM stand-in): they generate freely, so their "token" is whatever they emit first, and their whole
 caption is the description.
 """
@@ -56,7 +57,18 @@ PLAIN: tuple[tuple[str, str, str], ...] = (
     ("MuseEnvs/RadarBoxOpen-v0", "empty", "Open the carton that is empty."),
     ("MuseEnvs/RadarBoxOpen-v0", "occupied", "Open the box holding an item."),
     ("MuseEnvs/RadarBoxOpen-v0", "empty", "Which box has nothing in it? Open that one."),
+    ("MuseEnvs/UnseenThermalMug-v0", "hot", "Grab the mug of hot coffee and put it in the basket."),
+    ("MuseEnvs/UnseenThermalMug-v0", "cold", "The mug with the cold drink goes in the basket."),
+    ("MuseEnvs/UnseenThermalThermos-v0", "room", "Put the flask that's at room temperature in the basket."),
+    ("MuseEnvs/UnseenThermalThermos-v0", "hot", "Which thermos is hot? Put it in the basket."),
+    ("MuseEnvs/UnseenAcousticBag-v0", "bag", "One of the bags has a phone ringing in it; put that bag in the basket."),
+    ("MuseEnvs/UnseenAcousticNapkin-v0", "napkin", "Something is beeping under a napkin. Put that napkin in the basket."),
+    ("MuseEnvs/UnseenRadarShoebox-v0", "occupied", "Open the shoebox that isn't empty."),
+    ("MuseEnvs/UnseenRadarShoebox-v0", "empty", "Open the empty shoe box."),
+    ("MuseEnvs/UnseenRadarContents-v0", "occupied", "Open the box that something was put in."),
+    ("MuseEnvs/UnseenRadarContents-v0", "empty", "Find the box with nothing in it and open it."),
 )
+SPLITS = ("train", "unseen", "plain", "plain-unseen")
 
 
 def unseen_ids() -> tuple[str, ...]:
@@ -68,9 +80,10 @@ def unseen_ids() -> tuple[str, ...]:
 
 def samples(split: str, n: int) -> list[tuple[str, int, str | None, str | None]]:
     """(env ID, seed, sub-task or None, instruction override or None) of a split; seeds from 0 per ID."""
-    if split == "plain":
-        reps = max(1, n // len(PLAIN))
-        return [(env_id, k, sub, text) for k in range(reps) for env_id, sub, text in PLAIN]
+    if split in ("plain", "plain-unseen"):
+        rows = [r for r in PLAIN if (r[0] in TRAIN_IDS) == (split == "plain")]
+        reps = max(1, n // len(rows))
+        return [(env_id, k, sub, text) for k in range(reps) for env_id, sub, text in rows]
     ids = TRAIN_IDS if split == "train" else unseen_ids()
     if not ids:
         raise ValueError(f"no env IDs in split {split!r}")
@@ -156,7 +169,7 @@ def evaluate(name: str, policy, split: str, n: int, caption_model: bool = False,
 
 def table(records: list[dict[str, Any]]) -> str:
     """Markdown: per policy, sensor / target accuracy on each split present (k/n and %)."""
-    splits = [s for s in ("train", "unseen", "plain") if any(r["split"] == s for r in records)]
+    splits = [s for s in SPLITS if any(r["split"] == s for r in records)]
     names = list(dict.fromkeys(r["policy"] for r in records))
     head = "| row | " + " | ".join(f"{s} sensor | {s} target" for s in splits) + " |"
     rows = [head, "|---|" + "---|---|" * len(splits)]
@@ -188,7 +201,7 @@ def main(argv: list[str] | None = None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", nargs="*", default=[], help="NAME=FOLDER of MuseVLA / RawAdapt checkpoints")
     p.add_argument("--caption", nargs="*", default=[], help="NAME=FOLDER of caption-only models (base VLM)")
-    p.add_argument("--splits", nargs="*", default=["train", "unseen", "plain"], choices=["train", "unseen", "plain"])
+    p.add_argument("--splits", nargs="*", default=list(SPLITS), choices=SPLITS)
     p.add_argument("--n", type=int, default=200, help="samples per split (plain: its instructions, repeated)")
     p.add_argument("--out", type=Path, default=None, help="write the records as JSON lines here")
     a = p.parse_args(argv)
