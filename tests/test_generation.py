@@ -1,0 +1,74 @@
+"""Table 2 (pass-1 accuracy) and Table 3 (seen / unseen success) from their harnesses: a description is right
+only when the segmenter selects exactly the label's instances; Table 3 groups unseen IDs by modality."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks import generation
+from benchmarks.tables import table3, table3_markdown, unseen_modality
+
+
+def test_descriptions_are_scored_by_what_the_segmenter_selects(monkeypatch):
+    from policies.labels import stage_labels
+
+    answers = {}
+
+    def fake_pass1(policy, obs, instruction, caption_model):
+        return answers["fn"](policy.env.unwrapped.episode)
+
+    class Stub:  # the harness only hands the policy to pass1
+        env = None
+
+    stub = Stub()
+    real_get = generation._Envs.get
+
+    def get(self, env_id):
+        env = real_get(self, env_id)
+        stub.env = env
+        return env
+
+    monkeypatch.setattr(generation._Envs, "get", get)
+    monkeypatch.setattr(generation, "pass1", fake_pass1)
+    answers["fn"] = lambda ep: stage_labels(ep, 0)
+    good = generation.evaluate("truth", stub, "unseen", 6, progress=False)
+    assert {r["env_id"] for r in good} == set(generation.unseen_ids()) and len(generation.unseen_ids()) == 6
+    assert all(r["sensor_ok"] and r["target_ok"] for r in good)
+    # the singular of a sensing stage's plural names the same instances: still right; a noun that is not
+    # in the scene, or a phrase the segmenter cannot ground, is wrong; so is the wrong token
+    answers["fn"] = lambda ep: ("<None>", "the red apples")
+    bad = generation.evaluate("wrong", stub, "train", 3, progress=False)
+    assert not any(r["sensor_ok"] or r["target_ok"] for r in bad)
+    answers["fn"] = lambda ep: (stage_labels(ep, 0)[0], "the the")
+    assert not any(r["target_ok"] for r in generation.evaluate("gibberish", stub, "train", 3, progress=False))
+    md = generation.table(good + bad)
+    assert "| truth | - |" not in md and "6/6 (100.0%)" in md and "0/3 (0.0%)" in md
+
+
+def test_plain_instructions_replace_the_env_instruction():
+    rows = generation.samples("plain", 40)
+    assert len(rows) == 40 and all(text for *_, text in rows)
+    assert {r[0] for r in generation.samples("plain-unseen", 10)} <= set(generation.unseen_ids())
+    with pytest.raises(SystemExit):
+        generation.main(["--n", "5"])  # no policy given: a usage error
+
+
+def _line(policy, env_id, ok):
+    return {"policy": policy, "env_id": env_id, "seed": 0, "task_success": ok, "sensing_success": ok,
+            "manipulation_success": ok, "score": float(ok)}
+
+
+def test_table3_groups_unseen_ids_by_modality_and_tests_against_the_pretrained_row():
+    assert unseen_modality("MuseEnvs/UnseenAcousticBag-v0") == "Acoustic"
+    assert unseen_modality("MuseEnvs/AcousticSearch-v0") is None
+    recs = []
+    for pol, k in (("musevla-pretrained", 14), ("musevla-wo-pretrain", 2)):
+        recs += [_line(pol, "MuseEnvs/UnseenThermalMug-v0", i < k) for i in range(16)]
+        recs += [_line(pol, "MuseEnvs/ThermalPickPlace-v0", i < 5) for i in range(8)]
+    rows = {r["policy"]: r for r in table3(recs)}
+    pre, wo = rows["musevla-pretrained"], rows["musevla-wo-pretrain"]
+    assert (pre["unseen_Thermal"], pre["unseen_Thermal_n"], pre["seen_Thermal"]) == (14, 16, 5)
+    assert pre["unseen_Acoustic_n"] == 0 and pre["p_unseen_vs_reference"] is None
+    assert wo["p_unseen_vs_reference"] < 1e-3  # 2/16 vs 14/16
+    md = table3_markdown(table3(recs))
+    assert "87.5% (14/16)" in md and "12.5% (2/16)" in md
