@@ -13,6 +13,13 @@ seeds start at 100000 by default to stay disjoint from every evaluation seed.
 
 Resume: re-running with the same --out skips every (env ID, seed) already tried, successful or not, and
 deletes and redoes an episode a crash left half written. Episodes are flushed to disk one at a time.
+
+Variant sets (issue 19): ``--variant-sets A:B`` (or ``all``) runs IDs whose task takes ``variant_set``
+(MuseEnvs/PickPlaceVariety-v0) once per set k in A..B-1, an env each, with --episodes seeds per set:
+K + k * SET_SEED_STRIDE + i (i < --episodes), so the seed tells the set and (env ID, seed) stays unique;
+each episode records ``env_kwargs`` (JSON: {"variant_set": k}) to remake its env.
+
+    muse-bench collect --ids MuseEnvs/PickPlaceVariety-v0 --variant-sets all --episodes 3 --out data/variety.h5
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ from policies.data import HEATMAP_QUANTUM, SENSORS, DemoDataError, DemoWriter, f
 from policies.labels import stage_labels, token_index
 
 DEFAULT_SEED_OFFSET = 100_000  # evaluation seeds start at 0: training seeds never meet them
+SET_SEED_STRIDE = 1000  # --variant-sets: set k's seeds start at seed_offset + k * SET_SEED_STRIDE
 
 
 def _centroid(mask: np.ndarray) -> np.ndarray:
@@ -120,31 +128,57 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     return steps, attrs
 
 
-_WORKER_ENVS: dict[tuple[str, int], gym.Env] = {}
+_WORKER_ENVS: dict[tuple[str, int, str], gym.Env] = {}
 
 
 def _record_job(job: tuple) -> tuple[int, dict, dict, float]:
-    """One episode in a worker process (its envs cached per ID): (seed, steps, attrs, seconds)."""
-    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter = job
-    key = (env_id, image_size)
+    """One episode in a worker process (its envs cached per ID and kwargs; of one ID's variant sets only the
+    latest): (seed, steps, attrs, seconds)."""
+    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, env_kwargs = job
+    key = (env_id, image_size, json.dumps(env_kwargs, sort_keys=True))
     if key not in _WORKER_ENVS:
-        _WORKER_ENVS[key] = gym.make(env_id, sensors="all", image_size=image_size)
+        for old in [k for k in _WORKER_ENVS if k[:2] == key[:2] and env_kwargs]:
+            _WORKER_ENVS.pop(old).close()
+        _WORKER_ENVS[key] = gym.make(env_id, sensors="all", image_size=image_size, **env_kwargs)
     t0 = time.perf_counter()
     steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on, start_jitter)
+    if env_kwargs:
+        attrs["env_kwargs"] = key[2]
     return seed, steps, attrs, time.perf_counter() - t0
+
+
+def takes_variant_set(env_id: str) -> bool:
+    """Whether the ID's task takes the ``variant_set`` kwarg (one env per procedural variant set)."""
+    from muse_envs.env import task_kwargs_of
+    from muse_envs.tasks.families import TASKS
+
+    return "variant_set" in task_kwargs_of(TASKS[muse_envs.ENV_IDS[env_id]["task"]])
+
+
+def _seed_jobs(env_id: str, episodes: int, seed_offset: int, variant_sets) -> list[tuple[int, dict]]:
+    """(seed, env kwargs) of every episode of ``env_id``: seeds K.., or per variant set k K + k * stride.."""
+    if variant_sets is None or not takes_variant_set(env_id):
+        return [(s, {}) for s in range(seed_offset, seed_offset + episodes)]
+    if episodes > SET_SEED_STRIDE:
+        raise ValueError(f"--variant-sets: at most {SET_SEED_STRIDE} episodes per set, got {episodes}")
+    return [(seed_offset + k * SET_SEED_STRIDE + i, {"variant_set": int(k)}) for k in variant_sets
+            for i in range(episodes)]
 
 
 def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
             seed_offset: int = DEFAULT_SEED_OFFSET, image_size: int = 64,
             heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM, compression: str = "gzip",
             compression_level: int = 6, max_steps: int | None = None, noise_on: str = "wrist",
-            start_jitter: float = 0.0, workers: int = 1, progress: bool = True) -> dict[str, dict]:
+            start_jitter: float = 0.0, workers: int = 1, progress: bool = True,
+            variant_sets=None) -> dict[str, dict]:
     """Collect seeds ``seed_offset .. seed_offset + episodes - 1`` of each ID into ``out`` (resumable);
     returns per ID: tried, kept, failed (this run), kept_total / failed_total (in the file), the seconds
     one episode took (``s_per_episode``, in the process that ran it) and the wall time.
 
     ``workers`` > 1 runs episodes in that many processes (spawned; each builds its own envs) while this
     process alone writes the file, in the order episodes finish; a kill loses only the episodes in flight.
+    ``variant_sets`` (set indices, e.g. ``range(132)``): IDs that take ``variant_set`` run ``episodes`` seeds
+    in each of those sets (module docstring); other IDs are unaffected.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -155,22 +189,26 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
             if w.repaired and progress:
                 print(f"{out}: deleted {len(w.repaired)} half-written episode(s) {w.repaired}; redoing them")
             for env_id in ids:
-                wanted = range(seed_offset, seed_offset + episodes)
-                seeds = [s for s in wanted if (env_id, s) not in w.attempted]
+                wanted_jobs = _seed_jobs(env_id, episodes, seed_offset, variant_sets)
+                wanted = [s for s, _ in wanted_jobs]
+                todo = [(s, kw) for s, kw in wanted_jobs if (env_id, s) not in w.attempted]
+                seeds = [s for s, _ in todo]
                 s_ok = sum(w.attempted.get((env_id, s), False) for s in wanted)
                 s_fail = sum(not w.attempted[(env_id, s)] for s in wanted if (env_id, s) in w.attempted)
                 run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0, "wall_s": 0.0}
                 if seeds:
-                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter) for seed in seeds]
+                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, kw) for seed, kw in todo]
                     if workers > 1 and len(jobs) > 1:
                         if pool is None:
                             import multiprocessing as mp
 
                             pool = mp.get_context("spawn").Pool(workers)
-                        results = pool.imap_unordered(_record_job, jobs)
+                        # One variant set's seeds go to one worker together (an env is built per set).
+                        chunk = max(1, min(episodes, len(jobs) // workers)) if jobs[0][-1] else 1
+                        results = pool.imap_unordered(_record_job, jobs, chunksize=chunk)
                     else:
                         results = map(_record_job, jobs)
-                    bar = tqdm(total=episodes, initial=episodes - len(seeds), desc=env_id,
+                    bar = tqdm(total=len(wanted), initial=len(wanted) - len(seeds), desc=env_id,
                                disable=not progress, dynamic_ncols=True)
                     bar.set_postfix(ok=s_ok, failed=s_fail)
                     t_wall = time.perf_counter()
@@ -223,6 +261,21 @@ def default_ids() -> list[str]:
     return [i for i, s in muse_envs.ENV_IDS.items() if TASKS[s["task"]].split != "unseen"]
 
 
+def _variant_sets(text: str) -> range:
+    from muse_envs.variants import VARIANT_SETS
+
+    n = len(VARIANT_SETS)
+    if text == "all":
+        return range(n)
+    try:
+        a, b = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--variant-sets: expected A:B (sets A..B-1) or 'all', got {text!r}") from None
+    if not 0 <= a < b <= n:
+        raise argparse.ArgumentTypeError(f"--variant-sets: need 0 <= A < B <= {n}, got {text!r}")
+    return range(a, b)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="muse-bench collect", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -249,6 +302,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--compression", choices=("gzip", "lzf"), default="gzip")
     p.add_argument("--compression-level", type=int, default=6, help="gzip level 0-9")
     p.add_argument("--max-steps", type=int, default=None, help="step limit (default: the env's)")
+    p.add_argument("--variant-sets", type=_variant_sets, default=None, metavar="A:B|all",
+                   help="for IDs whose task takes variant_set (MuseEnvs/PickPlaceVariety-v0): run --episodes "
+                        "seeds in each variant set A..B-1 (or all), an env per set (default: set 0 only)")
     p.add_argument("--workers", type=int, default=1,
                    help="processes running episodes (the file is written by this one); default 1")
     a = p.parse_args(argv)
@@ -264,12 +320,16 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"--noise and --start-jitter must be >= 0, got {a.noise} and {a.start_jitter}")
     if not 0 <= a.compression_level <= 9:
         p.error(f"--compression-level must be in 0-9, got {a.compression_level}")
+    if a.variant_sets is not None and not any(takes_variant_set(i) for i in a.ids):
+        p.error("--variant-sets: none of --ids takes variant_set (MuseEnvs/PickPlaceVariety-v0 does)")
+    if a.variant_sets is not None and a.episodes > SET_SEED_STRIDE:
+        p.error(f"--variant-sets: --episodes is per set, at most {SET_SEED_STRIDE}, got {a.episodes}")
     if a.out.is_dir():
         p.error(f"--out {a.out}: is a directory, expected a demo file (e.g. {a.out / 'demos.h5'})")
     try:
         summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
                           a.compression, a.compression_level, a.max_steps, a.noise_on, a.start_jitter,
-                          a.workers)
+                          a.workers, variant_sets=a.variant_sets)
     except (DemoDataError, OSError) as e:  # an existing --out that is corrupt, locked or of another layout
         p.error(str(e))
     print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'steps/ep':>8s} {'s/ep':>6s} {'wall s':>7s} "

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from muse_envs import ENV_IDS
-from muse_envs.env import CAMERAS, IMAGE_SIZE_RANGE, RESET_OPTIONS, SENSOR_NAMES
+from muse_envs.env import CAMERAS, IMAGE_SIZE_RANGE, RESET_OPTIONS, SENSOR_NAMES, task_kwargs_of
 from muse_envs.tasks.base import N_CANDIDATES, N_DISTRACTORS
 from muse_envs.tasks.families import TASKS
 
@@ -17,6 +17,18 @@ def _own_words(text: str, all_texts) -> str:
     """The words of ``text`` that not every sub-task's instruction has: how the instruction names it."""
     common = set.intersection(*(set(t.rstrip(".").replace(",", "").split()) for t in all_texts))
     return " ".join(w for w in text.rstrip(".").replace(",", "").split() if w not in common)
+
+
+def _extra_kwarg(cls, name: str) -> str:
+    """A task's own kwarg: its name, range where the task documents one, and default."""
+    import inspect
+
+    default = inspect.signature(cls.__init__).parameters[name].default
+    if name == "variant_set":
+        from muse_envs.variants import VARIANT_SETS
+
+        return f"`variant_set` 0-{len(VARIANT_SETS) - 1} (default {default})"
+    return f"`{name}` (default {default!r})"
 
 
 def ids_table() -> str:
@@ -31,6 +43,8 @@ def ids_table() -> str:
         kwargs = [f"`n_candidates` {N_CANDIDATES[0]}-{N_CANDIDATES[1]}"]
         if cls.uses_distractors:
             kwargs.append(f"`n_distractors` {N_DISTRACTORS[0]}-{N_DISTRACTORS[1]}")
+        kwargs += [_extra_kwarg(cls, k) for k in task_kwargs_of(cls) if k not in ("subtask", "n_candidates",
+                                                                                  "n_distractors")]
         words = {s: _own_words(text, instr.values()) for s, text in instr.items()}
         subtasks = ", ".join(f"`{s}`" + (f' ("{w}")' if w != s.replace("_", " ") else "") for s, w in words.items())
         rows.append(f"| `{env_id}` | {subtasks} | {example} | `subtask`, {', '.join(kwargs)} | "

@@ -314,6 +314,18 @@ def by_category(category: str) -> list[ObjectSpec]:
     return [s for s in CATALOG.values() if s.category == category]
 
 
+def lookup(name: str) -> ObjectSpec:
+    """The spec of a catalog object or of a procedural variant (``muse_envs.variants``, imported on first use)."""
+    if name in CATALOG:
+        return CATALOG[name]
+    from muse_envs.variants import VARIANTS
+
+    try:
+        return VARIANTS[name]
+    except KeyError:
+        raise KeyError(f"unknown object {name!r}: neither a catalog object ({sorted(CATALOG)}) nor a variant "
+                       f"(muse_envs.variants: v0000..v{len(VARIANTS) - 1:04d})") from None
+
 
 # --------------------------------------------------------------------------------------------------
 # Unseen-task objects (issue 19; muse_envs/tasks/unseen.py): targets, coverings, a sound source and a box

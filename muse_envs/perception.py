@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
 import mujoco
@@ -99,7 +100,13 @@ def _tokens(text: str) -> list[str]:
 
 
 def _vocabulary(specs) -> dict[tuple[str, ...], set[str]]:
-    """Phrase (as a token tuple) -> catalog names it can refer to, with simple plurals."""
+    """Phrase (as a token tuple) -> catalog names it can refer to, with simple plurals (built once per spec
+    set: the specs are frozen, so equal sets share one vocabulary; do not edit the returned dict)."""
+    return _vocabulary_of(tuple(specs))
+
+
+@lru_cache(maxsize=256)
+def _vocabulary_of(specs: tuple) -> dict[tuple[str, ...], set[str]]:
     vocab: dict[tuple[str, ...], set[str]] = {}
     for spec in specs:
         for w in spec.words:
@@ -164,6 +171,12 @@ def grounded_image(rgb: np.ndarray, mask: np.ndarray, colored_heatmap: np.ndarra
     return np.where(mask[..., None], s, rgb).astype(np.uint8)
 
 
+def _called(spec) -> str:
+    """What an error message calls an object: its catalog name; a procedural variant (its key says nothing)
+    by its noun."""
+    return spec.synonyms[0] if spec.category == "variant" else spec.name
+
+
 class SimSegmenter:
     """The simulator's text-prompted segmenter over ``env``'s head camera.
 
@@ -188,6 +201,7 @@ class SimSegmenter:
         self._geom_inst = np.array([index.get(str(n), -1) for n in env.scene.geom_instance], dtype=np.int64)
         self._cache_key: tuple | None = None
         self._cache_ids: np.ndarray | None = None
+        self._specs = tuple(dict.fromkeys([*CATALOG.values(), *env.scene.slots.values()]))
 
     # -- grounding --------------------------------------------------------------------------------
     def ground(self, text: str) -> list[str]:
@@ -196,13 +210,13 @@ class SimSegmenter:
             raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
         env = self.env
         active = list(env.episode.placements)
-        # The whole catalog's vocabulary, so "the towel" in a scene without towels reads as understood
-        # (and unmatched), not as gibberish.
-        g = parse_description(text, list(CATALOG.values()), env.scene.slots)
+        # The whole catalog's vocabulary and the env's own objects' (procedural variants), so "the towel" in
+        # a scene without towels reads as understood (and unmatched), not as gibberish.
+        g = parse_description(text, self._specs, env.scene.slots)
         if not (g.nouns or g.colours or g.instances):
             raise ValueError(f"segment: could not ground {text!r}: no object name, synonym, colour or instance "
                              f"name understood (ignored sensing words and fillers); objects here: "
-                             f"{sorted({env.scene.slots[n].name for n in active})}")
+                             f"{sorted({_called(env.scene.slots[n]) for n in active})}")
         out = []
         for inst in active:
             spec = env.scene.slots[inst]
@@ -214,7 +228,7 @@ class SimSegmenter:
                 continue
             out.append(inst)
         if not out:
-            here = sorted(f"{env.colours.get(n, '')} {env.scene.slots[n].name}".strip() for n in active)
+            here = sorted(f"{env.colours.get(n, '')} {_called(env.scene.slots[n])}".strip() for n in active)
             raise ValueError(f"segment: {text!r} understood as {g.describe()}, which matches no object in this "
                              f"scene; objects here: {here}")
         return sorted(out)

@@ -6,10 +6,11 @@ Pure functions of an :class:`muse_envs.tasks.base.Episode` and a stage index:
 
 - ``token``: the stage's modality as one of :data:`SENSOR_TOKENS` (rgb -> ``<None>``).
 - ``description``: the stage's objects as the segmenter (``muse_envs.perception.SimSegmenter``) understands
-  them, built from the object catalog (``muse_envs.objects.CATALOG``): a sensing stage names *all* its
-  candidates in the plural ("the cans", "the towels", "the boxes": the sensor, not the description, tells
+  them, built from the object catalog and the procedural variants (``muse_envs.objects.lookup``): a sensing
+  stage names *all* its candidates in the plural ("the cans", "the towels", "the boxes": the sensor, not the description, tells
   which one), an RGB stage names its target ("the can", "the tape roll", "the shovel"), with the catalog
-  word the instruction uses when it uses one.
+  word the instruction uses when it uses one; a procedural variant by its colour and noun ("the red spice
+  jar", unique within its variant set).
 
 Radar -> RGB is therefore ``<mmWave>`` "the boxes" until the lid is open, then ``<None>`` and the item.
 Labels at step t come from the stage the env is in when obs_t is observed (``info["stage"]`` returned with
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import re
 
-from muse_envs.objects import CATALOG
+from muse_envs.objects import lookup
 from muse_envs.tasks.base import Episode
 
 SENSOR_TOKENS = ("<None>", "<Thermal>", "<Acoustic>", "<mmWave>")
@@ -67,15 +68,21 @@ def instance_names(episode: Episode) -> dict[str, str]:
 
     if episode.task not in TASKS:
         raise ValueError(f"unknown task {episode.task!r}; known: {sorted(TASKS)}")
-    return TASKS[episode.task]().slots()
+    names = TASKS[episode.task]().slots()
+    # Tasks whose slots depend on their kwargs (PickPlaceVariety's variant_set) name each instance
+    # ``<object>_<k>``: an instance the default slots lack is read from its name.
+    for inst in episode.placements:
+        names.setdefault(inst, inst.rsplit("_", 1)[0])
+    return names
 
 
 def _word_in(instruction: str, name: str) -> str:
     """The catalog word for ``name`` that the instruction uses (longest match), else the catalog name."""
     toks = _tokens(instruction)
-    best = CATALOG[name].words[0]
+    spec = lookup(name)
+    best = spec.words[0] if spec.category != "variant" else spec.synonyms[0]
     best_len = 0
-    for w in CATALOG[name].words:
+    for w in spec.words:
         wt = _tokens(w)
         n = len(wt)
         if n > best_len and any(toks[i:i + n] == wt for i in range(len(toks) - n + 1)):
@@ -92,9 +99,16 @@ def stage_description(episode: Episode, stage_index: int, names: dict[str, str] 
     names = names if names is not None else instance_names(episode)
     if stage.modality == "rgb":
         cats = list(dict.fromkeys(names[t] for t in stage.targets))
-        return " and ".join(f"the {_word_in(episode.instruction, c)}" for c in cats)
+        return " and ".join(f"the {_colour_of(c)}{_word_in(episode.instruction, c)}" for c in cats)
     cats = list(dict.fromkeys(names[c] for c in stage.candidates))
-    return " and ".join(f"the {plural(CATALOG[c].words[0])}" for c in cats)
+    return " and ".join(f"the {plural(lookup(c).words[0])}" for c in cats)
+
+
+def _colour_of(name: str) -> str:
+    """A variant's colour word and a space (a variant set holds each noun in several colours: "the red
+    spice jar" names one), else nothing."""
+    spec = lookup(name)
+    return f"{spec.colours[0]} " if spec.category == "variant" else ""
 
 
 def stage_labels(episode: Episode, stage_index: int, names: dict[str, str] | None = None) -> tuple[str, str]:

@@ -15,7 +15,7 @@ import numpy as np
 from dm_control import mjcf
 
 from muse_envs.assets import asset_path
-from muse_envs.objects import CATALOG, COLOURS, ObjectSpec
+from muse_envs.objects import COLOURS, ObjectSpec, lookup
 
 TABLE_TOP_Z = 0.0
 TABLE_HALF = (0.55, 0.45)
@@ -194,7 +194,7 @@ def _add_rig(root: mjcf.RootElement, cfg: SceneConfig) -> None:
 
 
 def build_scene(slots: dict[str, str], cfg: SceneConfig) -> Scene:
-    """Compile the scene with the given object slots ({instance name: catalog name})."""
+    """Compile the scene with the given object slots ({instance name: catalog name or variant key})."""
     root = mjcf.RootElement(model="muse_scene")
     root.compiler.angle = "radian"
     root.compiler.autolimits = True
@@ -233,7 +233,7 @@ def build_scene(slots: dict[str, str], cfg: SceneConfig) -> Scene:
     specs: dict[str, ObjectSpec] = {}
     park: dict[str, np.ndarray] = {}
     for i, (inst, cat_name) in enumerate(slots.items()):
-        spec = CATALOG[cat_name]
+        spec = lookup(cat_name)
         specs[inst] = spec
         p = np.array([PARK_X0 + i * PARK_PITCH, 0.0, 0.001])
         park[inst] = p

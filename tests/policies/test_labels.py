@@ -27,7 +27,21 @@ def _expected(task: str, subtask: str) -> list[tuple[str, str]]:
         return [("<mmWave>", "the boxes"), ("<None>", ITEM_WORD[subtask])]
     if task == "RadarThenThermal":
         return [("<mmWave>", "the boxes"), ("<Thermal>", "the cans")]
+    if task == "PickPlaceVariety":  # variant set 0's object of that shape the sample names, by colour and noun
+        from muse_envs.variants import VARIANTS, description
+
+        ep = TASKS[task](subtask=subtask).sample(np.random.default_rng(0))
+        return [("<None>", description(VARIANTS[ep.stages[0].targets[0].rsplit("_", 1)[0]]))]
+    if task in UNSEEN_WORD:  # unseen tasks: every candidate named in the plural, the sensor tells which
+        return [(UNSEEN_WORD[task][0], f"the {UNSEEN_WORD[task][1]}")]
     return [("<None>", "the " + {"tape": "tape roll"}.get(subtask, subtask))]
+
+
+# The unseen tasks' stage labels (muse_envs/tasks/unseen.py): their own objects' nouns ("thermos" is its own
+# plural), never a base-task noun except the carton's "boxes".
+UNSEEN_WORD = {"UnseenThermalMug": ("<Thermal>", "mugs"), "UnseenThermalThermos": ("<Thermal>", "thermos"),
+               "UnseenAcousticBag": ("<Acoustic>", "cloth bags"), "UnseenAcousticNapkin": ("<Acoustic>", "napkins"),
+               "UnseenRadarShoebox": ("<mmWave>", "shoe boxes"), "UnseenRadarContents": ("<mmWave>", "boxes")}
 
 
 @pytest.mark.parametrize("task", list(TASKS))
