@@ -74,6 +74,12 @@ class ObjectSpec:
         """All nouns that refer to this object (name + synonyms), for grounding descriptions."""
         return (self.name.replace("_", " "), *self.synonyms)
 
+    @property
+    def spoken(self) -> tuple[str, ...]:
+        """The nouns a person says for this object: ``words``, but a procedural variant's key ("v0042") is
+        no word, so a variant has only its synonyms (its nouns)."""
+        return self.synonyms if self.category == "variant" else self.words
+
     def build(self, parent, instance: str, rgba: tuple) -> dict[str, str]:
         """Add geoms for ``instance`` under ``parent``; returns {geom name: material}."""
         return self.builder(self, parent, instance, rgba)

@@ -80,9 +80,9 @@ def _word_in(instruction: str, name: str) -> str:
     """The catalog word for ``name`` that the instruction uses (longest match), else the catalog name."""
     toks = _tokens(instruction)
     spec = lookup(name)
-    best = spec.words[0] if spec.category != "variant" else spec.synonyms[0]
+    best = spec.spoken[0]
     best_len = 0
-    for w in spec.words:
+    for w in spec.spoken:
         wt = _tokens(w)
         n = len(wt)
         if n > best_len and any(toks[i:i + n] == wt for i in range(len(toks) - n + 1)):
@@ -101,7 +101,7 @@ def stage_description(episode: Episode, stage_index: int, names: dict[str, str] 
         cats = list(dict.fromkeys(names[t] for t in stage.targets))
         return " and ".join(f"the {_colour_of(c)}{_word_in(episode.instruction, c)}" for c in cats)
     cats = list(dict.fromkeys(names[c] for c in stage.candidates))
-    return " and ".join(f"the {plural(lookup(c).words[0])}" for c in cats)
+    return " and ".join(f"the {plural(lookup(c).spoken[0])}" for c in cats)
 
 
 def _colour_of(name: str) -> str:

@@ -250,3 +250,26 @@ def test_cli_writes_a_file(src, tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     with DemoDataset(out) as ds:
         assert len(ds.episodes) >= 4
+
+
+def test_variety_sources_resolve_their_variant_and_never_say_its_key():
+    """A PickPlaceVariety source names its target by colour and noun, unique within its variant set; the
+    synthesized words come from the variant's nouns, never its key ("v0042")."""
+    from muse_envs.variants import VARIANT_SETS, VARIANTS
+    from muse_envs.variants import description as variant_description
+    from muse_envs.synthesis.describe import target_spec
+
+    k = 7
+    key = VARIANT_SETS[k][3]
+    spec = target_spec("cylinder", variant_description(VARIANTS[key]), json.dumps({"variant_set": k}))
+    assert spec is VARIANTS[key]
+    with pytest.raises(KeyError, match="no variant of set"):
+        target_spec("cylinder", "the plaid walrus", json.dumps({"variant_set": k}))
+    d = RuleDescriber()
+    rng = np.random.default_rng(0)
+    for key in VARIANT_SETS[k]:
+        v = VARIANTS[key]
+        assert d(v, "rgb", "Pick it up.") == f"the {v.colours[0]} {v.synonyms[0]}"
+        assert key not in d(v, "thermal", "x") and d(v, "thermal", "x").startswith("the ")
+        for kw in D.keywords("thermal", target_only=True)[:3]:
+            assert key not in G.sensing_instruction(rng, v, kw)

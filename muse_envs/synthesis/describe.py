@@ -14,21 +14,11 @@ from __future__ import annotations
 import re
 from typing import Protocol, runtime_checkable
 
-from muse_envs.objects import CATALOG, ObjectSpec
+import json
+
+from muse_envs.objects import CATALOG, ObjectSpec, lookup
 from policies.data import DESCRIPTION_LEN
 from policies.labels import plural
-
-
-def lookup(name: str) -> ObjectSpec:
-    """The spec of a catalog object or variant (``objects.lookup`` when there, else the catalog)."""
-    from muse_envs import objects
-
-    if hasattr(objects, "lookup"):
-        return objects.lookup(name)
-    try:
-        return CATALOG[name]
-    except KeyError:
-        raise KeyError(f"unknown object {name!r}; known: {sorted(CATALOG)}") from None
 
 
 @runtime_checkable
@@ -46,8 +36,8 @@ def _tokens(text: str) -> list[str]:
 def word_in(instruction: str, spec: ObjectSpec) -> str:
     """The spec word the instruction uses (longest match), else the spec's first word."""
     toks = _tokens(instruction)
-    best, best_len = spec.words[0], 0
-    for w in spec.words:
+    best, best_len = spec.spoken[0], 0
+    for w in spec.spoken:
         wt = _tokens(w)
         n = len(wt)
         if n > best_len and any(toks[i:i + n] == wt for i in range(len(toks) - n + 1)):
@@ -68,20 +58,37 @@ class RuleDescriber:
     one would not fit the 48-byte description field)."""
 
     def __call__(self, spec: ObjectSpec, modality: str, instruction: str) -> str:
-        words = sorted(spec.words, key=len)
+        words = sorted(spec.spoken, key=len)
         if modality == "rgb":
+            if spec.category == "variant":  # by colour and noun, as policies.labels names a variant
+                return _fit([f"the {spec.colours[0]} {word_in(instruction, spec)}"]
+                        + [f"the {spec.colours[0]} {w}" for w in words], spec)
             return _fit([f"the {word_in(instruction, spec)}"] + [f"the {w}" for w in words], spec)
-        return _fit([f"the {plural(spec.words[0])}"] + [f"the {plural(w)}" for w in words], spec)
+        return _fit([f"the {plural(spec.spoken[0])}"] + [f"the {plural(w)}" for w in words], spec)
 
 
-def target_spec(subtask: str, description: str) -> ObjectSpec:
+def target_spec(subtask: str, description: str, env_kwargs: str | None = None) -> ObjectSpec:
     """The source episode's target: its ``subtask`` (the target object's name in PickPlace sources), else
-    the object whose word the source's RGB description names ("the tape roll")."""
+    the variant of the episode's variant set (``env_kwargs`` JSON, PickPlaceVariety sources) whose colour and
+    noun the description names ("the green vase": unique within a set), else the catalog object whose word
+    the source's RGB description names ("the tape roll")."""
     try:
         return lookup(subtask)
     except KeyError:
         pass
     want = description.lower().removeprefix("the ").strip()
+    kwargs = json.loads(env_kwargs) if env_kwargs else {}
+    if "variant_set" in kwargs:
+        from muse_envs.variants import VARIANT_SETS, VARIANTS
+        from muse_envs.variants import description as variant_description
+
+        k = int(kwargs["variant_set"])
+        if not 0 <= k < len(VARIANT_SETS):
+            raise KeyError(f"cannot tell the target object: variant_set {k} is not one of 0..{len(VARIANT_SETS) - 1}")
+        for key in VARIANT_SETS[k]:
+            if variant_description(VARIANTS[key]) == description.lower().strip():
+                return VARIANTS[key]
+        raise KeyError(f"cannot tell the target object: no variant of set {k} is {description!r}")
     for spec in CATALOG.values():
         if want in (w.lower() for w in spec.words):
             return spec

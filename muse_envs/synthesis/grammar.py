@@ -103,11 +103,11 @@ def check_unseen(text: str) -> str:
 def nouns(spec: ObjectSpec) -> tuple[str, ...]:
     """The object's singular nouns for instructions: its spec words without plurals of another word
     ("drinks", "towels") and without unseen-task nouns."""
-    words = list(dict.fromkeys(w.lower() for w in spec.words))
+    words = list(dict.fromkeys(w.lower() for w in spec.spoken))
     out = [w for w in words if not any(u != w and (plural(u) == w or u + "s" == w) for u in words)]
     out = [w for w in out if unseen_noun_in(w) is None]
     if not out:
-        raise ValueError(f"object {spec.name!r}: no usable noun in its words {spec.words} (all plural or "
+        raise ValueError(f"object {spec.name!r}: no usable noun in its words {spec.spoken} (all plural or "
                          "unseen-task nouns)")
     return tuple(out)
 

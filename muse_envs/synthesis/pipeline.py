@@ -214,7 +214,7 @@ def synthesize_item(item: Item, cfg: SynthConfig, sources: Sequence[Source],
     rng = np.random.default_rng([cfg.seed, item.n, 2])
     arr, attrs, key = _read(src.path, item.episode)
     try:
-        spec = target_spec(str(attrs.get("subtask", "")), str(arr["description"][0]))
+        spec = target_spec(str(attrs.get("subtask", "")), str(arr["description"][0]), attrs.get("env_kwargs"))
     except KeyError as e:
         raise SynthesisError(f"{src.path}: episode {key}: {e.args[0]}") from None
     seed = item.seeds[0]
@@ -233,7 +233,8 @@ def synthesize_item(item: Item, cfg: SynthConfig, sources: Sequence[Source],
     # composition: this episode is stage 0, the partner stage 1, of two different modalities
     arr1, attrs1, key1 = _read(src.path, item.partner)
     try:
-        spec1 = target_spec(str(attrs1.get("subtask", "")), str(arr1["description"][0]))
+        spec1 = target_spec(str(attrs1.get("subtask", "")), str(arr1["description"][0]),
+                            attrs1.get("env_kwargs"))
     except KeyError as e:
         raise SynthesisError(f"{src.path}: episode {key1}: {e.args[0]}") from None
     m0, m1 = (str(m) for m in rng.choice(list(cfg.modalities), size=2, replace=False))
