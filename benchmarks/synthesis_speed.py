@@ -35,7 +35,9 @@ def stats(path: str | Path) -> dict:
         for ep in ds.episodes:
             a = ds.f["episodes"][ep.key].attrs
             instr.add(ep.instruction)
-            objects.add(ep.subtask)
+            # the source's target object (a variant key or a catalog name): the instance its expert lifted
+            committed = json.loads(str(a["stage_results"]))[0].get("committed") or ep.subtask
+            objects.add(committed.rsplit("_", 1)[0])
             kinds[str(a["synth_kind"])] += 1
             m = str(a["modality"])
             mods[m] += 1

@@ -248,6 +248,13 @@ def main() -> None:
         print(f"{s.name:10s} {len(nouns(s)):5d} " + " ".join(f"{v:10d}" for v in row[:3]) + f" {row[3]:8d} "
               f"{sum(row):11d}")
     print(f"all {len(objs)} source objects: {total} distinct single-stage instructions")
+    from muse_envs.variants import VARIANTS
+
+    # Instructions name a variant by its noun (the colour is in the frame): one count per noun.
+    by_noun = {nouns(v): v for v in VARIANTS.values()}
+    n_var = sum(sum(grammar_size(v, m) for m in (*MODALITIES, "rgb")) for v in by_noun.values())
+    print(f"the {len(VARIANTS)} procedural variants' {len(by_noun)} nouns: {n_var} distinct single-stage "
+          f"instructions")
     a, b = CATALOG["can"], CATALOG["towel"]
     print(f"two-stage compositions, can then towel: {composition_size(a, b)} distinct instructions")
 
