@@ -184,6 +184,31 @@ def table(records: list[dict[str, Any]]) -> str:
     return "\n".join(rows)
 
 
+RECORD_KEYS = ("policy", "split", "env_id", "seed", "instruction", "token", "true_token", "description",
+               "true_description", "sensor_ok", "target_ok")
+
+
+def read_records(path: Path) -> list[dict[str, Any]]:
+    """The records of a ``--out`` file (gzip when named ``*.gz``); a line that is not one is refused by number."""
+    import gzip
+
+    opener = gzip.open if str(path).endswith(".gz") else open
+    out = []
+    with opener(path, "rt") as f:
+        for i, line in enumerate(f, 1):
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                raise ValueError(f"{path}: line {i} is not JSON") from None
+            missing = [k for k in RECORD_KEYS if not isinstance(r, dict) or k not in r]
+            if missing:
+                raise ValueError(f"{path}: line {i} lacks {missing}: not a record of muse-bench generation")
+            out.append(r)
+    if not out:
+        raise ValueError(f"{path}: no records")
+    return out
+
+
 def _named(values: list[str], p, flag: str) -> list[tuple[str, Path]]:
     out = []
     for v in values:
@@ -204,7 +229,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--splits", nargs="*", default=list(SPLITS), choices=SPLITS)
     p.add_argument("--n", type=int, default=200, help="samples per split (plain: its instructions, repeated)")
     p.add_argument("--out", type=Path, default=None, help="write the records as JSON lines here")
+    p.add_argument("--table", type=Path, default=None, metavar="RECORDS",
+                   help="only print the table of records written by --out (.jsonl or .jsonl.gz); runs nothing")
     a = p.parse_args(argv)
+    if a.table is not None:
+        try:
+            records = read_records(a.table)
+        except (OSError, ValueError) as e:
+            p.error(str(e))
+        sys.stdout.write(table(records) + "\n")
+        return
     if a.n < 1:
         p.error(f"--n must be >= 1, got {a.n}")
     rows = [(n, f, False) for n, f in _named(a.policies, p, "--policies")]

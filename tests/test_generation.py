@@ -72,3 +72,27 @@ def test_table3_groups_unseen_ids_by_modality_and_tests_against_the_pretrained_r
     assert wo["p_unseen_vs_reference"] < 1e-3  # 2/16 vs 14/16
     md = table3_markdown(table3(recs))
     assert "87.5% (14/16)" in md and "12.5% (2/16)" in md
+
+
+def test_table_rebuilds_from_records_and_refuses_other_files(tmp_path, capsys):
+    import gzip
+    import json
+
+    import pytest
+
+    from benchmarks.generation import main
+
+    recs = [{"policy": "a", "split": "unseen", "env_id": "E", "seed": s, "instruction": "i", "token": "<Thermal>",
+             "true_token": "<Thermal>", "description": "the mugs", "true_description": "the mugs",
+             "sensor_ok": True, "target_ok": s < 3} for s in range(4)]
+    f = tmp_path / "gen.jsonl.gz"
+    with gzip.open(f, "wt") as g:
+        g.write("".join(json.dumps(r) + "\n" for r in recs))
+    main(["--table", str(f)])
+    out = capsys.readouterr().out
+    assert "| a | 4/4 (100.0%) | 3/4 (75.0%) |" in out
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(json.dumps({"policy": "a"}) + "\n")
+    with pytest.raises(SystemExit):
+        main(["--table", str(bad)])
+    assert "line 1 lacks" in capsys.readouterr().err
