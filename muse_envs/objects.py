@@ -412,8 +412,12 @@ def _build_napkin(spec: ObjectSpec, body, inst: str, rgba: tuple) -> dict[str, s
     return mats
 
 
-# A women's shoe box: 17 x 28 x 10 cm, lower and longer than the carton, same corrugated board and lid.
-SHOEBOX_OUTER = (0.17, 0.28, 0.10)
+# A women's shoe box: 28 x 17 x 10 cm, lower and longer than the carton, same corrugated board and lid. It
+# lies wide (the 28 cm side along x, hinged along it), as shoe boxes stand on a shelf. Standing deep (17 x
+# 28) the expert opened 22/50: its 10 cm tab is hooked below the basket's rim, so the hand's approach met
+# the basket, and pushing the box back far enough would take the 31 cm lid arc out of the wrist's y range.
+# Lying wide, 17 cm deep, it stands clear of the basket (tasks/unseen.py, box_row_y): 49/50 opened, seeds 0-49.
+SHOEBOX_OUTER = (0.28, 0.17, 0.10)
 TIMER_SIZE = (0.07, 0.07, 0.018)
 
 _register(ObjectSpec("mug", "drink", ("mugs", "coffee mug"), ("white", "red", "blue", "yellow",

@@ -157,13 +157,15 @@ class AcousticSearch(Task):
 HIDDEN_ITEMS = ("can", "tape", "shovel")
 
 
-def _item_inside(item: str, box_xy: np.ndarray, box_yaw: float, rng) -> Placement:
-    """Resting pose of an item on the box floor, near its centre (local jitter rotated with the box)."""
+def _item_inside(item: str, box_xy: np.ndarray, box_yaw: float, rng, long_axis: str = "y") -> Placement:
+    """Resting pose of an item on the box floor, near its centre (local jitter rotated with the box); the
+    shovel lies along the box's ``long_axis`` (local "y" for the carton, "x" for a box lying wide)."""
     local = np.array([rng.uniform(-0.015, 0.015), rng.uniform(-0.02, 0.02)])
     c, s = np.cos(box_yaw), np.sin(box_yaw)
     xy = box_xy + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
-    # The shovel lies along the box's long (y) axis; round items take any yaw.
-    yaw = box_yaw + np.pi / 2 if item == "shovel" else float(rng.uniform(-np.pi, np.pi))
+    # The shovel (long along its local x) lies along the box's long axis; round items take any yaw.
+    along = box_yaw + (np.pi / 2 if long_axis == "y" else 0.0)
+    yaw = along if item == "shovel" else float(rng.uniform(-np.pi, np.pi))
     return Placement((float(xy[0]), float(xy[1]), BOX_WALL + 0.0005), float(yaw))
 
 
@@ -176,6 +178,8 @@ class RadarBoxOpen(Task):
     box_object = "box"  # catalog name of the boxes (the unseen shoe-box task sets its own)
     box_prefix = "box"  # their instance names: box_0, box_1, ...
     box_row_y = (0.14, 0.18)  # sample_row's y range: the front walls stay behind the basket
+    box_pitch = BOX_PITCH  # box centres apart along x
+    box_long_axis = "y"  # the box's long side, local axis (the carton stands deep)
 
     def slots(self) -> dict[str, str]:
         s = {f"box_{i}": "box" for i in range(N_MAX)}
@@ -184,7 +188,7 @@ class RadarBoxOpen(Task):
         return s
 
     def _boxes(self, rng, n: int, occupied: list[int], items: list[str]) -> tuple[dict, HiddenState, list]:
-        pts = sample_row(rng, n, BOX_PITCH, y_range=self.box_row_y)
+        pts = sample_row(rng, n, self.box_pitch, y_range=self.box_row_y)
         placements: dict[str, Placement] = {}
         hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))
         boxes = []
@@ -196,7 +200,8 @@ class RadarBoxOpen(Task):
             hidden.box_contents[b] = []
         for k, i in enumerate(occupied):
             item, b = f"{items[k]}_h{i}", boxes[i]
-            placements[item] = _item_inside(items[k], np.asarray(placements[b].pos[:2]), placements[b].yaw, rng)
+            placements[item] = _item_inside(items[k], np.asarray(placements[b].pos[:2]), placements[b].yaw, rng,
+                                            self.box_long_axis)
             hidden.box_contents[b].append(item)
         return placements, hidden, boxes
 

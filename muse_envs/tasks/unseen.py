@@ -9,7 +9,7 @@ form no training task uses:
             UnseenThermalThermos  vacuum flasks (painted steel shell: a small skin signal, see objects.py)
   acoustic  UnseenAcousticBag     cloth bags lying flat over phones, the paper's example instruction
             UnseenAcousticNapkin  napkins over kitchen timers whose piezo buzzer beeps (one 3.2 kHz tone)
-  mmwave    UnseenRadarShoebox    shoe boxes (17 x 28 x 10 cm) holding a tape roll or a trowel, or nothing
+  mmwave    UnseenRadarShoebox    shoe boxes (28 x 17 x 10 cm, lying wide) holding a tape roll or a trowel, or nothing
             UnseenRadarContents   the cartons holding items never hidden in training (apple, block, sponge)
 The scripted expert (``muse_envs.experts.scripted``) plans them by stage kind and object grasp hint, and the
 scoring is the shared per-stage :class:`~muse_envs.tasks.base.Scorer`.
@@ -176,9 +176,15 @@ class UnseenRadarShoebox(RadarBoxOpen):
     name = "UnseenRadarShoebox"
     split = "unseen"
     box_object, box_prefix = "shoe box", "shoebox"
-    # The 28 cm deep box's front wall (centre - 0.14 m, yawed up to 0.12 rad: 1 cm more) behind the basket's
-    # back wall (y = +0.007 m).
-    box_row_y = (0.16, 0.18)
+    # Lying wide (objects.SHOEBOX_OUTER): 17 cm deep, 10 cm high. Its tab (3.4 cm lower than the carton's)
+    # is hooked below the basket's rim, so the hand's approach, 5 cm in front of the tab, must clear the
+    # basket's back wall (y = +0.007 m) instead of passing over it: tab middle at centre - 0.1 m >= 0.08 m. At
+    # centre y 0.12-0.16 the fingers met basket_back / basket_right in every failure looked at (26/40
+    # opened). The lid's arc (0.2 m about a hinge at centre + 0.085) still ends inside the wrist's reach
+    # (y <= 0.40). Centres 31 cm apart (28 cm boxes, 3 cm gaps for the fingers): three span x +-0.45 m.
+    box_row_y = (0.18, 0.22)
+    box_pitch = 0.31
+    box_long_axis = "x"
     items = ("tape", "shovel")
     instructions = {"occupied": "Open the shoe box that has something inside.",
                     "empty": "Open the shoe box that has nothing inside."}
@@ -207,7 +213,7 @@ class UnseenRadarContents(UnseenRadarShoebox):
 
     name = "UnseenRadarContents"
     box_object, box_prefix = "box", "box"
-    box_row_y = RadarBoxOpen.box_row_y
+    box_row_y, box_pitch, box_long_axis = RadarBoxOpen.box_row_y, RadarBoxOpen.box_pitch, RadarBoxOpen.box_long_axis
     items = ("apple", "block", "sponge")
     instructions = {"occupied": "Lift the lid of the box that is not empty.",
                     "empty": "Lift the lid of the box with nothing in it."}
