@@ -74,6 +74,34 @@ def test_expert_success_rate(env_id, threshold):
     assert np.mean(wins) >= threshold
 
 
+# The unseen tasks' experts (issue 19), 20 seeds each: measured over seeds 0-49 at mug 46/50, thermos 50/50,
+# bag 47/50, napkin 50/50, shoe box 49/50, cartons with new contents 49/50; the variety source task over
+# 20 variant sets (benchmarks/collect.py kept 332 of 396 episodes at DART noise 0.2).
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id,threshold", [("MuseEnvs/UnseenThermalMug-v0", 0.8),
+                                              ("MuseEnvs/UnseenThermalThermos-v0", 0.85),
+                                              ("MuseEnvs/UnseenAcousticBag-v0", 0.8),
+                                              ("MuseEnvs/UnseenAcousticNapkin-v0", 0.85),
+                                              ("MuseEnvs/UnseenRadarShoebox-v0", 0.85),
+                                              ("MuseEnvs/UnseenRadarContents-v0", 0.85)])
+def test_unseen_task_expert_success_rate(env_id, threshold):
+    env = gym.make(env_id, image_size=32)
+    ex = ScriptedExpert(env)
+    wins = [rollout(env, ex, s)["task_success"] for s in range(20)]
+    env.close()
+    assert np.mean(wins) >= threshold, wins
+
+
+@pytest.mark.slow
+def test_variety_expert_success_rate_over_variant_sets():
+    wins = []
+    for k in range(0, 132, 7):  # 19 sets spread over the catalog, one seed each
+        env = gym.make("MuseEnvs/PickPlaceVariety-v0", variant_set=k, image_size=32)
+        wins.append(rollout(env, ScriptedExpert(env), k)["task_success"])
+        env.close()
+    assert np.mean(wins) >= 0.7, wins
+
+
 def test_noisy_expert_still_finishes_and_differs():
     """Action noise (demo diversity) changes the trajectory but the expert still completes the task: a
     waypoint counts as reached within the jitter the noise causes."""
