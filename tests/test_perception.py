@@ -28,8 +28,8 @@ def test_parse_ignores_sensing_words_and_relations():
     assert g.nouns == ("towel",)
     g = parse_description("the drinks", specs)  # every drink of the catalog (the unseen tasks' mug, thermos too)
     assert set(g.nouns) == {n for n, s in CATALOG.items() if s.category == "drink"} >= {"can", "bottle", "mug"}
-    g = parse_description("the boxes", specs)
-    assert g.nouns == ("box",)
+    g = parse_description("the boxes", specs)  # the carton and the unseen task's shoe box
+    assert set(g.nouns) == {n for n, s in CATALOG.items() if s.category == "box"} >= {"box", "shoe box"}
     g = parse_description("Pick up the room-temperature tape roll", specs)
     assert g.nouns == ("tape",)
 
