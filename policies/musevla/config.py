@@ -207,8 +207,13 @@ PRESETS: dict[str, dict] = {
     # action_norm="step" (issue 18): a (chunk, 18) min-max range; wrist step-0 error 6.39 / 6.14 -> 1.43 /
     # 1.39 cm (under hold still, 1.63 / 1.58), step 7 7.85 / 7.65 -> 7.24 / 7.13 (seed 0, lambda 1e-2).
     # RESULTS.md "Recipe ablation" has every row and its command.
+    # max_instr_tokens=96 (issue 19): the prompt must hold the data, not a tuned lever. 24 held every templated
+    # instruction (base-task demos: at most 15 tokens) but cut 83% of the synthesized sensing instructions
+    # (median 30 tokens, max 52), every two-stage composition (median 59, max 87) and 16 of Table 2's 30 plain
+    # instructions (up to 43): their keyword or second stage fell off the end. The text is trimmed to each
+    # batch's longest sequence (SpeedLevers.trim_text), so a templated batch costs what it did.
     "small": dict(steps=2000, threads=1, checkpoint_every=250, wrist_targets="relative", lambda_diffusion=1.0,
-                  action_norm="step"),
+                  action_norm="step", max_instr_tokens=96),
     # an accelerator: 96 px, a wider and deeper model
     "base": dict(image_size=96, enc_channels=(32, 64, 128, 256), d_model=256, n_layers=6, n_heads=8,
                  dit_layers=4, batch_size=128, steps=30000, threads=8),
