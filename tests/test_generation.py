@@ -96,3 +96,16 @@ def test_table_rebuilds_from_records_and_refuses_other_files(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--table", str(bad)])
     assert "line 1 lacks" in capsys.readouterr().err
+
+
+def test_results_md_table2_is_what_the_shipped_records_give():
+    """RESULTS.md's Table 2 block is `muse-bench generation --table results/generation.jsonl.gz`, byte for byte."""
+    import re
+    from pathlib import Path
+
+    from benchmarks.generation import read_records, table
+
+    root = Path(__file__).resolve().parents[1]
+    m = re.search(r"<!-- table2:start -->\n(.*?)\n<!-- table2:end -->", (root / "RESULTS.md").read_text(), re.S)
+    assert m, "RESULTS.md lost its table2 markers"
+    assert m.group(1) == table(read_records(root / "results" / "generation.jsonl.gz"))
