@@ -20,14 +20,13 @@ def _own_words(text: str, all_texts) -> str:
 
 
 def _extra_kwarg(cls, name: str) -> str:
-    """A task's own kwarg: its name, range where the task documents one, and default."""
+    """A task's own kwarg: its name, range where the task declares one (``Task.int_kwarg_ranges``), default."""
     import inspect
 
     default = inspect.signature(cls.__init__).parameters[name].default
-    if name == "variant_set":
-        from muse_envs.variants import VARIANT_SETS
-
-        return f"`variant_set` 0-{len(VARIANT_SETS) - 1} (default {default})"
+    if name in cls.int_kwarg_ranges:
+        lo, hi = cls.int_kwarg_ranges[name]
+        return f"`{name}` {lo}-{hi} (default {default})"
     return f"`{name}` (default {default!r})"
 
 

@@ -192,11 +192,15 @@ def _sizes(shape: str, entry: tuple) -> list[tuple[float, float, float]]:
     return out
 
 
-def _catalog() -> dict[str, ObjectSpec]:
-    tables = {"cylinder": CYLINDERS, "disc": DISCS, "box": BOXES, "sphere": SPHERES, "capsule": CAPSULES}
+TABLES = {"cylinder": CYLINDERS, "disc": DISCS, "box": BOXES, "sphere": SPHERES, "capsule": CAPSULES}
+
+
+def _catalog() -> tuple[dict[str, ObjectSpec], dict[str, str]]:
+    """Every variant by key, and each key's shape."""
     out: dict[str, ObjectSpec] = {}
+    shape_of: dict[str, str] = {}
     for shape in SHAPES:
-        for entry in tables[shape]:
+        for entry in TABLES[shape]:
             noun, material = entry[0], entry[1]
             for size in _sizes(shape, entry):
                 mass = float(np.clip(round(DENSITY[material] * _volume(shape, size), 3), *MASS_RANGE))
@@ -204,15 +208,11 @@ def _catalog() -> dict[str, ObjectSpec]:
                     key = f"v{len(out):04d}"
                     out[key] = ObjectSpec(key, "variant", (noun,), (colour,), size, mass, material,
                                           BUILDERS[shape], grasp=_hint(shape, size))
-    return out
+                    shape_of[key] = shape
+    return out, shape_of
 
 
-VARIANTS: dict[str, ObjectSpec] = _catalog()
-SHAPE_OF: dict[str, str] = {}  # variant key -> shape
-for _shape, _table in (("cylinder", CYLINDERS), ("disc", DISCS), ("box", BOXES), ("sphere", SPHERES),
-                       ("capsule", CAPSULES)):
-    _nouns = {e[0] for e in _table}
-    SHAPE_OF.update({k: _shape for k, s in VARIANTS.items() if s.synonyms[0] in _nouns})
+VARIANTS, SHAPE_OF = _catalog()  # variant key -> spec, variant key -> shape
 
 
 def noun(spec: ObjectSpec) -> str:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import re
 
-from muse_envs.objects import lookup
+from muse_envs.objects import ObjectSpec, lookup
 from muse_envs.tasks.base import Episode
 
 SENSOR_TOKENS = ("<None>", "<Thermal>", "<Acoustic>", "<mmWave>")
@@ -76,18 +76,22 @@ def instance_names(episode: Episode) -> dict[str, str]:
     return names
 
 
-def _word_in(instruction: str, name: str) -> str:
-    """The catalog word for ``name`` that the instruction uses (longest match), else the catalog name."""
+def word_in(instruction: str, spec: ObjectSpec) -> str:
+    """The spoken word for ``spec`` that the instruction uses (longest match), else its first spoken word."""
     toks = _tokens(instruction)
-    spec = lookup(name)
-    best = spec.spoken[0]
-    best_len = 0
+    best, best_len = spec.spoken[0], 0
     for w in spec.spoken:
         wt = _tokens(w)
         n = len(wt)
         if n > best_len and any(toks[i:i + n] == wt for i in range(len(toks) - n + 1)):
             best, best_len = w, n
     return best
+
+
+def colour_prefix(spec: ObjectSpec) -> str:
+    """A variant's colour word and a space (a variant set holds each noun in several colours: "the red
+    spice jar" names one), else nothing."""
+    return f"{spec.colours[0]} " if spec.category == "variant" else ""
 
 
 def stage_description(episode: Episode, stage_index: int, names: dict[str, str] | None = None) -> str:
@@ -99,16 +103,10 @@ def stage_description(episode: Episode, stage_index: int, names: dict[str, str] 
     names = names if names is not None else instance_names(episode)
     if stage.modality == "rgb":
         cats = list(dict.fromkeys(names[t] for t in stage.targets))
-        return " and ".join(f"the {_colour_of(c)}{_word_in(episode.instruction, c)}" for c in cats)
+        specs = [lookup(c) for c in cats]
+        return " and ".join(f"the {colour_prefix(sp)}{word_in(episode.instruction, sp)}" for sp in specs)
     cats = list(dict.fromkeys(names[c] for c in stage.candidates))
     return " and ".join(f"the {plural(lookup(c).spoken[0])}" for c in cats)
-
-
-def _colour_of(name: str) -> str:
-    """A variant's colour word and a space (a variant set holds each noun in several colours: "the red
-    spice jar" names one), else nothing."""
-    spec = lookup(name)
-    return f"{spec.colours[0]} " if spec.category == "variant" else ""
 
 
 def stage_labels(episode: Episode, stage_index: int, names: dict[str, str] | None = None) -> tuple[str, str]:

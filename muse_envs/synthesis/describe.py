@@ -11,14 +11,12 @@ Objects are looked up with ``muse_envs.objects.lookup`` (the catalog, then the p
 
 from __future__ import annotations
 
-import re
-from typing import Protocol, runtime_checkable
-
 import json
+from typing import Protocol, runtime_checkable
 
 from muse_envs.objects import CATALOG, ObjectSpec, lookup
 from policies.data import DESCRIPTION_LEN
-from policies.labels import plural
+from policies.labels import colour_prefix, plural, word_in
 
 
 @runtime_checkable
@@ -27,22 +25,6 @@ class DescriptionGenerator(Protocol):
     ``modality`` "rgb" for an RGB stage, else the sensing stage's modality."""
 
     def __call__(self, spec: ObjectSpec, modality: str, instruction: str) -> str: ...
-
-
-def _tokens(text: str) -> list[str]:
-    return re.findall(r"[a-z0-9_\-]+", text.lower())
-
-
-def word_in(instruction: str, spec: ObjectSpec) -> str:
-    """The spec word the instruction uses (longest match), else the spec's first word."""
-    toks = _tokens(instruction)
-    best, best_len = spec.spoken[0], 0
-    for w in spec.spoken:
-        wt = _tokens(w)
-        n = len(wt)
-        if n > best_len and any(toks[i:i + n] == wt for i in range(len(toks) - n + 1)):
-            best, best_len = w, n
-    return best
 
 
 def _fit(candidates: list[str], spec: ObjectSpec) -> str:
@@ -59,11 +41,9 @@ class RuleDescriber:
 
     def __call__(self, spec: ObjectSpec, modality: str, instruction: str) -> str:
         words = sorted(spec.spoken, key=len)
-        if modality == "rgb":
-            if spec.category == "variant":  # by colour and noun, as policies.labels names a variant
-                return _fit([f"the {spec.colours[0]} {word_in(instruction, spec)}"]
-                        + [f"the {spec.colours[0]} {w}" for w in words], spec)
-            return _fit([f"the {word_in(instruction, spec)}"] + [f"the {w}" for w in words], spec)
+        if modality == "rgb":  # a variant by colour and noun, as policies.labels names it
+            c = colour_prefix(spec)
+            return _fit([f"the {c}{word_in(instruction, spec)}"] + [f"the {c}{w}" for w in words], spec)
         return _fit([f"the {plural(spec.spoken[0])}"] + [f"the {plural(w)}" for w in words], spec)
 
 

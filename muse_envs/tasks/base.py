@@ -236,6 +236,9 @@ class Task:
     modality: str = "rgb"
     subtasks: tuple[str, ...] = ()
     uses_distractors: bool = False  # whether its scenes take n_distractors extra objects
+    # A task's own int kwargs beyond subtask / n_candidates / n_distractors: name -> allowed (lo, hi), for the
+    # docs' ID table (muse_envs/docs.py) and the task's own check.
+    int_kwarg_ranges: ClassVar[dict[str, tuple[int, int]]] = {}
     _episode_subtask: str | None = None  # set by sample_subtask() for the one sample() it makes
 
     def __init__(self, subtask: str | None = None, n_candidates: int | None = None,
@@ -281,3 +284,20 @@ class Task:
 
     def _n_distractors(self, rng: np.random.Generator) -> int:
         return self.n_distractors if self.n_distractors is not None else int(rng.integers(0, 3))
+
+    def _pick_place_episode(self, rng: np.random.Generator, subtask: str, names: list[str], radii: list[float],
+                            instruction: str) -> Episode:
+        """An RGB pick-and-place episode of objects ``names`` (instances ``<name>_0``, the first the target,
+        the others its distractors) at random non-overlapping spots and yaws, all at room temperature."""
+        from muse_envs.tasks.layout import sample_basket, sample_positions
+
+        pts = sample_positions(rng, radii, min_gap=0.03)
+        placements = {f"{o}_0": Placement((float(p[0]), float(p[1]), 0.0), float(rng.uniform(-np.pi, np.pi)))
+                      for o, p in zip(names, pts)}
+        hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))
+        for inst in placements:
+            hidden.temperature_c[inst] = hidden.room_temp_c
+        insts = list(placements)
+        return Episode(self.name, subtask, instruction, placements,
+                       [Stage("pick_place", "rgb", insts, [insts[0]])], hidden,
+                       distractors=insts[1:], basket_xy=sample_basket(rng))

@@ -311,18 +311,8 @@ class PickPlace(Task):
             others = others[:1]
         names = [target] + others
         radii = [_footprint(o) if CATALOG[o].category != "covering" else 0.1 for o in names]
-        pts = sample_positions(rng, radii, min_gap=0.03)
-        placements = {f"{o}_0": Placement((float(p[0]), float(p[1]), 0.0), float(rng.uniform(-np.pi, np.pi)))
-                      for o, p in zip(names, pts)}
-        hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))
-        for inst in placements:
-            hidden.temperature_c[inst] = hidden.room_temp_c
         word = {"tape": "tape roll"}.get(target, target)
-        instr = f"Pick up the {word} and place it into the basket."
-        insts = list(placements)
-        return Episode(self.name, target, instr, placements,
-                       [Stage("pick_place", "rgb", insts, [f"{target}_0"])], hidden,
-                       distractors=insts[1:], basket_xy=sample_basket(rng))
+        return self._pick_place_episode(rng, target, names, radii, f"Pick up the {word} and place it into the basket.")
 
 
 TASKS: dict[str, type[Task]] = {t.name: t for t in (ThermalPickPlace, AcousticSearch, RadarBoxOpen, RadarThenPick,

@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from muse_envs.tasks.base import Episode, HiddenState, Placement, Stage, Task
-from muse_envs.tasks.layout import sample_basket, sample_positions
-from muse_envs.variants import SHAPE_OF, SHAPES, VARIANT_SETS, VARIANTS, noun
+from muse_envs.tasks.base import Episode, Task
+from muse_envs.variants import SHAPE_OF, SHAPES, VARIANT_SETS, VARIANTS, description
 
 
 class PickPlaceVariety(Task):
@@ -26,14 +25,15 @@ class PickPlaceVariety(Task):
     modality = "rgb"
     subtasks = SHAPES
     split = "train"  # source episodes for data synthesis: the training side (issue 19)
+    int_kwarg_ranges = {"variant_set": (0, len(VARIANT_SETS) - 1)}
 
     def __init__(self, subtask: str | None = None, n_candidates: int | None = None,
                  n_distractors: int | None = None, variant_set: int = 0):
         super().__init__(subtask, n_candidates, n_distractors)
-        n = len(VARIANT_SETS)
+        lo, hi = self.int_kwarg_ranges["variant_set"]
         if isinstance(variant_set, (bool, np.bool_)) or not isinstance(variant_set, (int, np.integer)) \
-                or not 0 <= variant_set < n:
-            raise ValueError(f"{self.name}: variant_set={variant_set!r} is not allowed; give an int 0..{n - 1}")
+                or not lo <= variant_set <= hi:
+            raise ValueError(f"{self.name}: variant_set={variant_set!r} is not allowed; give an int {lo}..{hi}")
         self.variant_set = int(variant_set)
         self.keys = VARIANT_SETS[self.variant_set]
 
@@ -47,17 +47,8 @@ class PickPlaceVariety(Task):
         others = [str(k) for k in rng.choice([k for k in self.keys if k != target], size=n_other, replace=False)]
         names = [target] + others
         radii = [0.5 * float(np.hypot(*VARIANTS[k].size[:2])) for k in names]
-        pts = sample_positions(rng, radii, min_gap=0.03)
-        placements = {f"{k}_0": Placement((float(p[0]), float(p[1]), 0.0), float(rng.uniform(-np.pi, np.pi)))
-                      for k, p in zip(names, pts)}
-        hidden = HiddenState(room_temp_c=float(rng.uniform(20.0, 25.0)))
-        for inst in placements:
-            hidden.temperature_c[inst] = hidden.room_temp_c
-        spec = VARIANTS[target]
-        instr = f"Pick up the {spec.colours[0]} {noun(spec)} and place it into the basket."
-        insts = list(placements)
-        return Episode(self.name, shape, instr, placements, [Stage("pick_place", "rgb", insts, [f"{target}_0"])],
-                       hidden, distractors=insts[1:], basket_xy=sample_basket(rng))
+        return self._pick_place_episode(rng, shape, names, radii,
+                                        f"Pick up {description(VARIANTS[target])} and place it into the basket.")
 
 
 VARIETY_TASKS: dict = {PickPlaceVariety.name: PickPlaceVariety}
