@@ -10,6 +10,11 @@ the occupied box over the best empty one per hidden item (median, 10th percentil
 each radar object's echo against the reference can as the radar sees it in one scene (its facets' and
 image paths' coherent sum): what the physical-optics model makes of the hand, a box and the hidden items.
 
+Ablations of the box physics (``sensors.boxes``, ``scene_sensors.BOX_SHAPES`` / ``CORNER_PATHS``):
+``--flat-boxes`` (ideal flat, square boxes), ``--no-corner-paths`` (single bounces only, no inner-corner or
+item-corner multi-bounce paths), ``--warp-limit-per-m W`` (the panels' warp drawn up to W instead of TAPPI's
+0.55 1/m; 0.12 is a supplier's +-15 mm per metre planarity tolerance).
+
 ``--gate-top-cut-cm C`` lowers the top of the radar map's gated slab (``scene_sensors.WORKSPACE_Z_M``, table
 top to box top) by C cm, so each pixel keeps only the range bins under the lids (the spec's "range bins
 chosen just under the lids"): an experiment on the map's processing, not the env's default.
@@ -99,7 +104,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seeds", type=int, default=50)
     p.add_argument("--gate-top-cut-cm", type=float, default=0.0,
                    help="lower the radar's gated slab top (box top) by this many cm")
+    p.add_argument("--flat-boxes", action="store_true", help="ideal flat, square boxes (no warp, no lean)")
+    p.add_argument("--no-corner-paths", action="store_true", help="single-bounce image paths only")
+    p.add_argument("--warp-limit-per-m", type=float, default=None,
+                   help="draw each panel's warp up to this curvature (1/m) instead of the TAPPI limit")
     a = p.parse_args(argv)
+    if a.warp_limit_per_m is not None and not 0 <= a.warp_limit_per_m <= 5:
+        p.error(f"--warp-limit-per-m must be in [0, 5] 1/m, got {a.warp_limit_per_m:g}")
+    scene_sensors.BOX_SHAPES = not a.flat_boxes  # read when each env's radar model is built
+    scene_sensors.CORNER_PATHS = not a.no_corner_paths
+    if a.warp_limit_per_m is not None:
+        scene_sensors.WARP_LIMIT_PER_M = a.warp_limit_per_m
+    print(f"boxes: {'flat and square' if a.flat_boxes else f'warped up to {scene_sensors.WARP_LIMIT_PER_M:.2f} 1/m, walls leaning up to {1e3 * scene_sensors.LEAN_TOP_M:g} mm'}; "
+          f"corner paths {'off' if a.no_corner_paths else 'on'}")
     if a.seeds < 1:
         p.error(f"--seeds must be >= 1, got {a.seeds}")
     lo, hi = scene_sensors.WORKSPACE_Z_M

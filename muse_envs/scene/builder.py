@@ -89,6 +89,19 @@ def rig_point(offset: tuple[float, float, float]) -> np.ndarray:
 # 9 of 60 (and az -60: 41, az 0 on its own bracket: 35). The chosen mount is the issue's 45-degree diagonal
 # on the side where the parked hand is out of the sight lines (the other diagonal has it in 9 % of them),
 # at the RGB camera's own look-down; the steep and shallow views lose the weak items.
+# Re-measured once the boxes became real (warped panels, leaning walls: sensors.boxes) and their inner
+# corners returned (wall-wall-floor triple bounces, scattering.double_image_facets): the boxes' own corners
+# are trihedral reflectors, which return over a wide cone around any view looking down into them, so no
+# mount separates the items from the boxes as the ideal boxes let the diagonal do. Right box per item (can,
+# tape roll, shovel) over seeds 1000-1059, 60 scenes each (`python -m benchmarks.radar_pose --seeds 20 --rig
+# --pose=-45,40 ...`, then `--seeds 40 --seed0 1020`):
+#   co-mounted rig                  can 30  tape 27  shovel 31  = 88/180
+#   az -45, dep 40 (kept)           can 47  tape 28  shovel 20  = 95/180
+#   az -15, dep 50                  can 38  tape 31  shovel 31  = 100/180
+#   az -30, dep 40                  can 35  tape 30  shovel 30  = 95/180
+# and on seeds 1000-1019 alone (of 60): az -45 dep 55: 17, dep 65: 28; az -30 dep 55: 35; az -60 dep 40: 34
+# (a farther post, 1.1 m, puts the calibration markers past the range gate). The best two differ by 5 of
+# 180 (p ~ 0.7): the mount is kept, and it still gives the can its best separation.
 RADAR_AIM = np.array([0.0, 0.16, 0.07])
 RADAR_AZIMUTH_DEG = -45.0
 RADAR_DEPRESSION_DEG = 40.0

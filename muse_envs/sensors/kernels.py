@@ -67,6 +67,55 @@ def wall_losses(points: np.ndarray, origin: np.ndarray, rotation: np.ndarray, re
 
 
 @numba.njit(cache=True)
+def segment_losses(starts: np.ndarray, ends: np.ndarray, skip_a: np.ndarray, skip_b: np.ndarray,
+                   centres: np.ndarray, rots: np.ndarray, halves: np.ndarray, one_way: np.ndarray,
+                   inset: float) -> np.ndarray:
+    """(N,) one-way loss (dB) of the oriented boxes each segment starts[i] -> ends[i] crosses: the sum of
+    their one-way losses (inf for an opaque one), skipping boxes ``skip_a[i]`` and ``skip_b[i]`` (-1:
+    none; the mirror a leg reflects on, the facet's own geom) and any box an end point lies on or in
+    (within ``inset``), as :func:`wall_losses` does for rays from the radar. Boxes: centres (M, 3),
+    rotations (M, 3, 3) columns = box axes, half sizes (M, 3); a box whose bounding sphere misses the
+    segment is skipped before the slab test."""
+    n, m = starts.shape[0], centres.shape[0]
+    out = np.zeros(n)
+    rad = np.empty(m)
+    for k in range(m):
+        rad[k] = np.sqrt(halves[k, 0] ** 2 + halves[k, 1] ** 2 + halves[k, 2] ** 2)
+    for i in range(n):
+        ax, ay, az = starts[i, 0], starts[i, 1], starts[i, 2]
+        dx, dy, dz = ends[i, 0] - ax, ends[i, 1] - ay, ends[i, 2] - az
+        dd = dx * dx + dy * dy + dz * dz
+        acc = 0.0
+        for k in range(m):
+            if k == skip_a[i] or k == skip_b[i]:
+                continue
+            cx, cy, cz = centres[k, 0] - ax, centres[k, 1] - ay, centres[k, 2] - az
+            t = min(max((cx * dx + cy * dy + cz * dz) / max(dd, 1e-30), 0.0), 1.0)
+            ex, ey, ez = cx - t * dx, cy - t * dy, cz - t * dz
+            if ex * ex + ey * ey + ez * ez > rad[k] * rad[k]:
+                continue
+            t_in, t_out = -np.inf, np.inf
+            on_a, on_b = True, True
+            for a in range(3):
+                ux, uy, uz = rots[k, 0, a], rots[k, 1, a], rots[k, 2, a]
+                o = -(cx * ux + cy * uy + cz * uz)  # the start in the box frame
+                d = dx * ux + dy * uy + dz * uz
+                h = max(halves[k, a] - inset, 0.0)
+                on_a = on_a and abs(o) <= halves[k, a] + inset
+                on_b = on_b and abs(o + d) <= halves[k, a] + inset
+                if abs(d) < 1e-15:
+                    if abs(o) > h:
+                        t_in, t_out = np.inf, -np.inf
+                    continue
+                t1, t2 = (-h - o) / d, (h - o) / d
+                t_in, t_out = max(t_in, min(t1, t2)), min(t_out, max(t1, t2))
+            if t_in <= t_out and t_out > 0.0 and t_in < 1.0 and not on_a and not on_b:
+                acc += one_way[k]
+        out[i] = acc
+    return out
+
+
+@numba.njit(cache=True)
 def place_samples(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, rows: np.ndarray, xpos: np.ndarray,
                   xmat: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """World points (N, 3), normals (N, 3), tangents (N, 3) and the front-facing mask (N,) of geom-frame
@@ -103,11 +152,11 @@ def lit_facets(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, du: 
                curv: np.ndarray, phase: np.ndarray, rows: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
                origin: np.ndarray, rotation: np.ndarray, rects: np.ndarray, table: np.ndarray,
                one_way: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                             np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                                             np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The facets of :func:`place_samples` that can echo, in one pass: those facing the radar whose
     two-way wall loss (:func:`wall_losses` against the occluders ``rects`` / ``table`` / ``one_way``) is
     finite. Returns their world points, normals, tangents (n, 3), du, dv (n,), curvatures (n, 3),
-    diffuse phases (n,), geom rows (n,) and losses (n,), in facet order: the same values as placing
+    diffuse phases (n,), geom rows (n,), losses (n,) and indices into the input facets (n,), in facet order: the same values as placing
     every facet, masking the front ones, testing their losses and masking the finite ones (the
     per-facet arithmetic is that of those two kernels), without the intermediate arrays."""
     pts, nrm, tan, front = place_samples(local, local_n, local_t, rows, xpos, xmat, origin)
@@ -120,6 +169,7 @@ def lit_facets(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, du: 
     o_p, o_n, o_t, o_c = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     o_du, o_dv, o_ph, o_loss = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     o_rows = np.empty(n, dtype=rows.dtype)
+    o_idx = np.empty(n, dtype=np.int64)
     k = 0
     for j in range(fi.shape[0]):
         if not np.isfinite(loss[j]):
@@ -128,8 +178,9 @@ def lit_facets(local: np.ndarray, local_n: np.ndarray, local_t: np.ndarray, du: 
         for a in range(3):
             o_p[k, a], o_n[k, a], o_t[k, a], o_c[k, a] = pts[i, a], nrm[i, a], tan[i, a], curv[i, a]
         o_du[k], o_dv[k], o_ph[k], o_rows[k], o_loss[k] = du[i], dv[i], phase[i], rows[i], loss[j]
+        o_idx[k] = i
         k += 1
-    return o_p, o_n, o_t, o_du, o_dv, o_c, o_ph, o_rows, o_loss
+    return o_p, o_n, o_t, o_du, o_dv, o_c, o_ph, o_rows, o_loss, o_idx
 
 
 @numba.njit(cache=True)

@@ -40,6 +40,22 @@ mirror image, times the face's Gamma, when the specular point on the face lies i
 (radar -> face -> facet -> radar) has the same amplitude by reciprocity and the mirrored TX / RX roles. An
 item standing on a box floor thus forms the corner (dihedral) it physically is. Each pair is counted once:
 the large face only mirrors (geometric optics); the facet carries the PO integral (the usual GO-PO split).
+A box's walls also mirror its own other faces (its vertical inner corners), each corner once: the face
+that ranks later (floor first) carries the PO integral.
+
+Triple-bounce paths (``double_image_facets``): radar -> face a -> face b -> facet -> radar through two
+roughly perpendicular faces of one box (floor and a wall, or two walls) and back, and the reverse. A radar
+looking down diagonally into a box faces its far inner corners (wall, wall, floor: a trihedral corner
+reflector, whose axis is 35 deg above the floor and 45 deg between the walls), and an item in a corner
+forms one with a wall and the floor. The facet is lit from the radar's double image (GO on both faces, PO
+on the last: the shooting-and-bouncing-rays split), each leg's specular point checked inside its face; a
+metal square trihedral reproduces its boresight RCS 12 pi a^4 / lambda^2 within 0.4 dB
+(tests/sensors/test_boxes.py). Parallel faces (floor and lid, which return only at normal incidence) are
+left out, and so are four and more bounces between lossy board faces (each -4 to -30 dB at these
+incidences).
+
+Warped faces (``_specular``): a mirror row may carry a cylindrical bow (``sensors.boxes``); the reflection
+is then taken through the face's local plane at the specular point.
 """
 
 from __future__ import annotations
@@ -406,68 +422,166 @@ def _under_a_floor(x: float, y: float, z: float, mirrors: np.ndarray, mirror_gro
     return False
 
 
+MIRROR_COLS = 13  # mirror rows: centre, normal, u axis (3 each), half sizes along u and v, warp, warp axis
+
+
+@numba.njit(cache=True)
+def _plane_reflection(sx: float, sy: float, sz: float, ox: float, oy: float, oz: float, px: float, py: float,
+                      pz: float, nx: float, ny: float, nz: float) -> tuple[bool, float, float, float, float, float,
+                                                                         float]:
+    """Reflection on the plane through p with unit normal n of the path s -> plane -> o: (both on its
+    normal's side, s's mirror image (3), the specular point where image -> o crosses the plane (3))."""
+    s_s = (sx - px) * nx + (sy - py) * ny + (sz - pz) * nz
+    s_o = (ox - px) * nx + (oy - py) * ny + (oz - pz) * nz
+    if s_s <= 1e-4 or s_o <= 1e-4:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    ix, iy, iz = sx - 2 * s_s * nx, sy - 2 * s_s * ny, sz - 2 * s_s * nz
+    f = s_s / (s_s + s_o)
+    return True, ix, iy, iz, ix + f * (ox - ix), iy + f * (oy - iy), iz + f * (oz - iz)
+
+
+@numba.njit(cache=True)
+def _specular(mirrors: np.ndarray, j: int, sx: float, sy: float, sz: float, ox: float, oy: float, oz: float
+              ) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+    """The reflection at mirror ``j`` on the path from point s to point o (both on its reflecting side):
+    (valid, specular point x (3), s's image through the face's local plane (3), the local unit normal (3)).
+
+    The specular point is found on the face's mean plane and must lie inside its rectangle. A warped face
+    (``mirrors[j, 11]`` = w != 0, 1/m) bows towards its normal by h(s) = w (S^2 - s^2) / 2 along its warp
+    axis (``mirrors[j, 12]``: 0 u, 1 v; S the half size there), so at x its local plane is raised by h and
+    tilted by the slope -w s: the image is taken through that local plane (to first order in the warp, the
+    deflection of the reflected ray and its path length, which is what decides whether a corner's
+    reflections return to the radar) and the specular point moved onto it (two passes).
+    """
+    cx, cy, cz = mirrors[j, 0], mirrors[j, 1], mirrors[j, 2]
+    mx, my, mz = mirrors[j, 3], mirrors[j, 4], mirrors[j, 5]
+    ux, uy, uz = mirrors[j, 6], mirrors[j, 7], mirrors[j, 8]
+    vx, vy, vz = my * uz - mz * uy, mz * ux - mx * uz, mx * uy - my * ux
+    x = np.empty(3)
+    img = np.empty(3)
+    nl = np.empty(3)
+    ok, ix, iy, iz, xx, xy, xz = _plane_reflection(sx, sy, sz, ox, oy, oz, cx, cy, cz, mx, my, mz)
+    if not ok:
+        return False, x, img, nl
+    du_ = (xx - cx) * ux + (xy - cy) * uy + (xz - cz) * uz
+    dv_ = (xx - cx) * vx + (xy - cy) * vy + (xz - cz) * vz
+    if abs(du_) > mirrors[j, 9] or abs(dv_) > mirrors[j, 10]:
+        return False, x, img, nl
+    w = mirrors[j, 11]
+    if w == 0.0:
+        x[0], x[1], x[2] = xx, xy, xz
+        img[0], img[1], img[2] = ix, iy, iz
+        nl[0], nl[1], nl[2] = mx, my, mz
+        return True, x, img, nl
+    if mirrors[j, 12] == 0.0:
+        big, ax, ay, az = mirrors[j, 9], ux, uy, uz
+    else:
+        big, ax, ay, az = mirrors[j, 10], vx, vy, vz
+    # Two fixed-point passes: the local plane at the mean-plane specular point, then at the point found on it.
+    for _ in range(2):
+        s = (xx - cx) * ax + (xy - cy) * ay + (xz - cz) * az
+        h = 0.5 * w * (big * big - s * s)
+        slope = -w * s
+        nx, ny, nz = mx - slope * ax, my - slope * ay, mz - slope * az
+        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / nn, ny / nn, nz / nn
+        px, py, pz = cx + s * ax + h * mx, cy + s * ay + h * my, cz + s * az + h * mz  # on the bowed surface
+        ok, ix, iy, iz, xx, xy, xz = _plane_reflection(sx, sy, sz, ox, oy, oz, px, py, pz, nx, ny, nz)
+        if not ok:
+            return False, x, img, nl
+    x[0], x[1], x[2] = xx, xy, xz
+    img[0], img[1], img[2] = ix, iy, iz
+    nl[0], nl[1], nl[2] = nx, ny, nz
+    return True, x, img, nl
+
+
+@numba.njit(cache=True)
+def _mirror_gain(tables: np.ndarray, k2h2: np.ndarray, mat: int, nl: np.ndarray, dx: float, dy: float, dz: float,
+                 pol: np.ndarray) -> complex:
+    """A mirror face's co-polarised Gamma times its Beckmann factor for a ray along unit (dx, dy, dz)
+    meeting its local normal ``nl``."""
+    cm = abs(dx * nl[0] + dy * nl[1] + dz * nl[2])
+    te = _te_fraction(nl[0], nl[1], nl[2], dx, dy, dz, pol)
+    return _gamma_co(tables, mat, cm, te) * np.exp(-0.5 * k2h2[mat] * 4 * cm * cm)
+
+
+@numba.njit(cache=True)
+def _unit(ax: float, ay: float, az: float) -> tuple[float, float, float, float]:
+    r = np.sqrt(ax * ax + ay * ay + az * az)
+    return ax / r, ay / r, az / r, r
+
+
+@numba.njit(cache=True)
+def _emits(i: int, j: int, groups: np.ndarray, facet_face: np.ndarray, mirror_group: np.ndarray,
+           mirror_walls: np.ndarray, own_walls: bool) -> bool:
+    """Whether facet i's image path that starts at mirror j (the path's other end) is counted.
+
+    A facet on mirror j's own face never is. Without ``own_walls`` (the facet faces unknown) a box wall
+    mirrors only the facets of other groups (the items in it). With them every pair of one box's faces
+    forms its corner once: the facet carries the PO integral when its face ranks after j (floor first),
+    and a facet on no mirror face (an edge strip, a lid) or of another group always does."""
+    if facet_face[i] == j:
+        return False
+    if groups[i] != mirror_group[j]:
+        return True
+    if not own_walls:
+        return not mirror_walls[j]
+    return facet_face[i] < 0 or facet_face[i] > j
+
+
+@numba.njit(cache=True)
+def _path_buffers(cap: int, n_bounce_cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Empty outputs of the image-path kernels for ``cap`` paths: source facet, TX- and RX-side points,
+    amplitude, bounce columns."""
+    return (np.empty(cap, dtype=np.int64), np.empty((cap, 3)), np.empty((cap, 3)), np.empty(cap, dtype=np.complex128),
+            np.empty((cap, n_bounce_cols)))
+
+
 @numba.njit(cache=True)
 def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
                  dv: np.ndarray, curv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray,
                  pol: np.ndarray,
                  k: float, tables: np.ndarray, k2h2: np.ndarray, ref_rcs_m2: float, mirrors: np.ndarray,
-                 mirror_mat: np.ndarray, mirror_group: np.ndarray, mirror_walls: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Single-bounce image paths of the facets via flat mirror faces (``curv`` (N, 3): the facets'
-    curvatures, as in :func:`facet_amplitudes`).
+                 mirror_mat: np.ndarray, mirror_group: np.ndarray, mirror_walls: np.ndarray,
+                 facet_face: np.ndarray, own_walls: bool
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Single-bounce image paths of the facets via flat (or warped, ``_specular``) mirror faces (``curv``
+    (N, 3): the facets' curvatures, as in :func:`facet_amplitudes`).
 
-    ``mirrors`` (M, 12): centre (3), unit normal (3, the reflecting side), unit u axis (3), half sizes
-    along u and along n x u, and a spare column; ``mirror_mat`` (M,) surface index; ``mirror_group`` (M,)
-    the group (object) the face belongs to (-1: the table top); ``mirror_walls`` (M,) True for a box's
-    inner wall, which mirrors only the facets of other groups (an item in the box), while floors and the
-    table mirror every facet off their own plane. The table does not mirror where a box floor (a group's
-    non-wall mirror within 2 cm of its plane) lies on it: there the floor's own stack (board on the table)
-    is the reflector. Returns (source facet index (P,), TX-side point (P, 3), RX-side point
-    (P, 3), amplitude (P,)) for the two orderings of every valid pair: radar -> facet -> face -> radar
-    (TX side the facet, RX side its mirror image) and the reverse.
+    ``mirrors`` (M, MIRROR_COLS): centre (3), unit normal (3, the reflecting side), unit u axis (3), half
+    sizes along u and along n x u, the face's warp (1/m) and warp axis (``_specular``); ``mirror_mat``
+    (M,) surface index; ``mirror_group`` (M,) the group (object) the face belongs to (-1: the table top);
+    ``mirror_walls`` (M,) True for a box's inner wall. ``facet_face`` (N,) the mirror row each facet lies
+    on (-1: none); ``own_walls`` whether those are known, which lets a box's walls mirror its own other
+    faces (its vertical inner corners, ``_emits``); without them the walls mirror only other groups' facets
+    (an item in the box), while floors and the table mirror every facet off their own plane. The table does
+    not mirror where a box floor (a group's non-wall mirror within 2 cm of its plane) lies on it: there the
+    floor's own stack (board on the table) is the reflector. Returns (source facet index (P,), TX-side point
+    (P, 3), RX-side point (P, 3), amplitude (P,), the bounce point and its mirror (P, 4)) for the two
+    orderings of every valid pair: radar -> facet -> face -> radar (TX side the facet, RX side its mirror
+    image) and the reverse.
     """
     lam = 2 * np.pi / k
     norm = 1.0 / np.sqrt(ref_rcs_m2)
     n_pts, n_m = points.shape[0], mirrors.shape[0]
     cap = 2 * n_pts * max(n_m, 1)
-    src = np.empty(cap, dtype=np.int64)
-    txp = np.empty((cap, 3))
-    rxp = np.empty((cap, 3))
-    amp = np.empty(cap, dtype=np.complex128)
+    src, txp, rxp, amp, bounce = _path_buffers(cap, 4)
     cnt = 0
     for j in range(n_m):
-        cx, cy, cz = mirrors[j, 0], mirrors[j, 1], mirrors[j, 2]
-        mx, my, mz = mirrors[j, 3], mirrors[j, 4], mirrors[j, 5]
-        ux, uy, uz = mirrors[j, 6], mirrors[j, 7], mirrors[j, 8]
-        vx, vy, vz = my * uz - mz * uy, mz * ux - mx * uz, mx * uy - my * ux
-        hu, hv = mirrors[j, 9], mirrors[j, 10]
-        s_r = (origin[0] - cx) * mx + (origin[1] - cy) * my + (origin[2] - cz) * mz
-        if s_r <= 0.0:
-            continue  # the radar is behind this face
         for i in range(n_pts):
-            if mirror_walls[j] and groups[i] == mirror_group[j]:
+            if not _emits(i, j, groups, facet_face, mirror_group, mirror_walls, own_walls):
                 continue
-            s_p = (points[i, 0] - cx) * mx + (points[i, 1] - cy) * my + (points[i, 2] - cz) * mz
-            if s_p <= 1e-4:
-                continue  # on the face itself or behind it
-            # Mirror image of the facet centre, and the specular point where image -> radar crosses the face.
-            ix, iy, iz = points[i, 0] - 2 * s_p * mx, points[i, 1] - 2 * s_p * my, points[i, 2] - 2 * s_p * mz
-            f = s_p / (s_p + s_r)
-            xx, xy, xz = ix + f * (origin[0] - ix), iy + f * (origin[1] - iy), iz + f * (origin[2] - iz)
-            du_ = (xx - cx) * ux + (xy - cy) * uy + (xz - cz) * uz
-            dv_ = (xx - cx) * vx + (xy - cy) * vy + (xz - cz) * vz
-            if abs(du_) > hu or abs(dv_) > hv:
+            ok, x, im, nl = _specular(mirrors, j, points[i, 0], points[i, 1], points[i, 2], origin[0], origin[1],
+                                      origin[2])
+            if not ok:
                 continue
-            if mirror_group[j] < 0 and _under_a_floor(xx, xy, xz, mirrors, mirror_group, mirror_walls):
+            if mirror_group[j] < 0 and _under_a_floor(x[0], x[1], x[2], mirrors, mirror_group, mirror_walls):
                 continue  # a box floor lies on the table there: that floor's stack mirrors instead
-            # a: facet -> radar; b: facet -> the radar's mirror image (= the facet's image -> radar, mirrored).
-            ax, ay, az = origin[0] - points[i, 0], origin[1] - points[i, 1], origin[2] - points[i, 2]
-            ra = np.sqrt(ax * ax + ay * ay + az * az)
-            ax, ay, az = ax / ra, ay / ra, az / ra
-            ox, oy, oz = origin[0] - 2 * s_r * mx, origin[1] - 2 * s_r * my, origin[2] - 2 * s_r * mz
-            bx, by, bz = ox - points[i, 0], oy - points[i, 1], oz - points[i, 2]
-            rb = np.sqrt(bx * bx + by * by + bz * bz)
-            bx, by, bz = bx / rb, by / rb, bz / rb
+            # a: facet -> radar; b: facet -> the radar's image through the face's local plane.
+            ax, ay, az, ra = _unit(origin[0] - points[i, 0], origin[1] - points[i, 1], origin[2] - points[i, 2])
+            so = (origin[0] - x[0]) * nl[0] + (origin[1] - x[1]) * nl[1] + (origin[2] - x[2]) * nl[2]
+            bx, by, bz, rb = _unit(origin[0] - 2 * so * nl[0] - points[i, 0], origin[1] - 2 * so * nl[1] - points[i, 1],
+                                   origin[2] - 2 * so * nl[2] - points[i, 2])
             m = mats[i]
             coh, g, _ = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
                                   ax, ay, az, bx, by, bz, ra, rb, curv[i, 0], curv[i, 1], curv[i, 2], k, lam, tables, m,
@@ -475,24 +589,126 @@ def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, 
             if coh == 0j:
                 continue
             # The face's own reflection at its specular point: incidence along the image -> radar ray.
-            dx, dy, dz = origin[0] - ix, origin[1] - iy, origin[2] - iz
-            dn = np.sqrt(dx * dx + dy * dy + dz * dz)
-            dx, dy, dz = dx / dn, dy / dn, dz / dn
-            cm = dx * mx + dy * my + dz * mz
-            te = _te_fraction(mx, my, mz, dx, dy, dz, pol)
-            mm = mirror_mat[j]
-            gm = _gamma_co(tables, mm, cm, te) * np.exp(-0.5 * k2h2[mm] * 4 * cm * cm)
-            a_ = coh * gm * norm
+            dx, dy, dz, _ = _unit(origin[0] - im[0], origin[1] - im[1], origin[2] - im[2])
+            a_ = coh * _mirror_gain(tables, k2h2, mirror_mat[j], nl, dx, dy, dz, pol) * norm
             for order in range(2):
                 src[cnt] = i
                 for q in range(3):
-                    p_q = points[i, q]
-                    im_q = (ix, iy, iz)[q]
-                    txp[cnt, q] = p_q if order == 0 else im_q
-                    rxp[cnt, q] = im_q if order == 0 else p_q
+                    txp[cnt, q] = points[i, q] if order == 0 else im[q]
+                    rxp[cnt, q] = im[q] if order == 0 else points[i, q]
+                    bounce[cnt, q] = x[q]
+                bounce[cnt, 3] = j
                 amp[cnt] = a_
                 cnt += 1
-    return src[:cnt], txp[:cnt], rxp[:cnt], amp[:cnt]
+    return src[:cnt], txp[:cnt], rxp[:cnt], amp[:cnt], bounce[:cnt]
+
+
+# Two faces take part in one triple bounce only when they are roughly perpendicular (a box's corner); a
+# parallel pair (floor and lid) returns to the radar only at normal incidence, which the rig never has.
+CORNER_MAX_COS = 0.5
+
+
+@numba.njit(cache=True)
+def double_image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
+                        dv: np.ndarray, curv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray,
+                        pol: np.ndarray, k: float, tables: np.ndarray, k2h2: np.ndarray, ref_rcs_m2: float,
+                        mirrors: np.ndarray, mirror_mat: np.ndarray, mirror_group: np.ndarray,
+                        mirror_walls: np.ndarray, facet_face: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Triple-bounce paths radar -> face a -> face b -> facet -> radar (and the reverse) through two faces
+    of one box (its floor and inner walls, ``mirror_group`` >= 0, roughly perpendicular): the inner
+    corners of a box, which a radar looking down into it diagonally faces, and an item's corners with the
+    floor and a wall.
+
+    By the image method the facet is lit from the radar's image through a and then b, so it carries its
+    bistatic PO integral towards that double image and the radar (GO on the two faces, PO on the last:
+    the usual SBR split), times both faces' Gamma at their incidences. Each path is checked leg by leg:
+    the specular point on b (from the double image to the facet) and then on a (from the radar's image to
+    that point) must lie inside the faces (``_specular``, warped faces included). A chain of one box's
+    three faces is counted once (the facet's face ranks after a, as :func:`_emits`); an item's facets take
+    every ordered pair. Returns (source facet (P,), TX-side point (P, 3), RX-side point (P, 3), amplitude
+    (P,), bounce points and mirrors (P, 8): x_a (3), x_b (3), a, b).
+    """
+    lam = 2 * np.pi / k
+    norm = 1.0 / np.sqrt(ref_rcs_m2)
+    n_pts, n_m = points.shape[0], mirrors.shape[0]
+    cap = 64
+    src, txp, rxp, amp, bounce = _path_buffers(cap, 8)
+    cnt = 0
+    for a in range(n_m):
+        ga = mirror_group[a]
+        if ga < 0:
+            continue
+        sa = ((origin[0] - mirrors[a, 0]) * mirrors[a, 3] + (origin[1] - mirrors[a, 1]) * mirrors[a, 4]
+              + (origin[2] - mirrors[a, 2]) * mirrors[a, 5])
+        if sa <= 0.0:
+            continue  # the radar is behind face a
+        for b in range(n_m):
+            if b == a or mirror_group[b] != ga:
+                continue
+            if abs(mirrors[a, 3] * mirrors[b, 3] + mirrors[a, 4] * mirrors[b, 4] + mirrors[a, 5] * mirrors[b, 5]) \
+                    > CORNER_MAX_COS:
+                continue
+            # The radar's image through a's mean plane (the specular test below uses the local planes).
+            r1x = origin[0] - 2 * sa * mirrors[a, 3]
+            r1y = origin[1] - 2 * sa * mirrors[a, 4]
+            r1z = origin[2] - 2 * sa * mirrors[a, 5]
+            for i in range(n_pts):
+                f = facet_face[i]
+                if f == a or f == b:
+                    continue
+                if groups[i] == ga and f >= 0 and f < a:
+                    continue  # this chain is counted with the PO on face a
+                # Leg b: from the radar's image r1 to the facet, reflecting on b.
+                ok_b, xb, _, nb = _specular(mirrors, b, points[i, 0], points[i, 1], points[i, 2], r1x, r1y, r1z)
+                if not ok_b:
+                    continue
+                # Leg a: from the radar to x_b, reflecting on a.
+                ok_a, xa, _, na = _specular(mirrors, a, xb[0], xb[1], xb[2], origin[0], origin[1], origin[2])
+                if not ok_a:
+                    continue
+                # Unfold with the local planes: the radar's image through a (at x_a), then through b (at x_b).
+                so = (origin[0] - xa[0]) * na[0] + (origin[1] - xa[1]) * na[1] + (origin[2] - xa[2]) * na[2]
+                q1x, q1y, q1z = origin[0] - 2 * so * na[0], origin[1] - 2 * so * na[1], origin[2] - 2 * so * na[2]
+                s1 = (q1x - xb[0]) * nb[0] + (q1y - xb[1]) * nb[1] + (q1z - xb[2]) * nb[2]
+                q2x, q2y, q2z = q1x - 2 * s1 * nb[0], q1y - 2 * s1 * nb[1], q1z - 2 * s1 * nb[2]
+                # The facet's image through b, then a: the RX-side point of the reverse unfolding.
+                sp = (points[i, 0] - xb[0]) * nb[0] + (points[i, 1] - xb[1]) * nb[1] + (points[i, 2] - xb[2]) * nb[2]
+                p1x, p1y, p1z = points[i, 0] - 2 * sp * nb[0], points[i, 1] - 2 * sp * nb[1], points[i, 2] - 2 * sp * nb[2]
+                sp = (p1x - xa[0]) * na[0] + (p1y - xa[1]) * na[1] + (p1z - xa[2]) * na[2]
+                p2x, p2y, p2z = p1x - 2 * sp * na[0], p1y - 2 * sp * na[1], p1z - 2 * sp * na[2]
+                ax, ay, az, ra = _unit(origin[0] - points[i, 0], origin[1] - points[i, 1], origin[2] - points[i, 2])
+                bx, by, bz, rb = _unit(q2x - points[i, 0], q2y - points[i, 1], q2z - points[i, 2])
+                m = mats[i]
+                coh, g, _ = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i],
+                                      dv[i], ax, ay, az, bx, by, bz, ra, rb, curv[i, 0], curv[i, 1], curv[i, 2], k,
+                                      lam, tables, m, k2h2[m], pol)
+                if coh == 0j:
+                    continue
+                # Incidences: on a along radar -> x_a, on b along x_a -> x_b.
+                d1x, d1y, d1z, _ = _unit(xa[0] - origin[0], xa[1] - origin[1], xa[2] - origin[2])
+                d2x, d2y, d2z, _ = _unit(xb[0] - xa[0], xb[1] - xa[1], xb[2] - xa[2])
+                a_ = (coh * _mirror_gain(tables, k2h2, mirror_mat[a], na, d1x, d1y, d1z, pol)
+                      * _mirror_gain(tables, k2h2, mirror_mat[b], nb, d2x, d2y, d2z, pol) * norm)
+                if cnt + 2 > cap:
+                    cap *= 2
+                    src2, txp2, rxp2, amp2, bounce2 = _path_buffers(cap, 8)
+                    src2[:cnt], txp2[:cnt], rxp2[:cnt], amp2[:cnt], bounce2[:cnt] = (
+                        src[:cnt], txp[:cnt], rxp[:cnt], amp[:cnt], bounce[:cnt])
+                    src, txp, rxp, amp, bounce = src2, txp2, rxp2, amp2, bounce2
+                for order in range(2):
+                    src[cnt] = i
+                    txp[cnt, 0], txp[cnt, 1], txp[cnt, 2] = (points[i, 0], points[i, 1], points[i, 2]) if order == 0 \
+                        else (p2x, p2y, p2z)
+                    rxp[cnt, 0], rxp[cnt, 1], rxp[cnt, 2] = (p2x, p2y, p2z) if order == 0 \
+                        else (points[i, 0], points[i, 1], points[i, 2])
+                    for q in range(3):
+                        bounce[cnt, q] = xa[q]
+                        bounce[cnt, 3 + q] = xb[q]
+                    bounce[cnt, 6], bounce[cnt, 7] = a, b
+                    amp[cnt] = a_
+                    cnt += 1
+    return src[:cnt], txp[:cnt], rxp[:cnt], amp[:cnt], bounce[:cnt]
 
 
 # ------------------------------------------------------------------------------------------ the model
@@ -535,22 +751,51 @@ class ScatteringModel:
     def images(self, points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
                dv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray, pol: np.ndarray,
                mirrors: np.ndarray, mirror_mat: np.ndarray, mirror_group: np.ndarray, mirror_walls: np.ndarray,
-               curv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+               curv: np.ndarray | None = None, facet_face: np.ndarray | None = None, bounces: bool = False
+               ) -> tuple[np.ndarray, ...]:
         """(source facet (P,), TX-side points (P, 3), RX-side points (P, 3), amplitude (P,)) of the image
-        paths via the mirror faces (:func:`image_facets`); ``curv`` as in :meth:`monostatic`."""
+        paths via the mirror faces (:func:`image_facets`), and with ``bounces`` their bounce points and
+        mirrors (P, 4); ``curv`` as in :meth:`monostatic`. ``facet_face`` (N,): the mirror row each facet
+        lies on (-1: none); given, a box's walls also mirror its own other faces (its inner corners)."""
+        empty = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=complex))
         if len(points) == 0 or len(mirrors) == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=complex)
-        return image_facets(np.ascontiguousarray(points, dtype=np.float64),
-                            np.ascontiguousarray(normals, dtype=np.float64),
-                            np.ascontiguousarray(tangents, dtype=np.float64), np.ascontiguousarray(du),
-                            np.ascontiguousarray(dv), _curvatures(curv, len(points)),
-                            np.ascontiguousarray(mats, dtype=np.int64),
-                            np.ascontiguousarray(groups, dtype=np.int64), np.asarray(origin, dtype=np.float64),
-                            np.asarray(pol, dtype=np.float64), self.k, self.tables, self.k2h2, REF_RCS_M2,
-                            np.ascontiguousarray(mirrors, dtype=np.float64),
-                            np.ascontiguousarray(mirror_mat, dtype=np.int64),
-                            np.ascontiguousarray(mirror_group, dtype=np.int64),
-                            np.ascontiguousarray(mirror_walls, dtype=np.bool_))
+            return empty + ((np.zeros((0, 4)),) if bounces else ())
+        own = facet_face is not None
+        ff = np.full(len(points), -1, dtype=np.int64) if facet_face is None else np.ascontiguousarray(facet_face,
+                                                                                                     dtype=np.int64)
+        out = image_facets(*self._facet_args(points, normals, tangents, du, dv, curv, mats, groups, origin, pol),
+                           self.k, self.tables, self.k2h2, REF_RCS_M2, _mirror_rows(mirrors),
+                           np.ascontiguousarray(mirror_mat, dtype=np.int64),
+                           np.ascontiguousarray(mirror_group, dtype=np.int64),
+                           np.ascontiguousarray(mirror_walls, dtype=np.bool_), ff, own)
+        return out if bounces else out[:4]
+
+    def double_images(self, points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, du: np.ndarray,
+                      dv: np.ndarray, mats: np.ndarray, groups: np.ndarray, origin: np.ndarray, pol: np.ndarray,
+                      mirrors: np.ndarray, mirror_mat: np.ndarray, mirror_group: np.ndarray,
+                      mirror_walls: np.ndarray, facet_face: np.ndarray, curv: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, ...]:
+        """The triple-bounce paths through two faces of one box (:func:`double_image_facets`): (source
+        facet (P,), TX-side points (P, 3), RX-side points (P, 3), amplitude (P,), bounce points and
+        mirrors (P, 8))."""
+        if len(points) == 0 or len(mirrors) == 0:
+            return (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=complex),
+                    np.zeros((0, 8)))
+        return double_image_facets(*self._facet_args(points, normals, tangents, du, dv, curv, mats, groups, origin,
+                                                     pol),
+                                   self.k, self.tables, self.k2h2, REF_RCS_M2, _mirror_rows(mirrors),
+                                   np.ascontiguousarray(mirror_mat, dtype=np.int64),
+                                   np.ascontiguousarray(mirror_group, dtype=np.int64),
+                                   np.ascontiguousarray(mirror_walls, dtype=np.bool_),
+                                   np.ascontiguousarray(facet_face, dtype=np.int64))
+
+    @staticmethod
+    def _facet_args(points, normals, tangents, du, dv, curv, mats, groups, origin, pol) -> tuple:
+        return (np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(normals, dtype=np.float64),
+                np.ascontiguousarray(tangents, dtype=np.float64), np.ascontiguousarray(du, dtype=np.float64),
+                np.ascontiguousarray(dv, dtype=np.float64), _curvatures(curv, len(points)),
+                np.ascontiguousarray(mats, dtype=np.int64), np.ascontiguousarray(groups, dtype=np.int64),
+                np.asarray(origin, dtype=np.float64), np.asarray(pol, dtype=np.float64))
 
     def one_way_db(self, mats: np.ndarray, slab_normals: np.ndarray, directions: np.ndarray,
                    pol: np.ndarray) -> np.ndarray:
@@ -560,6 +805,17 @@ class ScatteringModel:
                            np.ascontiguousarray(slab_normals, dtype=np.float64),
                            np.ascontiguousarray(directions, dtype=np.float64), np.asarray(pol, dtype=np.float64),
                            self._t2, self.opaque)
+
+
+def _mirror_rows(mirrors: np.ndarray) -> np.ndarray:
+    """Mirror rows padded to MIRROR_COLS (rows of 12, the older flat layout, get no warp)."""
+    m = np.atleast_2d(np.asarray(mirrors, dtype=np.float64))
+    if m.shape[1] == 12:
+        m = np.column_stack([m[:, :11], np.zeros((len(m), 2))])
+    if m.shape[1] != MIRROR_COLS:
+        raise ValueError(f"mirror rows must have {MIRROR_COLS} columns (centre, normal, u, half sizes, warp, warp "
+                         f"axis), got shape {m.shape}")
+    return np.ascontiguousarray(m)
 
 
 def _curvatures(curv: np.ndarray | None, n: int) -> np.ndarray:
@@ -598,8 +854,9 @@ def slab_losses(mats: np.ndarray, normals: np.ndarray, dirs: np.ndarray, pol: np
 
 
 def face_mirror(centre: np.ndarray, rotation: np.ndarray, half: np.ndarray, axis: int, sign: float) -> np.ndarray:
-    """(12,) mirror row of :func:`image_facets` for face ``sign`` * ``axis`` of a box geom (world centre,
-    rotation (3, 3) columns = box axes, half sizes): its centre, outward normal, u axis, half extents."""
+    """(MIRROR_COLS,) mirror row of :func:`image_facets` for face ``sign`` * ``axis`` of a box geom (world
+    centre, rotation (3, 3) columns = box axes, half sizes): its centre, outward normal, u axis, half
+    extents, no warp."""
     a, b = [i for i in range(3) if i != axis]
     n = sign * rotation[:, axis]
-    return np.concatenate([centre + half[axis] * n, n, rotation[:, a], [half[a], half[b], 0.0]])
+    return np.concatenate([centre + half[axis] * n, n, rotation[:, a], [half[a], half[b], 0.0, 0.0]])

@@ -24,10 +24,12 @@ from muse_envs.objects import BOX_OUTER
 from muse_envs.scene import builder as _builder
 from muse_envs.scene.builder import MIC_OFFSET, RIG_ROT, TABLE_HALF, TABLE_TOP_Z, rig_point
 from muse_envs.sensors.acoustic import AcousticSource, Ringtone
+from muse_envs.sensors.boxes import LEAN_TOP_M, WARP_LIMIT_PER_M, bend_facets, draw_box_shapes, mirror_warp
 from muse_envs.sensors.beamforming import DB_FLOOR_POWER, PixelBeamformer, SensorGrid, SensorPose, power_to_db
 from muse_envs.sensors.geometry import facet_curvatures, sample_geom_facets
 from muse_envs.sensors.kernels import (back_project_max, covering_layer_count, group_cache_hits, lit_facets,
-                                      occluder_frames, occluder_overlaps, tile_overlaps, wall_losses)
+                                      occluder_frames, occluder_overlaps, place_samples, segment_losses, tile_overlaps,
+                                      wall_losses)
 from muse_envs.sensors.materials import BOX_FLOOR_ON_TABLE, MATERIALS, material
 from muse_envs.sensors.radar import MmWaveRadar, RadarConfig, Scatterers
 from muse_envs.sensors.scattering import POLARISATION_SENSOR, ScatteringModel
@@ -57,6 +59,13 @@ RANGE_MARGIN_M = 0.1
 TABLE_GEOM = "table"  # the collision plane (its size is the table top's half extent)
 BASKET_PREFIX = "basket_"
 COVER_GAP_M = 0.03  # a fabric geom counts as lying over a sound source when it starts <= 3 cm above it
+# Real boxes (``sensors.boxes``): each box panel warped and each wall leaning, drawn per scene, for the
+# radar's facets and mirror faces. False: the ideal flat, square boxes of the MuJoCo model (an ablation).
+BOX_SHAPES = True
+# Multi-bounce paths inside a box (``scattering.double_image_facets`` and the walls' mirrors of their own
+# box): its inner corners (wall-wall, wall-wall-floor) and an item's corners with a wall and the floor.
+# False: single bounces only, the inner walls mirroring only the items (an ablation).
+CORNER_PATHS = True
 
 
 def mic_pose() -> SensorPose:
@@ -199,7 +208,12 @@ class RadarSceneModel:
     facet's amplitude (coherent PO integral x Beckmann factor, plus its diffuse part) follows from its
     material's 60 GHz layer stack and roughness at its incidence (``scattering.ScatteringModel``); the
     placed objects' and the basket's facets also echo via the table top, each box's floor (board lying on
-    the table) and, for the items in a box, its inner walls (image paths; not the hand's).
+    the table) and, for the items in a box, its inner walls (image paths; not the hand's), and via two of a
+    box's faces (its inner corners, an item's corner with a wall and the floor: ``CORNER_PATHS``). Box
+    panels have the shapes real folded boxes have (``sensors.boxes``, ``BOX_SHAPES``): warped, walls
+    leaning, drawn per scene; visibility and wall losses use the model's flat slabs, echoes the real shapes.
+    An image path's loss is that of each of its legs (half the facet's direct two-way loss, then every
+    segment radar -> bounce -> ... -> facet through the occluders, ``kernels.segment_losses``).
 
     Wall losses: ``radar.two_way_wall_loss_db`` over the oriented bounding boxes of those geoms, each with
     its material's one-way transmission loss at the incidence of the radar's ray on its slab face
@@ -221,6 +235,9 @@ class RadarSceneModel:
         self.config = config or RadarConfig()
         self.pose = radar_pose()
         self.object_spacing_m = object_spacing_m
+        # Read once: ablations flip the module's defaults before an env's model is built.
+        self.box_shapes, self.corner_paths = BOX_SHAPES, CORNER_PATHS
+        self.warp_limit_per_m, self.lean_top_m = WARP_LIMIT_PER_M, LEAN_TOP_M
         model = env.model
         self._samples: dict[int, _GeomSamples] = {}
         self._half = np.array([_geom_half_extent(model, g) for g in range(model.ngeom)])  # (ngeom, 3)
@@ -314,16 +331,48 @@ class RadarSceneModel:
             self._geom_group[members] = gi
         hand = set(self._hand)
         self._image_ok = np.array([int(g) not in hand for g in self._geoms], dtype=bool)
-        rows = []  # (selected geom, axis, sign, is wall, group)
+        self._shape_panels()
+        rows = []  # (selected geom, axis, sign, is wall, group, warp along the normal, warp axis flag)
+        self._face_of = np.full((len(self._geoms), 3, 2), -1, dtype=np.int64)  # (geom, axis, sign > 0) -> row
         for inst in env.episode.placements:
             for part, axis, sign in (BOX_FLOOR,) + BOX_WALLS:
                 name = f"{inst}_{part}"
                 g = next((int(x) for x in env.scene.instance_geoms[inst] if model.geom(int(x)).name == name), None)
                 if g is not None and g in pos:
-                    rows.append((pos[g], axis, sign, part != BOX_FLOOR[0], int(self._geom_group[pos[g]])))
-        self._mirror_rows = np.array(rows, dtype=float).reshape(-1, 5)
+                    self._face_of[pos[g], axis, int(sign > 0)] = len(rows)
+                    rows.append((pos[g], axis, sign, part != BOX_FLOOR[0], int(self._geom_group[pos[g]]),
+                                 *mirror_warp(self._shapes.get(name), axis, sign)))
+        self._mirror_rows = np.array(rows, dtype=float).reshape(-1, 7)
         self._table_loss, self._table_ref, self._table_ov, self._table_prof = None, None, None, None
         self._table_sum: np.ndarray | None = None
+
+    def _shape_panels(self) -> None:
+        """This scene's box shapes (``sensors.boxes``): each panel's warped and leaned facets in its geom
+        frame (``_bent``), each selected geom's lean as a rigid map (``_lean_r``, ``_lean_t``)."""
+        env, model = self.env, self.env.model
+        n = len(self._geoms)
+        self._lean_r = np.tile(np.eye(3), (n, 1, 1))
+        self._lean_t = np.zeros((n, 3))
+        self._bent: dict[int, tuple[np.ndarray, ...]] = {}
+        self._shapes = {}
+        self._is_bent = np.zeros(n, dtype=bool)
+        if not self.box_shapes:
+            return
+        boxes = {}
+        for inst in env.episode.placements:
+            names = [model.geom(int(g)).name for g in env.scene.instance_geoms[inst]]
+            if f"{inst}_bottom" in names:
+                boxes[inst] = names
+        halves = {model.geom(int(g)).name: self._half[int(g)] for g in self._geoms}
+        self._shapes = draw_box_shapes(env.episode, boxes, halves, self.warp_limit_per_m, self.lean_top_m)
+        for k, g in enumerate(self._geoms):
+            shape = self._shapes.get(model.geom(int(g)).name)
+            if shape is None:
+                continue
+            sm = self._samples[int(g)]
+            self._bent[int(g)] = bend_facets(sm.points, sm.normals, sm.tangents, sm.curv, self._half[int(g)], shape)
+            self._lean_r[k], self._lean_t[k] = shape.lean(self._half[int(g)])
+            self._is_bent[k] = True
 
     # -- occlusion --------------------------------------------------------------------------------
     def _occluders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -343,21 +392,24 @@ class RadarSceneModel:
 
     def _mirrors(self, centres: np.ndarray, rots: np.ndarray, halves: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Mirror faces now (``scattering.image_facets``): rows (K, 12), surface (K,), group (K,), is-wall
+        """Mirror faces now (``scattering.image_facets``): rows (K, 13), surface (K,), group (K,), is-wall
         (K,), and the selected geom each belongs to (K,; -1 for the table top, first)."""
         tg = self.env.model.geom(TABLE_GEOM)
         hx, hy = TABLE_HALF
-        table_row = np.r_[tg.pos, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, hx, hy, 0.0]
+        table_row = np.r_[tg.pos, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, hx, hy, 0.0, 0.0]
         mr = self._mirror_rows
         k = len(mr)
         geom, axis = mr[:, 0].astype(int), mr[:, 1].astype(int)
         other = np.array([[1, 2], [0, 2], [0, 1]])[axis]  # (K, 2) the face's in-plane axes
         rows = np.arange(k)
         r = rots[geom]
-        n = mr[:, 2:3] * r[rows, :, axis]
-        c = centres[geom] + halves[geom, axis][:, None] * n
-        u = r[rows, :, other[:, 0]]
-        face = np.column_stack([c, n, u, halves[geom, other[:, 0]], halves[geom, other[:, 1]], np.zeros(k)])
+        lr, lt = self._lean_r[geom], self._lean_t[geom]  # each face's lean in its geom frame
+        n_l = mr[:, 2:3] * lr[rows, :, axis]
+        c_l = lt + halves[geom, axis][:, None] * n_l
+        n = np.einsum("kij,kj->ki", r, n_l)
+        c = centres[geom] + np.einsum("kij,kj->ki", r, c_l)
+        u = np.einsum("kij,kj->ki", r, lr[rows, :, other[:, 0]])
+        face = np.column_stack([c, n, u, halves[geom, other[:, 0]], halves[geom, other[:, 1]], mr[:, 5], mr[:, 6]])
         # A box's floor mirrors as board lying on the table; its walls as board in air.
         mats = np.r_[SCATTERING.index["table"],
                      np.where(mr[:, 3] > 0, self._mat[self._geoms[geom]], SCATTERING.index["box_floor"])]
@@ -423,11 +475,19 @@ class RadarSceneModel:
             one_way, r, table = one_way[occluders], r[occluders], table[occluders]
         # Back faces and facets hidden behind an opaque item cannot echo: they are dropped (placing, the
         # wall-loss test and the masks in one compiled pass) before the costly PO integrals, which are
-        # computed for the lit facets only (each facet's amplitude depends on that facet alone).
-        points, normals, tangents, du_f, dv_f, curv_f, phase_f, rows_f, loss = lit_facets(
-            local, local_n, local_t, du, dv, curv, phase, rows, d.geom_xpos[g], d.geom_xmat[g], self.pose.origin,
+        # computed for the lit facets only (each facet's amplitude depends on that facet alone). Visibility
+        # and wall losses come from the model's flat slabs; the echoes from the panels' real shapes.
+        xpos, xmat = d.geom_xpos[g], d.geom_xmat[g]
+        points, normals, tangents, du_f, dv_f, curv_f, phase_f, rows_f, loss, kept = lit_facets(
+            local, local_n, local_t, du, dv, curv, phase, rows, xpos, xmat, self.pose.origin,
             self.pose.rotation, np.ascontiguousarray(r), np.ascontiguousarray(table), np.ascontiguousarray(one_way))
         sel = members[rows_f]  # each facet's selected geom
+        flat_normals = normals
+        if self._is_bent[members].any():
+            bp, bn, bt, bc = self._stacked_bent(members)
+            points, normals, tangents, _ = place_samples(bp[kept], bn[kept], bt[kept], rows_f, xpos, xmat,
+                                                         self.pose.origin)
+            curv_f = bc[kept]
         mats = self._mat[self._geoms[sel]]
         amp = SCATTERING.monostatic(points, normals, tangents, du_f, dv_f, mats, phase_f, self.pose.origin,
                                     self._pol, curv_f)
@@ -435,20 +495,86 @@ class RadarSceneModel:
         ok = self._image_ok[sel]
         if ok.any():
             mir, mir_mat, mir_group, mir_wall, mir_geom = self._mirrors(frame[0], frame[1], frame[2])
+            keep = np.ones(len(mir), dtype=bool)
             if occluders is not None:
                 allowed = np.zeros(len(self._geoms) + 1, dtype=bool)
                 allowed[members] = True
                 allowed[np.asarray(occluders, dtype=int)] = True
                 allowed[-1] = True  # the table (mir_geom -1)
                 keep = allowed[mir_geom]
-                mir, mir_mat, mir_group, mir_wall = mir[keep], mir_mat[keep], mir_group[keep], mir_wall[keep]
+                mir, mir_mat, mir_group, mir_wall, mir_geom = (mir[keep], mir_mat[keep], mir_group[keep],
+                                                               mir_wall[keep], mir_geom[keep])
             idx = np.flatnonzero(ok)
-            src, txp, rxp, iamp = SCATTERING.images(points[idx], normals[idx], tangents[idx], du_f[idx], dv_f[idx],
-                                                     mats[idx], self._geom_group[sel[idx]], self.pose.origin,
-                                                     self._pol, mir, mir_mat, mir_group, mir_wall, curv_f[idx])
-            if len(src):
-                parts.append(Scatterers(txp, np.zeros_like(txp), iamp, loss[idx][src], rx_positions=rxp))
+            args = (points[idx], normals[idx], tangents[idx], du_f[idx], dv_f[idx], mats[idx],
+                    self._geom_group[sel[idx]], self.pose.origin, self._pol, mir, mir_mat, mir_group, mir_wall)
+            face = self._facet_faces(sel[idx], flat_normals[idx], frame[1], keep) if self.corner_paths else None
+            src, txp, rxp, iamp, bnc = SCATTERING.images(*args, curv_f[idx], facet_face=face, bounces=True)
+            paths = [(src, txp, rxp, iamp, bnc[:, None, :3], bnc[:, 3:4])]
+            if self.corner_paths:
+                src, txp, rxp, iamp, bnc = SCATTERING.double_images(*args, face, curv_f[idx])
+                paths.append((src, txp, rxp, iamp, np.stack([bnc[:, :3], bnc[:, 3:6]], axis=1), bnc[:, 6:8]))
+            sub = np.arange(len(self._geoms)) if occluders is None else np.asarray(occluders, dtype=int)
+            for src, txp, rxp, iamp, xs, mj in paths:
+                if len(src):
+                    ploss = self._path_losses(points[idx][src], sel[idx][src], loss[idx][src], xs,
+                                              mir_geom[mj.astype(int)], frame, sub)
+                    parts.append(Scatterers(txp, np.zeros_like(txp), iamp, ploss, rx_positions=rxp))
         return parts[0] if len(parts) == 1 else Scatterers.concat(*parts)
+
+    def _stacked_bent(self, members: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The real-shape (``sensors.boxes``) geom-frame points, normals, tangents and curvatures of
+        :meth:`_stacked_samples`' facets (the flat ones where a geom is no box panel)."""
+        key = b"bent" + np.asarray(members, dtype=np.int64).tobytes()
+        hit = self._stacks.get(key)
+        if hit is None:
+            parts = []
+            for k in members:
+                g = int(self._geoms[k])
+                sm = self._samples[g]
+                parts.append(self._bent.get(g, (sm.points, sm.normals, sm.tangents, sm.curv)))
+            hit = tuple(np.ascontiguousarray(np.concatenate([p[i] for p in parts])) for i in range(4))
+            self._stacks[key] = hit
+        return hit
+
+    def _facet_faces(self, sel: np.ndarray, normals: np.ndarray, rots: np.ndarray, keep: np.ndarray) -> np.ndarray:
+        """(N,) the row of the (kept) mirror list each facet lies on, -1 for none: a facet of a box panel's
+        mirror face (its geom, its flat normal's axis and sign in the geom frame)."""
+        local = np.einsum("nji,nj->ni", rots[sel], normals)  # R^T n
+        axis = np.argmax(np.abs(local), axis=1)
+        sign = local[np.arange(len(sel)), axis] > 0
+        full = self._face_of[sel, axis, sign.astype(int)]  # index among the box rows; the table is row 0
+        new = np.cumsum(keep) - 1
+        out = np.full(len(sel), -1, dtype=np.int64)
+        on = full >= 0
+        rows = full[on] + 1
+        out[on] = np.where(keep[rows], new[rows], -1)
+        return out
+
+    def _path_losses(self, points: np.ndarray, facet_geom: np.ndarray, direct: np.ndarray, bounces: np.ndarray,
+                     mirror_geom: np.ndarray, frame: tuple[np.ndarray, ...], sub: np.ndarray) -> np.ndarray:
+        """(P,) two-way loss (dB) of image paths, leg by leg: half the facet's direct two-way loss (its own
+        ray to the radar), and the one-way loss of each segment radar -> first bounce -> ... -> facet
+        through the occluders ``sub`` (selected geoms), a leg never counting the faces it reflects on or
+        the facet's own geom. ``bounces`` (P, B, 3) in order from the radar; ``mirror_geom`` (P, B) the
+        selected geom of each (-1: the table)."""
+        centres, rots, halves, one_way = frame[0][sub], frame[1][sub], frame[2][sub], frame[3][sub]
+        pos = np.full(len(self._geoms) + 1, -1, dtype=np.int64)  # selected geom -> row of ``sub`` (-1 row: -1)
+        pos[sub] = np.arange(len(sub))
+        mg = pos[mirror_geom]
+        fg = pos[facet_geom]
+        none = np.full(len(points), -1, dtype=np.int64)
+        n_b = bounces.shape[1]
+        starts = [np.broadcast_to(self.pose.origin, points.shape)] + [bounces[:, b] for b in range(n_b)]
+        ends = [bounces[:, b] for b in range(n_b)] + [points]
+        skip_a = [none] + [mg[:, b] for b in range(n_b)]
+        skip_b = [mg[:, 0]] + [mg[:, b + 1] for b in range(n_b - 1)] + [fg]
+        total = 0.5 * direct
+        for a0, b0, sa, sb in zip(starts, ends, skip_a, skip_b):
+            total = total + segment_losses(np.ascontiguousarray(a0), np.ascontiguousarray(b0), np.ascontiguousarray(sa),
+                                           np.ascontiguousarray(sb), np.ascontiguousarray(centres),
+                                           np.ascontiguousarray(rots), np.ascontiguousarray(halves),
+                                           np.ascontiguousarray(one_way), SLAB_INSET_M)
+        return total
 
     def object_scatterers(self) -> Scatterers:
         """Scatterers of the placed objects, the basket and the hand, in world coordinates, with wall losses:

@@ -62,11 +62,17 @@ def test_box_scenes_against_the_ray_tracer(tracer):
     at its specular geometry, so its map is the structure of the box nearest the radar, loudest in every
     scene and fading with distance along the row. Measured on these eight: Sionna's loudest box is the
     nearest in 8 of 8, ours 22.2 dB louder per box, the fast model's occupied box right in 7 of 8, contrast
-    correlation 0.35 (0.46-0.48 over 20 scenes for the can and the tape roll)."""
+    correlation 0.35 (0.46-0.48 over 20 scenes for the can and the tape roll). With real boxes and their
+    inner-corner paths (sensors.boxes, scattering.double_image_facets) the fast model's right box fell to 6
+    of 8 (12 of 20), ours +20.9 dB per box over 20 scenes; Sionna's map is unchanged, and stays so when it may
+    trace six interactions (through the closed lid, three bounces inside and out: +23.5 dB, 2 of 8 right),
+    so the gap is not a path it misses: its one-layer slab (the board's thickness-weighted permittivity,
+    1.27) reflects 15 dB less than the liner / flute / liner stack at normal incidence (-22.1 against -7.2
+    dB) and 20 dB less at 35 deg, and every box echo is one to three such reflections."""
     from benchmarks.radar_reference import compare_item
     r = compare_item("can", 8, tracer, progress=False)
     assert 10.0 <= np.mean(r["fast_box"] - r["ref_box"]) <= 30.0, r
-    assert (r["fast_contrast"] > 0).sum() >= 6, r
+    assert (r["fast_contrast"] > 0).sum() >= 5, r
     # Boxes are listed per scene from box_0 (the row's -x end, nearest the radar at the front-left corner).
     env = gym.make("MuseEnvs/RadarThenPick-v0", subtask="can")
     counts = []

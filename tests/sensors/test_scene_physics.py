@@ -22,14 +22,15 @@ from muse_envs.sensors.scene_sensors import (RadarSceneModel, acoustic_sources, 
                                              scene_radar_config)
 
 # Measured over seeds 0-49 (python -m benchmarks.scene_sensors): thermal 50/50, acoustic 50/50, radar 32/50
-# (seeds 0-9: radar 7/10) with the radar on its diagonal bracket (scene/builder.py), the radar equation's
-# noise and the back-projected map (scene_sensors.BackProjectionImager); before (co-mounted, 30 dB SNR,
-# homography warp) 25/50, chance. What still limits it: the weak items' echoes (tape roll, shovel) sit at
-# the level of the empty boxes' own structure and of the parked hand's echo, which the 2-row array's
-# ~60 deg elevation lobes back-project onto the boxes at the hand's range (see the contrast figures below).
-# The radar floors sit a margin under what it reaches.
+# (seeds 0-9: radar 5/10) with the radar on its diagonal bracket (scene/builder.py), the radar equation's
+# noise, the back-projected map (scene_sensors.BackProjectionImager), real boxes (warped panels, leaning
+# walls: sensors.boxes) and the boxes' inner-corner multi-bounce paths; with ideal boxes and single bounces
+# only, 32/50 (seeds 0-9: 7/10); before (co-mounted, 30 dB SNR, homography warp) 25/50, chance. What limits
+# it: the empty boxes' own structure (their inner corners, trihedral reflectors facing the diagonal view)
+# is as loud as the weak items (tape roll, shovel) and louder than the can's corner in some scenes (see the
+# contrast figures below). The radar floors sit a margin under what it reaches.
 REQUIRED_50 = {"MuseEnvs/ThermalPickPlace-v0": 50, "MuseEnvs/AcousticSearch-v0": 50, "MuseEnvs/RadarBoxOpen-v0": 29}
-REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 6}
+REQUIRED_10 = {"MuseEnvs/ThermalPickPlace-v0": 10, "MuseEnvs/AcousticSearch-v0": 10, "MuseEnvs/RadarBoxOpen-v0": 4}
 
 
 @pytest.mark.parametrize("env_id", list(MODALITY))
@@ -141,7 +142,8 @@ def test_background_residual_is_exact():
 def _group_scatterers_in_full(rm, members, occluders, frame):
     """The echoing facets of a group the long way (every facet placed, front ones masked, their losses
     tested, every front facet's PO integral computed, the hidden ones dropped last): what
-    RadarSceneModel._group_scatterers computed before kernels.lit_facets, without its image paths."""
+    RadarSceneModel._group_scatterers computed before kernels.lit_facets, without its image paths (visibility
+    and losses from the flat slabs, echoes from the box panels' real shapes)."""
     from muse_envs.sensors.kernels import place_samples
     from muse_envs.sensors.scene_sensors import SCATTERING
 
@@ -152,9 +154,13 @@ def _group_scatterers_in_full(rm, members, occluders, frame):
                                                      rm.pose.origin)
     points, normals, tangents = points[front], normals[front], tangents[front]
     loss = rm._losses(points, occluders, frame)
+    # Echoes from the box panels' real shapes (sensors.boxes), placed the same way.
+    bp, bn, bt, bc = rm._stacked_bent(members)
+    real = place_samples(bp, bn, bt, rows, d.geom_xpos[g], d.geom_xmat[g], rm.pose.origin)
+    points, normals, tangents = real[0][front], real[1][front], real[2][front]
     sel = members[rows[front]]
     amp = SCATTERING.monostatic(points, normals, tangents, du[front], dv[front], rm._mat[rm._geoms[sel]],
-                                phase[front], rm.pose.origin, rm._pol, curv[front])
+                                phase[front], rm.pose.origin, rm._pol, bc[front])
     lit = np.isfinite(loss)
     return points[lit], amp[lit], loss[lit]
 
@@ -213,9 +219,13 @@ def test_opaque_items_hide_and_walls_attenuate():
 # box-table image paths (sensors.scattering), each facet integrated to second order (curvature, spherical
 # wavefront). The ray tracer beside it (python -m benchmarks.radar_reference, 20 scenes per item, clean
 # maps) agrees: the occupied box is the loudest on 4-5 of 20 there (4-7 for the fast model).
-#   now (diagonal bracket, radar-equation noise, back-projection), seeds 0-49: can 8.8 / 2.1 / 46 of 50,
-#   shovel 0.9 / -5.9 / 27, tape roll 1.9 / -6.7 / 27; seeds 0-9: can 10.2 / 9 of 10, shovel 2.9 / 6,
-#   tape roll 3.5 / 7 (RadarThenThermal's two cans: 11.0 / 3.5 / 49 of 50).
+#   now (real boxes and their inner-corner paths, sensors.boxes / scattering.double_image_facets), seeds
+#   0-49: can 3.5 / -2.9 / 38 of 50, shovel 0.1 / -3.7 / 26, tape roll 1.0 / -4.3 / 29; seeds 0-9: can
+#   4.8 / 8 of 10, shovel 0.5 / 6, tape roll 1.4 / 6 (RadarThenThermal's two cans: 6.7 / 0.2 / 45 of 50).
+#   Ideal flat, square boxes with single bounces only (--flat-boxes --no-corner-paths): can 8.8 / 1.3 / 45,
+#   shovel 1.3 / -6.2 / 29, tape roll 1.8 / -6.6 / 27. The inner corners cost the can 5 dB of median.
+#   before that (diagonal bracket, radar-equation noise, back-projection, image paths taking the direct
+#   ray's loss), seeds 0-49: can 8.8 / 2.1 / 46 of 50, shovel 0.9 / -5.9 / 27, tape roll 1.9 / -6.7 / 27.
 #   before (co-mounted rig, 30 dB SNR, homography), seeds 0-49: can -0.1 / -6.0 / 25 of 50, shovel -1.5 /
 #   -7.3 / 21, tape roll -1.0 / -6.9 / 18; seeds 0-9: can -3.6 / 3 of 10, shovel -3.0 / 3, tape roll -4.4 / 1
 # (flat facets gave can -0.3 / -6.1 / 24, shovel -1.5 / -7.3 / 20, tape -1.0 / -6.7 / 19 over 50 seeds)
@@ -226,8 +236,8 @@ def test_opaque_items_hide_and_walls_attenuate():
 # specular directions and the can (its corner with the box floor) stands above them, but the tape roll and
 # the shovel (-35 to -40 dB re the can) do not always stand above the empty boxes' remaining structure
 # and the hand's back-projected echo. Floors: a margin under the measured medians.
-CONTRAST_10 = {"can": 7.0, "shovel": 1.0, "tape": 1.5}  # median floor dB
-CONTRAST_50 = {"can": 6.5, "shovel": -0.5, "tape": 0.5}
+CONTRAST_10 = {"can": 3.5, "shovel": -0.5, "tape": 0.5}  # median floor dB
+CONTRAST_50 = {"can": 2.5, "shovel": -1.0, "tape": 0.0}
 
 
 @pytest.mark.parametrize("item", list(CONTRAST_10))
