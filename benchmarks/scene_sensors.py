@@ -37,11 +37,57 @@ import gymnasium as gym  # noqa: E402
 
 from muse_envs.sensors.evaluation import MODALITY, box_contrast, candidate_means, count_right  # noqa: E402
 from muse_envs.sensors import scene_sensors  # noqa: E402
-from muse_envs.sensors.radar import REF_RCS_M2, RadarConfig  # noqa: E402
+from muse_envs.sensors.radar import REF_RCS_M2, RadarConfig, Scatterers  # noqa: E402
 from muse_envs.tasks.families import HIDDEN_ITEMS  # noqa: E402
 
 
 ITEMS = HIDDEN_ITEMS  # the RadarThenPick items (the catalog's bottle is not one; sensor_physics has it)
+
+
+def _echo_db(sc, rm) -> float:
+    """Coherent echo power (dB re the reference can) of scatterers at the array centre, range-compensated
+    to their median range (see :func:`echo_levels_db`)."""
+    if sc is None or not len(sc):
+        return -np.inf
+    k = 2 * np.pi / rm.config.wavelength_m
+    d1 = np.linalg.norm(sc.positions - rm.pose.origin, axis=1)
+    d2 = np.linalg.norm(sc.rx - rm.pose.origin, axis=1)
+    r = float(np.median(d1))
+    gain = 10 ** (-sc.two_way_loss_db / 20)
+    field = np.sum(sc.amplitude * gain * np.exp(-1j * k * (d1 + d2)) * r * r / (d1 * d2))
+    return float(10 * np.log10(max(abs(field) ** 2, 1e-30)))
+
+
+def echo_breakdown(seeds: range) -> dict[str, dict[str, np.ndarray]]:
+    """Per RadarThenPick scene and hidden item, the echo (dB re the reference can, :func:`_echo_db`) of each
+    box's own structure, empty or holding the item, and of the item, split by path kind: direct, single
+    bounce (on the table, a floor or a wall), corner (two bounces: a box's inner corners, the item's corner
+    with a wall and the floor) and all together. {"empty box" / "occupied box" / item: {kind: (n,) dB}}."""
+    out: dict[str, dict[str, list]] = {}
+    for item in ITEMS:
+        env = gym.make("MuseEnvs/RadarThenPick-v0", subtask=item)
+        u = env.unwrapped
+        for s in seeds:
+            u.reset(seed=s)
+            rm = scene_sensors.radar_model(u)
+            frame = rm._frame()
+            near = rm._near(frame)
+            names = list(u.episode.placements)
+            full = {n for n, c in u.episode.hidden.box_contents.items() if c}
+            for gi, name in enumerate(names):
+                if name in u.episode.stages[0].candidates:
+                    key = "occupied box" if name in full else "empty box"
+                elif any(name in c for c in u.episode.hidden.box_contents.values()):
+                    key = item
+                else:
+                    continue
+                parts = rm._group_scatterers(rm._groups[gi], np.flatnonzero(near[gi]), frame, split=True)
+                row = out.setdefault(key, {})
+                for kind in ("direct", "single", "corner"):
+                    row.setdefault(kind, []).append(_echo_db(parts.get(kind), rm))
+                row.setdefault("all", []).append(_echo_db(Scatterers.concat(*parts.values()) if parts else None, rm))
+        env.close()
+    return {k: {kind: np.array(v) for kind, v in row.items()} for k, row in out.items()}
 
 
 def echo_levels_db(seed: int = 0) -> dict[str, float]:
@@ -53,7 +99,6 @@ def echo_levels_db(seed: int = 0) -> dict[str, float]:
     u = env.unwrapped
     u.reset(seed=seed)
     rm = scene_sensors.radar_model(u)
-    k = 2 * np.pi / rm.config.wavelength_m
     frame = rm._frame()
     near = rm._near(frame)
     names = list(u.episode.placements) + ["basket", "hand"]
@@ -62,12 +107,7 @@ def echo_levels_db(seed: int = 0) -> dict[str, float]:
         sc = rm._group_scatterers(members, np.flatnonzero(near[gi]), frame)
         if not len(sc):
             continue
-        d1 = np.linalg.norm(sc.positions - rm.pose.origin, axis=1)
-        d2 = np.linalg.norm(sc.rx - rm.pose.origin, axis=1)
-        r = float(np.median(d1))
-        gain = 10 ** (-sc.two_way_loss_db / 20)
-        field = np.sum(sc.amplitude * gain * np.exp(-1j * k * (d1 + d2)) * r * r / (d1 * d2))
-        out[names[gi] if gi < len(names) else str(gi)] = float(10 * np.log10(max(abs(field) ** 2, 1e-30)))
+        out[names[gi] if gi < len(names) else str(gi)] = _echo_db(sc, rm)
     env.close()
     return out
 
@@ -104,6 +144,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seeds", type=int, default=50)
     p.add_argument("--gate-top-cut-cm", type=float, default=0.0,
                    help="lower the radar's gated slab top (box top) by this many cm")
+    p.add_argument("--paths", action="store_true",
+                   help="also the echo of the boxes and items by path kind (direct, single bounce, corner)")
     p.add_argument("--flat-boxes", action="store_true", help="ideal flat, square boxes (no warp, no lean)")
     p.add_argument("--no-corner-paths", action="store_true", help="single-bounce image paths only")
     p.add_argument("--warp-limit-per-m", type=float, default=None,
@@ -142,6 +184,10 @@ def main(argv: list[str] | None = None) -> None:
           f"{np.median(box_open):5.1f} dB, p10 {np.percentile(box_open, 10):5.1f} dB, right {(box_open > 0).sum()}/{len(box_open)}")
     print(f"mmwave occupied-minus-best-empty box, RadarThenThermal (two cans): median {np.median(chain):5.1f} dB, "
           f"p10 {np.percentile(chain, 10):5.1f} dB, right box {(chain > 0).sum()}/{len(chain)}")
+    if a.paths:
+        for key, row in echo_breakdown(seeds).items():
+            print(f"echo re the reference can, {key:12s} (median / p90 over {len(row['all'])}): " + ", ".join(
+                f"{kind} {np.median(v):6.1f} / {np.percentile(v, 90):6.1f} dB" for kind, v in row.items()))
     print("radar echo level re the reference can (seed 0 scene): " +
           ", ".join(f"{k} {v:.1f} dB" for k, v in echo_levels_db().items()))
 

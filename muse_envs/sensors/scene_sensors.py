@@ -458,14 +458,16 @@ class RadarSceneModel:
         return hit
 
     def _group_scatterers(self, members: np.ndarray, occluders: np.ndarray | None = None,
-                          frame: tuple[np.ndarray, ...] | None = None) -> Scatterers:
+                          frame: tuple[np.ndarray, ...] | None = None, split: bool = False
+                          ) -> Scatterers | dict[str, Scatterers]:
         """Echoing facets of the selected geoms ``members`` (indices into the selected geoms), with losses:
         each lit facet's monostatic PO + diffuse amplitude, and its image paths via the mirror faces of the
-        geoms in ``members`` and ``occluders`` (all geoms when None) and the table top."""
+        geoms in ``members`` and ``occluders`` (all geoms when None) and the table top. ``split``: the
+        parts by kind instead, {"direct", "single" (one bounce on a face), "corner" (two)}."""
         d = self.env.data
         local, local_n, local_t, du, dv, curv, phase, rows = self._stacked_samples(members)
         if len(local) == 0:
-            return Scatterers.concat()
+            return {} if split else Scatterers.concat()
         if frame is None:
             frame = self._frame()
         members = np.asarray(members, dtype=int)
@@ -491,7 +493,7 @@ class RadarSceneModel:
         mats = self._mat[self._geoms[sel]]
         amp = SCATTERING.monostatic(points, normals, tangents, du_f, dv_f, mats, phase_f, self.pose.origin,
                                     self._pol, curv_f)
-        parts = [Scatterers(points, np.zeros_like(points), amp, loss)]
+        parts = {"direct": Scatterers(points, np.zeros_like(points), amp, loss)}
         ok = self._image_ok[sel]
         if ok.any():
             mir, mir_mat, mir_group, mir_wall, mir_geom = self._mirrors(frame[0], frame[1], frame[2])
@@ -509,17 +511,20 @@ class RadarSceneModel:
                     self._geom_group[sel[idx]], self.pose.origin, self._pol, mir, mir_mat, mir_group, mir_wall)
             face = self._facet_faces(sel[idx], flat_normals[idx], frame[1], keep) if self.corner_paths else None
             src, txp, rxp, iamp, bnc = SCATTERING.images(*args, curv_f[idx], facet_face=face, bounces=True)
-            paths = [(src, txp, rxp, iamp, bnc[:, None, :3], bnc[:, 3:4])]
+            paths = [("single", src, txp, rxp, iamp, bnc[:, None, :3], bnc[:, 3:4])]
             if self.corner_paths:
                 src, txp, rxp, iamp, bnc = SCATTERING.double_images(*args, face, curv_f[idx])
-                paths.append((src, txp, rxp, iamp, np.stack([bnc[:, :3], bnc[:, 3:6]], axis=1), bnc[:, 6:8]))
+                paths.append(("corner", src, txp, rxp, iamp, np.stack([bnc[:, :3], bnc[:, 3:6]], axis=1),
+                              bnc[:, 6:8]))
             sub = np.arange(len(self._geoms)) if occluders is None else np.asarray(occluders, dtype=int)
-            for src, txp, rxp, iamp, xs, mj in paths:
+            for kind, src, txp, rxp, iamp, xs, mj in paths:
                 if len(src):
                     ploss = self._path_losses(points[idx][src], sel[idx][src], loss[idx][src], xs,
                                               mir_geom[mj.astype(int)], frame, sub)
-                    parts.append(Scatterers(txp, np.zeros_like(txp), iamp, ploss, rx_positions=rxp))
-        return parts[0] if len(parts) == 1 else Scatterers.concat(*parts)
+                    parts[kind] = Scatterers(txp, np.zeros_like(txp), iamp, ploss, rx_positions=rxp)
+        if split:
+            return parts
+        return parts["direct"] if len(parts) == 1 else Scatterers.concat(*parts.values())
 
     def _stacked_bent(self, members: np.ndarray) -> tuple[np.ndarray, ...]:
         """The real-shape (``sensors.boxes``) geom-frame points, normals, tangents and curvatures of

@@ -220,8 +220,8 @@ def test_opaque_items_hide_and_walls_attenuate():
 # wavefront). The ray tracer beside it (python -m benchmarks.radar_reference, 20 scenes per item, clean
 # maps) agrees: the occupied box is the loudest on 4-5 of 20 there (4-7 for the fast model).
 #   now (real boxes and their inner-corner paths, sensors.boxes / scattering.double_image_facets), seeds
-#   0-49: can 3.5 / -2.9 / 38 of 50, shovel 0.1 / -3.7 / 26, tape roll 1.0 / -4.3 / 29; seeds 0-9: can
-#   4.8 / 8 of 10, shovel 0.5 / 6, tape roll 1.4 / 6 (RadarThenThermal's two cans: 6.7 / 0.2 / 45 of 50).
+#   0-49: can 3.4 / -3.0 / 38 of 50, shovel 0.1 / -3.7 / 26, tape roll 0.9 / -4.4 / 29; seeds 0-9: can
+#   4.8 / 8 of 10, shovel 0.5 / 6, tape roll 1.4 / 6 (RadarThenThermal's two cans: 6.2 / 0.2 / 45 of 50).
 #   Ideal flat, square boxes with single bounces only (--flat-boxes --no-corner-paths): can 8.8 / 1.3 / 45,
 #   shovel 1.3 / -6.2 / 29, tape roll 1.8 / -6.6 / 27. The inner corners cost the can 5 dB of median.
 #   before that (diagonal bracket, radar-equation noise, back-projection, image paths taking the direct
