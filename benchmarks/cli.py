@@ -36,7 +36,7 @@ COMMANDS = {"experts": "benchmarks.experts", "perf": "benchmarks.perf", "physics
             "table": "benchmarks.tables", "training": "benchmarks.training_summary",
             "export-checkpoints": "benchmarks.export_checkpoints", "export": "benchmarks.export_lerobot",
             "offline-error": "benchmarks.offline_error", "train-speed": "benchmarks.train_speed",
-            "loss-mix": "benchmarks.loss_mix", "generation": "benchmarks.generation"}
+            "loss-mix": "benchmarks.loss_mix", "generation": "benchmarks.generation", "dagger": "benchmarks.dagger"}
 """Sub-command -> ``module[:function]`` (default function ``main``), imported only when chosen."""
 
 USAGE = "usage: muse-bench <command> [options]    (muse-bench <command> --help: the command's options)"

@@ -53,7 +53,8 @@ def _centroid(mask: np.ndarray) -> np.ndarray:
 
 
 def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int | None = None,
-                   noise_on: str = "wrist", start_jitter: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
+                   noise_on: str = "wrist", start_jitter: float = 0.0, policy=None,
+                   replan_every: int = 8) -> tuple[dict[str, np.ndarray], dict]:
     """Run the scripted expert for one episode of ``env`` (made with ``sensors="all"``) and return the
     per-step arrays of ``policies.data.step_schema`` and the episode's attributes (``complete`` left to the
     writer).
@@ -66,9 +67,21 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     home pose (x, y uniform in +-start_jitter, z up to +start_jitter, at most 2 cm per step, rotation held)
     instead of following the expert; they are recorded like every step, labelled with the expert's clean
     action (which steers back), so demos do not all share one start. All of it is seeded by ``seed``.
+
+    ``policy`` (DAgger, ``benchmarks.dagger``): the policy acts and the expert only labels. Every
+    ``replan_every`` steps a fresh expert plans from the state the policy reached (the expert plans each
+    stage from the scene and the hand as they are), and its clean action at each visited state is the
+    label (``expert_action``; ``action`` is what the policy did). Recording stops where the label stops
+    being valid (:func:`label_invalid`: a drink knocked over, or a wrong object committed); attrs then
+    carry ``dagger``, ``policy``, ``replan_every`` and ``cut`` (why it stopped: "topple", "wrong commit",
+    "done" or "time").
     """
     if noise_on not in ("wrist", "all"):
         raise ValueError(f"noise_on must be 'wrist' or 'all', got {noise_on!r}")
+    if policy is not None and (noise > 0 or start_jitter > 0):
+        raise ValueError("record_episode: a policy-driven (DAgger) episode takes no noise or start jitter")
+    if replan_every < 1:
+        raise ValueError(f"replan_every must be >= 1, got {replan_every}")
     u = env.unwrapped
     missing = [s for s in SENSORS if s not in u.sensors]
     if missing:
@@ -81,6 +94,10 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     n_jitter = int(np.ceil(np.abs(offset).max() / MAX_DPOS - 1e-9)) if start_jitter > 0 else 0
     obs, info = env.reset(seed=seed)
     expert.reset()
+    if policy is not None:
+        policy.reset(obs["instruction"], u.tools)
+    upright = _upright(u)
+    cut = "time"
     ep = u.episode
     labels = [stage_labels(ep, k) for k in range(len(ep.stages))]
     segmenter = u.tools.segmenter
@@ -103,7 +120,14 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         # re-rendering the RGB frame.
         rec["mask"].append(np.asarray(segmenter(obs["rgb"], desc), dtype=bool))
         rec["target_px"].append(_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
-        a = expert.act(obs)
+        if policy is not None:
+            if t % replan_every == 0:
+                expert = ScriptedExpert(env, seed=seed)
+                expert.reset()
+            expert.act(obs)  # the label at this state; the policy's action is executed
+            a = np.asarray(policy.act(obs), dtype=np.float32)
+        else:
+            a = expert.act(obs)
         if noise > 0 and noise_on == "wrist":
             a = expert.last_clean_action.copy()
             a[:6] = np.clip(a[:6] + rng.normal(0.0, noise, 6), -1.0, 1.0)
@@ -114,7 +138,13 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         rec["action"].append(a)
         rec["expert_action"].append(expert.last_clean_action)
         obs, r, term, trunc, info = env.step(a)
+        if policy is not None:
+            why = label_invalid(u, info, upright)
+            if why:
+                cut = why
+                break
         if term or trunc:
+            cut = "done" if term else "time"
             break
     steps = {k: np.stack(v) if k != "description" else np.asarray(v, dtype=object) for k, v in rec.items()}
     for s in SENSORS:
@@ -125,7 +155,39 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
              "manipulation_success": bool(info["manipulation_success"]), "steps": len(rec["action"]),
              "noise": float(noise), "noise_on": noise_on, "start_jitter": float(start_jitter),
              "start_offset": offset.astype(np.float32), "stage_results": json.dumps(info["stage_results"])}
+    if policy is not None:
+        attrs.update(dagger=True, policy=str(getattr(policy, "name", type(policy).__name__)),
+                     replan_every=int(replan_every), cut=cut)
     return steps, attrs
+
+
+# A drink counts as knocked over once its axis tilts past this from upright (a standing can or bottle
+# never tilts more than a few degrees; lying down is 90).
+TOPPLE_DEG = 45.0
+
+
+def _upright(u) -> dict[str, np.ndarray]:
+    """The up axis (world) of every placed drink's body at reset."""
+    out = {}
+    for inst in u.episode.placements:
+        if u.scene.slots[inst].category == "drink":
+            out[inst] = u.data.xmat[u.scene.instance_body[inst]].reshape(3, 3)[:, 2].copy()
+    return out
+
+
+def label_invalid(u, info: dict, upright: dict[str, np.ndarray]) -> str | None:
+    """Why the expert's label stops being valid after this step, or None: "topple" (a drink's axis tilted
+    past TOPPLE_DEG from where it stood) or "wrong commit" (the current stage committed to an object that is
+    not one of its targets: the expert cannot undo either)."""
+    for inst, z0 in upright.items():
+        z = u.data.xmat[u.scene.instance_body[inst]].reshape(3, 3)[:, 2]
+        if float(np.clip(z @ z0, -1.0, 1.0)) < np.cos(np.radians(TOPPLE_DEG)):
+            return "topple"
+    for k, res in enumerate(info["stage_results"]):
+        committed = res.get("committed")
+        if committed is not None and k < len(u.episode.stages) and committed not in u.episode.stages[k].targets:
+            return "wrong commit"
+    return None
 
 
 _WORKER_ENVS: dict[tuple[str, int, str], gym.Env] = {}

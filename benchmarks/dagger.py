@@ -1,0 +1,103 @@
+"""DAgger data: a trained policy's own rollouts on training seeds, labelled by the scripted expert.
+
+    muse-bench dagger --policy runs/musevla --ids MuseEnvs/ThermalPickPlace-v0 ... --episodes 50 \\
+        --out data/dagger_r1.h5 [--seed-offset 300000] [--replan-every 8]
+
+Each episode runs the policy (loaded from its checkpoint folder, its own image size) in an env with every
+sensor, from seeds K .. K+N-1 (K = --seed-offset, default 300000: disjoint from the demos' 100000.., the
+unseen files' 900000.. and every evaluation seed). A fresh scripted expert plans from the state the policy
+reached every --replan-every steps and labels each visited state with its clean action
+(``benchmarks.collect.record_episode`` with ``policy``); recording stops once the label is no longer valid
+(a drink knocked over, a wrong object committed). Every episode with at least one step is written, in the
+demo format (``policies/data.py``) with ``dagger``, ``policy``, ``replan_every`` and ``cut`` attributes, so
+the file trains like a demo file and can be appended to a copy of the demos for the next round (the
+writer refuses a file of another image size or sensor set). Resumable: (ID, seed) pairs already tried
+are skipped.
+
+Printed per ID: episodes, labelled steps, how the episodes ended (cut), and the policy's own task success.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from pathlib import Path
+
+import gymnasium as gym
+from tqdm import tqdm
+
+import muse_envs
+from benchmarks.collect import record_episode
+from policies.data import SENSORS, DemoWriter
+
+DAGGER_SEED_OFFSET = 300_000
+
+
+def collect_dagger(policy_dir: str | Path, ids: list[str], episodes: int, out: str | Path,
+                   seed_offset: int = DAGGER_SEED_OFFSET, replan_every: int = 8, max_steps: int | None = None,
+                   progress: bool = True) -> dict[str, dict]:
+    """Roll out the policy in ``policy_dir`` on seeds ``seed_offset ..`` of each ID and write the
+    expert-labelled steps to ``out``; returns per ID: episodes, steps, cuts (Counter), policy successes."""
+    import policies
+
+    policy = policies.load(policy_dir)
+    size = int(getattr(getattr(policy, "cfg", None), "image_size", 64))
+    summary: dict[str, dict] = {}
+    with DemoWriter(out, size, SENSORS) as w:
+        for env_id in ids:
+            env = gym.make(env_id, sensors="all", image_size=size)
+            todo = [s for s in range(seed_offset, seed_offset + episodes) if (env_id, s) not in w.attempted]
+            run = {"episodes": 0, "steps": 0, "cuts": Counter(), "policy_success": 0, "wall_s": 0.0}
+            t0 = time.perf_counter()
+            for seed in tqdm(todo, desc=f"dagger {env_id}", disable=not progress, dynamic_ncols=True):
+                steps, attrs = record_episode(env, seed, max_steps=max_steps, policy=policy, replan_every=replan_every)
+                if attrs["steps"] > 0:
+                    w.write_episode(steps, attrs)
+                w.record_attempt(env_id, seed, attrs["steps"] > 0, attrs["steps"])
+                run["episodes"] += 1
+                run["steps"] += attrs["steps"]
+                run["cuts"][attrs["cut"]] += 1
+                run["policy_success"] += int(attrs["task_success"])
+            run["wall_s"] = time.perf_counter() - t0
+            env.close()
+            summary[env_id] = run
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="muse-bench dagger", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", required=True, type=Path, help="checkpoint folder of the policy to roll out")
+    p.add_argument("--ids", nargs="+", required=True, help="env IDs")
+    p.add_argument("--episodes", type=int, default=50, help="seeds per ID (default 50)")
+    p.add_argument("--out", required=True, type=Path, help="demo file to write (appended if it exists)")
+    p.add_argument("--seed-offset", type=int, default=DAGGER_SEED_OFFSET)
+    p.add_argument("--replan-every", type=int, default=8, help="steps between the expert's re-plans (default 8)")
+    p.add_argument("--max-steps", type=int, default=None, help="step limit (default: the env's)")
+    a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if not a.policy.is_dir():
+        p.error(f"--policy {a.policy}: no such checkpoint folder")
+    for name, v in (("episodes", a.episodes), ("replan-every", a.replan_every), ("max-steps", a.max_steps)):
+        if v is not None and v < 1:
+            p.error(f"--{name} must be >= 1, got {v}")
+    if a.seed_offset < 100_000:
+        p.error(f"--seed-offset {a.seed_offset}: DAgger seeds are training seeds; keep them >= 100000 (evaluation "
+                "seeds start at 0)")
+    if a.out.is_dir():
+        p.error(f"--out {a.out}: is a directory, expected a demo file")
+    try:
+        summary = collect_dagger(a.policy, a.ids, a.episodes, a.out, a.seed_offset, a.replan_every, a.max_steps)
+    except (ValueError, OSError) as e:  # a corrupt checkpoint or demo file, a file of another layout
+        p.error(str(e))
+    print(f"{'env id':34s} {'episodes':>8s} {'steps':>7s} {'policy ok':>9s}  cuts")
+    for env_id, r in summary.items():
+        cuts = ", ".join(f"{k} {v}" for k, v in sorted(r["cuts"].items()))
+        print(f"{env_id:34s} {r['episodes']:8d} {r['steps']:7d} {r['policy_success']:9d}  {cuts}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+"""DAgger data (benchmarks.dagger / collect.record_episode with a policy): the expert labels the states a
+policy visits, and recording stops where its label stops being valid."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import h5py
+import numpy as np
+import pytest
+
+import muse_envs  # noqa: F401
+import policies
+from benchmarks import cli
+from benchmarks.collect import label_invalid, record_episode, _upright
+from policies.base import Policy
+
+ENV = "MuseEnvs/PickPlace-v0"
+
+
+class HoldStill(Policy):
+    """Never moves the wrist; fingers at the middle of their range."""
+
+    name = "hold-still"
+
+    def reset(self, instruction, tools=None):
+        pass
+
+    def act(self, obs):
+        return np.zeros(18, dtype=np.float32)
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make(ENV, sensors="all", image_size=32)
+    yield e
+    e.close()
+
+
+def test_the_expert_as_policy_labels_its_own_actions(env):
+    """Driven by the scripted expert itself and never re-planned, every label is the action taken, the
+    episode ends done and succeeds: the labelling expert sees exactly what the acting one does."""
+    pol = policies.make("scripted", env=env, seed=100_003)
+    steps, attrs = record_episode(env, 100_003, policy=pol, replan_every=10_000)
+    assert attrs["dagger"] and attrs["cut"] == "done" and attrs["task_success"]
+    np.testing.assert_array_equal(steps["expert_action"], steps["action"])
+
+
+def test_a_still_policy_gets_the_experts_first_moves(env):
+    """A policy that holds still gets, at every visited state, the action a fresh expert would take from
+    there: with the hand never moving, the same first move as the expert's own demo from that seed."""
+    demo, _ = record_episode(env, 100_004, max_steps=1)
+    steps, attrs = record_episode(env, 100_004, max_steps=24, policy=HoldStill(), replan_every=8)
+    assert attrs["cut"] == "time" and attrs["steps"] == 24 and not attrs["task_success"]
+    assert np.abs(steps["action"]).max() == 0.0
+    assert np.abs(steps["wrist_target"] - steps["wrist_target"][0]).max() == 0.0  # the hand never moved
+    for t in (0, 8, 16):  # each re-plan starts from the same state as the demo's first step
+        np.testing.assert_allclose(steps["expert_action"][t], demo["expert_action"][0], atol=1e-6)
+    assert np.abs(steps["expert_action"] - steps["action"]).max() > 0.1  # the labels are not what it did
+
+
+def test_labels_stop_at_a_topple_or_a_wrong_commit(env):
+    u = env.unwrapped
+    _, info = env.reset(seed=5)
+    up = _upright(u)
+    assert up and label_invalid(u, info, up) is None
+    drink = next(iter(up))
+    a = u._free_qpos[drink]
+    u.data.qpos[a + 3:a + 7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]  # lying on its side
+    import mujoco
+    mujoco.mj_forward(u.model, u.data)
+    assert label_invalid(u, info, up) == "topple"
+    _, info = env.reset(seed=5)
+    up = _upright(u)
+    wrong = next(c for c in u.episode.stages[0].candidates if c not in u.episode.stages[0].targets)
+    info = {**info, "stage_results": [{**info["stage_results"][0], "committed": wrong}]}
+    assert label_invalid(u, info, up) == "wrong commit"
+
+
+def test_dagger_command_writes_a_demo_file(tmp_path, monkeypatch):
+    """``muse-bench dagger`` writes the labelled episodes in the demo format, resumes without repeating a
+    seed, and refuses bad arguments with one line."""
+    from benchmarks import dagger
+
+    monkeypatch.setattr(policies, "load", lambda folder: HoldStill())
+    out = tmp_path / "dagger.h5"
+    s = dagger.collect_dagger(tmp_path, [ENV], 2, out, max_steps=5, progress=False)
+    assert s[ENV]["episodes"] == 2 and s[ENV]["steps"] == 10 and s[ENV]["cuts"]["time"] == 2
+    with h5py.File(out) as f:
+        eps = list(f["episodes"].values())
+        assert len(eps) == 2 and all(bool(g.attrs["dagger"]) for g in eps)
+        assert sorted(int(g.attrs["seed"]) for g in eps) == [300_000, 300_001]
+    again = dagger.collect_dagger(tmp_path, [ENV], 3, out, max_steps=5, progress=False)
+    assert again[ENV]["episodes"] == 1  # only seed 300002 is new
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--ids", ENV, "--out", "x.h5"], "--policy"),
+    (["--policy", "/nonexistent", "--ids", ENV, "--out", "x.h5"], "no such checkpoint folder"),
+    (["--policy", ".", "--ids", "MuseEnvs/Nope-v0", "--out", "x.h5"], "unknown env IDs"),
+    (["--policy", ".", "--ids", ENV, "--out", "x.h5", "--seed-offset", "5"], "training seeds"),
+    (["--policy", ".", "--ids", ENV, "--out", "x.h5", "--replan-every", "0"], "--replan-every must be >= 1"),
+])
+def test_dagger_usage_errors(capsys, argv, needle):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["dagger", *argv])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("muse-bench dagger: error:") and needle in last, last
