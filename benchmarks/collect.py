@@ -54,7 +54,7 @@ def _centroid(mask: np.ndarray) -> np.ndarray:
 
 def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int | None = None,
                    noise_on: str = "wrist", start_jitter: float = 0.0, policy=None,
-                   replan_every: int = 8) -> tuple[dict[str, np.ndarray], dict]:
+                   replan_every: int = 0, label_slack: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
     """Run the scripted expert for one episode of ``env`` (made with ``sensors="all"``) and return the
     per-step arrays of ``policies.data.step_schema`` and the episode's attributes (``complete`` left to the
     writer).
@@ -68,10 +68,14 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     instead of following the expert; they are recorded like every step, labelled with the expert's clean
     action (which steers back), so demos do not all share one start. All of it is seeded by ``seed``.
 
-    ``policy`` (DAgger, ``benchmarks.dagger``): the policy acts and the expert only labels. Every
-    ``replan_every`` steps a fresh expert plans from the state the policy reached (the expert plans each
-    stage from the scene and the hand as they are), and its clean action at each visited state is the
-    label (``expert_action``; ``action`` is what the policy did). Recording stops where the label stops
+    ``policy`` (DAgger, ``benchmarks.dagger``): the policy acts and the expert only labels. By default
+    (``replan_every`` 0) one expert labels the whole episode, its waypoints advancing as the policy's hand
+    reaches them (or time out); with ``replan_every`` N a fresh expert plans from the reached state every N
+    steps instead, which never gets past its first waypoint when N is short (its labels never close the
+    hand), and its clean action at each visited state is the label
+    (``expert_action``; ``action`` is what the policy did). ``label_slack``: the labelling expert's waypoint
+    tolerance, in the units of its action noise (it widens by 3 x slack steps, as for noisy demos; its
+    noise itself never reaches the label). Recording stops where the label stops
     being valid (:func:`label_invalid`: a drink knocked over, or a wrong object committed); attrs then
     carry ``dagger``, ``policy``, ``replan_every`` and ``cut`` (why it stopped: "topple", "wrong commit",
     "done" or "time").
@@ -80,8 +84,8 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         raise ValueError(f"noise_on must be 'wrist' or 'all', got {noise_on!r}")
     if policy is not None and (noise > 0 or start_jitter > 0):
         raise ValueError("record_episode: a policy-driven (DAgger) episode takes no noise or start jitter")
-    if replan_every < 1:
-        raise ValueError(f"replan_every must be >= 1, got {replan_every}")
+    if replan_every < 0 or label_slack < 0:
+        raise ValueError(f"replan_every and label_slack must be >= 0, got {replan_every} and {label_slack}")
     u = env.unwrapped
     missing = [s for s in SENSORS if s not in u.sensors]
     if missing:
@@ -121,8 +125,8 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         rec["mask"].append(np.asarray(segmenter(obs["rgb"], desc), dtype=bool))
         rec["target_px"].append(_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
         if policy is not None:
-            if t % replan_every == 0:
-                expert = ScriptedExpert(env, seed=seed)
+            if t == 0 or (replan_every and t % replan_every == 0):
+                expert = ScriptedExpert(env, noise=label_slack, seed=seed)
                 expert.reset()
             expert.act(obs)  # the label at this state; the policy's action is executed
             a = np.asarray(policy.act(obs), dtype=np.float32)
@@ -157,7 +161,7 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
              "start_offset": offset.astype(np.float32), "stage_results": json.dumps(info["stage_results"])}
     if policy is not None:
         attrs.update(dagger=True, policy=str(getattr(policy, "name", type(policy).__name__)),
-                     replan_every=int(replan_every), cut=cut)
+                     replan_every=int(replan_every), label_slack=float(label_slack), cut=cut)
     return steps, attrs
 
 

@@ -1,13 +1,15 @@
 """DAgger data: a trained policy's own rollouts on training seeds, labelled by the scripted expert.
 
     muse-bench dagger --policy runs/musevla --ids MuseEnvs/ThermalPickPlace-v0 ... --episodes 50 \\
-        --out data/dagger_r1.h5 [--seed-offset 300000] [--replan-every 8]
+        --out data/dagger_r1.h5 [--seed-offset 300000] [--replan-every 0] [--label-slack 0.2]
 
 Each episode runs the policy (loaded from its checkpoint folder, its own image size) in an env with every
 sensor, from seeds K .. K+N-1 (K = --seed-offset, default 300000: disjoint from the demos' 100000.., the
-unseen files' 900000.. and every evaluation seed). A fresh scripted expert plans from the state the policy
-reached every --replan-every steps and labels each visited state with its clean action
-(``benchmarks.collect.record_episode`` with ``policy``); recording stops once the label is no longer valid
+unseen files' 900000.. and every evaluation seed). One scripted expert per episode labels each visited
+state with its clean action, its waypoints advancing as the policy's hand reaches them within
+--label-slack (the demos' DART tolerance); ``--replan-every N`` re-plans a fresh expert every N steps
+instead, which round 1 showed never gets past the first waypoint (``benchmarks.collect.record_episode``
+with ``policy``); recording stops once the label is no longer valid
 (a drink knocked over, a wrong object committed). Every episode with at least one step is written, in the
 demo format (``policies/data.py``) with ``dagger``, ``policy``, ``replan_every`` and ``cut`` attributes, so
 the file trains like a demo file and can be appended to a copy of the demos for the next round (the
@@ -35,8 +37,8 @@ DAGGER_SEED_OFFSET = 300_000
 
 
 def collect_dagger(policy_dir: str | Path, ids: list[str], episodes: int, out: str | Path,
-                   seed_offset: int = DAGGER_SEED_OFFSET, replan_every: int = 8, max_steps: int | None = None,
-                   progress: bool = True) -> dict[str, dict]:
+                   seed_offset: int = DAGGER_SEED_OFFSET, replan_every: int = 0, max_steps: int | None = None,
+                   progress: bool = True, label_slack: float = 0.2) -> dict[str, dict]:
     """Roll out the policy in ``policy_dir`` on seeds ``seed_offset ..`` of each ID and write the
     expert-labelled steps to ``out``; returns per ID: episodes, steps, cuts (Counter), policy successes."""
     import policies
@@ -51,7 +53,8 @@ def collect_dagger(policy_dir: str | Path, ids: list[str], episodes: int, out: s
             run = {"episodes": 0, "steps": 0, "cuts": Counter(), "policy_success": 0, "wall_s": 0.0}
             t0 = time.perf_counter()
             for seed in tqdm(todo, desc=f"dagger {env_id}", disable=not progress, dynamic_ncols=True):
-                steps, attrs = record_episode(env, seed, max_steps=max_steps, policy=policy, replan_every=replan_every)
+                steps, attrs = record_episode(env, seed, max_steps=max_steps, policy=policy, replan_every=replan_every,
+                                              label_slack=label_slack)
                 if attrs["steps"] > 0:
                     w.write_episode(steps, attrs)
                 w.record_attempt(env_id, seed, attrs["steps"] > 0, attrs["steps"])
@@ -73,7 +76,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--episodes", type=int, default=50, help="seeds per ID (default 50)")
     p.add_argument("--out", required=True, type=Path, help="demo file to write (appended if it exists)")
     p.add_argument("--seed-offset", type=int, default=DAGGER_SEED_OFFSET)
-    p.add_argument("--replan-every", type=int, default=8, help="steps between the expert's re-plans (default 8)")
+    p.add_argument("--replan-every", type=int, default=0,
+                   help="steps between fresh experts (default 0: one labelling expert per episode)")
+    p.add_argument("--label-slack", type=float, default=0.2,
+                   help="the labelling expert's waypoint tolerance in action-noise units (default 0.2, the "
+                        "demos' DART noise)")
     p.add_argument("--max-steps", type=int, default=None, help="step limit (default: the env's)")
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
@@ -81,16 +88,19 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
     if not a.policy.is_dir():
         p.error(f"--policy {a.policy}: no such checkpoint folder")
-    for name, v in (("episodes", a.episodes), ("replan-every", a.replan_every), ("max-steps", a.max_steps)):
+    for name, v in (("episodes", a.episodes), ("max-steps", a.max_steps)):
         if v is not None and v < 1:
             p.error(f"--{name} must be >= 1, got {v}")
+    if a.replan_every < 0 or a.label_slack < 0:
+        p.error(f"--replan-every and --label-slack must be >= 0, got {a.replan_every} and {a.label_slack}")
     if a.seed_offset < 100_000:
         p.error(f"--seed-offset {a.seed_offset}: DAgger seeds are training seeds; keep them >= 100000 (evaluation "
                 "seeds start at 0)")
     if a.out.is_dir():
         p.error(f"--out {a.out}: is a directory, expected a demo file")
     try:
-        summary = collect_dagger(a.policy, a.ids, a.episodes, a.out, a.seed_offset, a.replan_every, a.max_steps)
+        summary = collect_dagger(a.policy, a.ids, a.episodes, a.out, a.seed_offset, a.replan_every, a.max_steps,
+                                 label_slack=a.label_slack)
     except (ValueError, OSError) as e:  # a corrupt checkpoint or demo file, a file of another layout
         p.error(str(e))
     print(f"{'env id':34s} {'episodes':>8s} {'steps':>7s} {'policy ok':>9s}  cuts")
