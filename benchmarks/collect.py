@@ -90,7 +90,8 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     missing = [s for s in SENSORS if s not in u.sensors]
     if missing:
         raise ValueError(f"record_episode: the env lacks sensors {missing}; make it with sensors='all'")
-    expert = ScriptedExpert(env, noise=noise, seed=seed)
+    # The expert acts (demos) or only labels (DAgger: its noise is then the waypoint slack, never the label).
+    expert = ScriptedExpert(env, noise=noise if policy is None else label_slack, seed=seed)
     rng = np.random.default_rng([int(seed), 1])
     offset = np.zeros(3)
     if start_jitter > 0:
@@ -125,7 +126,7 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         rec["mask"].append(np.asarray(segmenter(obs["rgb"], desc), dtype=bool))
         rec["target_px"].append(_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
         if policy is not None:
-            if t == 0 or (replan_every and t % replan_every == 0):
+            if replan_every and t and t % replan_every == 0:
                 expert = ScriptedExpert(env, noise=label_slack, seed=seed)
                 expert.reset()
             expert.act(obs)  # the label at this state; the policy's action is executed

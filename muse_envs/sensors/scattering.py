@@ -506,6 +506,13 @@ def _mirror_gain(tables: np.ndarray, k2h2: np.ndarray, mat: int, nl: np.ndarray,
 
 
 @numba.njit(cache=True)
+def _reflect(px: float, py: float, pz: float, x: np.ndarray, n: np.ndarray) -> tuple[float, float, float]:
+    """Point p mirrored through the plane through x with unit normal n."""
+    s = (px - x[0]) * n[0] + (py - x[1]) * n[1] + (pz - x[2]) * n[2]
+    return px - 2 * s * n[0], py - 2 * s * n[1], pz - 2 * s * n[2]
+
+
+@numba.njit(cache=True)
 def _unit(ax: float, ay: float, az: float) -> tuple[float, float, float, float]:
     r = np.sqrt(ax * ax + ay * ay + az * az)
     return ax / r, ay / r, az / r, r
@@ -579,9 +586,8 @@ def image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray, 
                 continue  # a box floor lies on the table there: that floor's stack mirrors instead
             # a: facet -> radar; b: facet -> the radar's image through the face's local plane.
             ax, ay, az, ra = _unit(origin[0] - points[i, 0], origin[1] - points[i, 1], origin[2] - points[i, 2])
-            so = (origin[0] - x[0]) * nl[0] + (origin[1] - x[1]) * nl[1] + (origin[2] - x[2]) * nl[2]
-            bx, by, bz, rb = _unit(origin[0] - 2 * so * nl[0] - points[i, 0], origin[1] - 2 * so * nl[1] - points[i, 1],
-                                   origin[2] - 2 * so * nl[2] - points[i, 2])
+            ox, oy, oz = _reflect(origin[0], origin[1], origin[2], x, nl)
+            bx, by, bz, rb = _unit(ox - points[i, 0], oy - points[i, 1], oz - points[i, 2])
             m = mats[i]
             coh, g, _ = _po_facet(points[i, 0], points[i, 1], points[i, 2], normals[i], tangents[i], du[i], dv[i],
                                   ax, ay, az, bx, by, bz, ra, rb, curv[i, 0], curv[i, 1], curv[i, 2], k, lam, tables, m,
@@ -668,15 +674,11 @@ def double_image_facets(points: np.ndarray, normals: np.ndarray, tangents: np.nd
                 if not ok_a:
                     continue
                 # Unfold with the local planes: the radar's image through a (at x_a), then through b (at x_b).
-                so = (origin[0] - xa[0]) * na[0] + (origin[1] - xa[1]) * na[1] + (origin[2] - xa[2]) * na[2]
-                q1x, q1y, q1z = origin[0] - 2 * so * na[0], origin[1] - 2 * so * na[1], origin[2] - 2 * so * na[2]
-                s1 = (q1x - xb[0]) * nb[0] + (q1y - xb[1]) * nb[1] + (q1z - xb[2]) * nb[2]
-                q2x, q2y, q2z = q1x - 2 * s1 * nb[0], q1y - 2 * s1 * nb[1], q1z - 2 * s1 * nb[2]
+                q1x, q1y, q1z = _reflect(origin[0], origin[1], origin[2], xa, na)
+                q2x, q2y, q2z = _reflect(q1x, q1y, q1z, xb, nb)
                 # The facet's image through b, then a: the RX-side point of the reverse unfolding.
-                sp = (points[i, 0] - xb[0]) * nb[0] + (points[i, 1] - xb[1]) * nb[1] + (points[i, 2] - xb[2]) * nb[2]
-                p1x, p1y, p1z = points[i, 0] - 2 * sp * nb[0], points[i, 1] - 2 * sp * nb[1], points[i, 2] - 2 * sp * nb[2]
-                sp = (p1x - xa[0]) * na[0] + (p1y - xa[1]) * na[1] + (p1z - xa[2]) * na[2]
-                p2x, p2y, p2z = p1x - 2 * sp * na[0], p1y - 2 * sp * na[1], p1z - 2 * sp * na[2]
+                p1x, p1y, p1z = _reflect(points[i, 0], points[i, 1], points[i, 2], xb, nb)
+                p2x, p2y, p2z = _reflect(p1x, p1y, p1z, xa, na)
                 ax, ay, az, ra = _unit(origin[0] - points[i, 0], origin[1] - points[i, 1], origin[2] - points[i, 2])
                 bx, by, bz, rb = _unit(q2x - points[i, 0], q2y - points[i, 1], q2z - points[i, 2])
                 m = mats[i]
