@@ -105,6 +105,14 @@ class MuseVLAConfig:
     aux_weight: float = 0.1
     """Weight of the auxiliary loss on the current target's pixel position (training-only label, same for
     every variant): the from-scratch encoder must learn where objects are (DESIGN.md, the BC probe)."""
+    # --- encoder pretraining (issue 18 item 7, policies.musevla.pretrain) --------------------------------
+    encoder_init: str = ""
+    """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
+    into the vision encoder before training ("" = from scratch). Only training reads it; the trained weights,
+    encoder included, are in the checkpoint. Its sha256 joins the checkpoint's data_hash."""
+    freeze_encoder: bool = False
+    """Keep the (pretrained) encoder fixed and cache every training image's tokens once: no encoder forward
+    or backward per step. The cached tokens are of the unshifted images, so ``shift_px`` does not apply."""
     # --- training -------------------------------------------------------------------------------------
     batch_size: int = 64
     lr: float = 3e-4
@@ -138,6 +146,9 @@ class MuseVLAConfig:
             raise ValueError(f"action_norm must be one of {ACTION_NORMS}, got {self.action_norm!r}")
         if self.dit_prediction not in ("epsilon", "sample"):
             raise ValueError(f"dit_prediction must be 'epsilon' or 'sample', got {self.dit_prediction!r}")
+        if self.freeze_encoder and not self.encoder_init:
+            raise ValueError("freeze_encoder needs a pretrained encoder (encoder_init): a frozen random encoder "
+                             "would be a handicap, not a recipe")
         if self.ki_steps > self.chunk:
             raise ValueError(f"ki_steps {self.ki_steps} exceeds chunk {self.chunk}")
 

@@ -232,10 +232,11 @@ class MuseVLAModel(nn.Module):
         return ((s - self.state_mean) / self.state_std).clamp(-10, 10)
 
     # --- sequence pieces ----------------------------------------------------------------------------
-    def _prefix(self, rgb, instr_ids, instr_valid, state_n):
-        """Embeddings, segment ids and validity of [RGB tokens | instruction (| discretised state)]."""
+    def _prefix(self, rgb, instr_ids, instr_valid, state_n, rgb_tokens=None):
+        """Embeddings, segment ids and validity of [RGB tokens | instruction (| discretised state)].
+        ``rgb_tokens``: the encoder's output for ``rgb`` when it was computed once (a frozen encoder)."""
         B = rgb.shape[0]
-        img = self.encoder(rgb) + self.img_type.weight[IMAGE_TYPES["rgb"]]
+        img = (self.encoder(rgb) if rgb_tokens is None else rgb_tokens) + self.img_type.weight[IMAGE_TYPES["rgb"]]
         txt = self.tok_emb(instr_ids) + self.text_pos[:, :instr_ids.shape[1]]
         parts, valid = [img, txt], [torch.ones(B, img.shape[1], dtype=torch.bool, device=rgb.device), instr_valid]
         if self.cfg.action_head == "flow_ki":
@@ -247,12 +248,13 @@ class MuseVLAModel(nn.Module):
         x = torch.cat(parts, 1)
         return x, torch.cat(valid, 1)
 
-    def _sensor_tokens(self, imgs, types):
-        """(B, S, H, W, 3) images and (B, S) image-type ids -> (B, S*g*g, d)."""
+    def _sensor_tokens(self, imgs, types, tokens=None):
+        """(B, S, H, W, 3) images and (B, S) image-type ids -> (B, S*g*g, d); ``tokens`` (B, S, g*g, d): the
+        encoder's output for ``imgs`` when it was computed once (a frozen encoder)."""
         B, S = types.shape
         if S == 0:
             return imgs.new_zeros((B, 0, self.cfg.d_model), dtype=torch.float32)
-        tok = self.encoder(imgs.flatten(0, 1)).view(B, S, -1, self.cfg.d_model)
+        tok = self.encoder(imgs.flatten(0, 1)).view(B, S, -1, self.cfg.d_model) if tokens is None else tokens
         tok = tok + self.img_type(types)[:, :, None]
         return tok.flatten(1, 2)
 
@@ -269,10 +271,11 @@ class MuseVLAModel(nn.Module):
         """The whole training sequence in one pass (teacher forcing): the final hidden states (B, L, d), the
         prefix length and the normalised state. The cognition token's output is ``h[:, -1]``."""
         state_n = self.norm_state(batch["state"])
-        pre, pre_valid = self._prefix(batch["rgb"], batch["instr_ids"], batch["instr_valid"], state_n)
+        pre, pre_valid = self._prefix(batch["rgb"], batch["instr_ids"], batch["instr_valid"], state_n,
+                                      batch.get("rgb_tokens"))
         gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
         gen = self.tok_emb(gen_ids) + self.gen_pos[:, :gen_ids.shape[1]]
-        sens = self._sensor_tokens(batch["sensor_imgs"], batch["sensor_types"])
+        sens = self._sensor_tokens(batch["sensor_imgs"], batch["sensor_types"], batch.get("sensor_tokens"))
         B = pre.shape[0]
         x = torch.cat([pre, gen, sens, self.cog.expand(B, -1, -1)], 1)
         dev = x.device

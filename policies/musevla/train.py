@@ -66,6 +66,8 @@ class TrainData:
     sensor_imgs: np.ndarray | None = None  # (N, S, H, W, 3) uint8, precomputed in prepare (cache_images)
     sensor_types: np.ndarray | None = None  # (N, S) int64
     synth_idx: np.ndarray | None = None  # training rows from a synthetic file (empty without one)
+    rgb_tokens: np.ndarray | None = None  # (N, T, d) float32: a frozen encoder's tokens (cache_tokens)
+    sensor_tokens: np.ndarray | None = None  # (N, S, T, d) float32
 
 
 @dataclass(frozen=True)
@@ -318,7 +320,8 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         gen = gen[:, :max(1, int((gen != PAD).sum(1).max()))]
     txy = a["target_px"][idx].astype(np.float32)
     H = cfg.image_size
-    if augment and cfg.shift_px > 0:
+    tokens = data.rgb_tokens is not None  # a frozen encoder's cached tokens: of the unshifted images
+    if augment and cfg.shift_px > 0 and not tokens:
         # one random shift per sample, the same for all of its images (replicate padding)
         s = cfg.shift_px
         dx, dy = rng.integers(-s, s + 1, len(idx)), rng.integers(-s, s + 1, len(idx))
@@ -334,7 +337,32 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         "gen_ids": torch.from_numpy(gen), "gen_valid": torch.from_numpy(gen != PAD),
         "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(chunk_targets(cfg, data, idx, rows)),
         "target_xy": torch.from_numpy(txy), "target_valid": torch.from_numpy(valid),
-    }
+    } | ({"rgb_tokens": torch.from_numpy(data.rgb_tokens[idx]),
+          "sensor_tokens": torch.from_numpy(data.sensor_tokens[idx])} if tokens else {})
+
+
+@torch.no_grad()
+def cache_tokens(encoder, data: TrainData, chunk: int = 256, progress: bool = False) -> None:
+    """A frozen encoder's tokens of every RGB frame and cached sensor image, computed once (``freeze_encoder``):
+    :func:`make_batch` then hands them to the model, which skips its encoder; equal to running it per batch
+    on unshifted images (tests/policies/test_pretrain.py)."""
+    if data.sensor_imgs is None:
+        raise ValueError("freeze_encoder needs the cached sensor images (SpeedLevers.cache_images)")
+    rgb = data.arrays["rgb"]
+    N, S = len(rgb), data.sensor_imgs.shape[1]
+    was = encoder.training
+    encoder.eval()
+    parts, sparts = [], []
+    for k in tqdm(range(0, N, chunk), desc="cache encoder tokens", disable=not progress, dynamic_ncols=True):
+        parts.append(encoder(torch.from_numpy(rgb[k:k + chunk])).numpy())
+        if S:
+            im = data.sensor_imgs[k:k + chunk]
+            sparts.append(encoder(torch.from_numpy(im.reshape(-1, *im.shape[2:]))).numpy()
+                          .reshape(len(im), S, -1, parts[-1].shape[-1]))
+    encoder.train(was)
+    data.rgb_tokens = np.concatenate(parts)
+    T, d = data.rgb_tokens.shape[1:]
+    data.sensor_tokens = np.concatenate(sparts) if S else np.zeros((N, 0, T, d), np.float32)
 
 
 def _shift(x: np.ndarray, dx: np.ndarray, dy: np.ndarray, s: int) -> np.ndarray:
@@ -425,8 +453,9 @@ def lr_at(step: int, cfg: MuseVLAConfig) -> float:
 def make_optimizer(model, cfg: MuseVLAConfig, fused: bool = True) -> torch.optim.AdamW:
     """AdamW, weight decay on matrices only; ``fused`` where this torch build has a fused CPU kernel (else
     the default implementation: the same update up to float32 rounding)."""
-    decay = [p for n, p in model.named_parameters() if p.ndim >= 2]
-    no_decay = [p for n, p in model.named_parameters() if p.ndim < 2]
+    trained = [p for p in model.parameters() if p.requires_grad]  # a frozen encoder's weights are not
+    decay = [p for p in trained if p.ndim >= 2]
+    no_decay = [p for p in trained if p.ndim < 2]
     groups = [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
     if fused:
         try:
@@ -515,11 +544,23 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     dhash = data_hash(data_path)
     if synth_path is not None:  # the checkpoint names both files' data and the mix
         dhash = f"{dhash}+synth:{data_hash(synth_path)}@{synth_fraction}"
+    if cfg.encoder_init:  # the pretrained encoder is part of what the run trains on
+        from policies.musevla.pretrain import encoder_file_sha256
+
+        dhash = f"{dhash}+encoder:{encoder_file_sha256(cfg.encoder_init)}"
     if resume_ckpt is not None and resume_ckpt.data_hash not in (None, dhash):
         raise ValueError(f"{out}: was trained on other data (data_hash {resume_ckpt.data_hash[:16]}..., this run's "
                          f"{dhash[:16]}...); choose another --out or delete it")
     policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
     model = policy.model
+    if cfg.encoder_init:  # the same pretrained encoder for every row (policies.musevla.pretrain)
+        from policies.musevla.pretrain import load_encoder
+
+        load_encoder(cfg.encoder_init, model.encoder)
+    if cfg.freeze_encoder:
+        for prm in model.encoder.parameters():
+            prm.requires_grad_(False)
+        cache_tokens(model.encoder, data, progress=progress)
     set_normalisation(model, data)
     model.train()
     ema = make_ema(model)
@@ -592,7 +633,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: the preset's; 1 is faster when other jobs share the cores)")
+    p.add_argument("--encoder", type=Path, default=None,
+                   help="a pretrained encoder.safetensors (python -m policies.musevla.pretrain fit) to start from")
+    p.add_argument("--freeze-encoder", action="store_true",
+                   help="keep the --encoder fixed and cache its tokens (no encoder cost per step, no shift augmentation)")
     a = p.parse_args(argv)
+    if a.freeze_encoder and a.encoder is None:
+        p.error("--freeze-encoder needs --encoder")
+    if a.encoder is not None and not (a.encoder.is_file() and a.encoder.suffix == ".safetensors"):
+        p.error(f"--encoder {a.encoder}: not an existing .safetensors file; write one with "
+                "`python -m policies.musevla.pretrain fit`")
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file; collect one with `muse-bench collect`")
     for name in ("steps", "threads"):
@@ -604,6 +654,8 @@ def main(argv: list[str] | None = None) -> None:
     if a.out.exists() and not a.out.is_dir():
         p.error(f"--out {a.out}: is a file, expected a checkpoint folder")
     over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads)) if v is not None}
+    if a.encoder is not None:
+        over |= {"encoder_init": str(a.encoder), "freeze_encoder": a.freeze_encoder}
     try:
         train(a.policy, a.data, a.out, a.config, a.ids, synth_path=a.synth, synth_fraction=a.synth_fraction, **over)
     except (ValueError, OSError) as e:  # DemoDataError / CheckpointError are ValueErrors; a missing file
