@@ -6,7 +6,8 @@
 #   bash benchmarks/train_suite.sh data/demos_v2.h5 runs/small2000 [STEPS]
 #
 # STEPS (optional) overrides the preset's step count for every variant alike (the budget, not a tuned
-# hyperparameter: the same for every row).
+# hyperparameter: the same for every row). ENCODER=path/encoder.safetensors starts every row from the same
+# pretrained encoder (python -m policies.musevla.pretrain fit), FREEZE=1 keeps it fixed with cached tokens.
 # Same data, preset, steps and seed for every variant; only the switches differ (policies/musevla/config.py).
 # Each run resumes from its last checkpoint when the script is started again after a kill.
 set -euo pipefail
@@ -15,6 +16,8 @@ OUT=${2:-runs/small2000}
 STEPS=${3:-}
 STEPS_ARG=()
 if [ -n "$STEPS" ]; then STEPS_ARG=(--steps "$STEPS"); fi
+if [ -n "${ENCODER:-}" ]; then STEPS_ARG+=(--encoder "$ENCODER"); fi
+if [ -n "${FREEZE:-}" ]; then STEPS_ARG+=(--freeze-encoder); fi
 mkdir -p "$OUT"
 # two lanes balanced by measured cost (2000 steps side by side, train_log.jsonl wall_s: pi0.5-Raw 52 min,
 # Raw and pi0-Raw 41-42, MuseVLA and RawAdapt 22-24, pi0.5-RGB 23, the other RGB rows 16-17): about 2 h each

@@ -445,6 +445,8 @@ def main(argv: list[str] | None = None) -> None:
     sub = p.add_subparsers(dest="cmd", required=True)
     f = sub.add_parser("frames", help="render scenes and build sensor images into a frames file")
     f.add_argument("--demos", type=Path, required=True, help="the training demo file (hand poses, sensor images)")
+    f.add_argument("--poses", type=Path, default=None,
+                   help="the demo file whose hand poses the scenes take (default: --demos)")
     f.add_argument("--out", type=Path, required=True)
     f.add_argument("--ids", nargs="*", default=list(BASE_IDS))
     f.add_argument("--scenes", type=int, default=200, help="resets per ID (default 200)")
@@ -460,16 +462,18 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     try:
         if a.cmd == "frames":
-            if not a.demos.is_file():
-                p.error(f"--demos {a.demos}: no such demonstration file")
+            a.poses = a.poses or a.demos
+            for flag, path in (("--demos", a.demos), ("--poses", a.poses)):
+                if not path.is_file():
+                    p.error(f"{flag} {path}: no such demonstration file")
             if min(a.scenes, a.frames_per_scene, a.sensor_steps) < 1:
                 p.error("--scenes, --frames-per-scene and --sensor-steps must be >= 1")
-            poses = _pool_of_poses(a.demos)
+            poses = _pool_of_poses(a.poses)
             scenes = render_scenes(a.ids, a.scenes, a.frames_per_scene, poses, seed=a.seed)
             sensors = sensor_pictures(a.demos, a.sensor_steps)
             write_frames(a.out, scenes, sensors, {"ids": a.ids, "scenes": a.scenes, "frames_per_scene":
                          a.frames_per_scene, "seed": a.seed, "demos": str(a.demos),
-                         "demos_sha256": file_sha256(a.demos)})
+                         "demos_sha256": file_sha256(a.demos), "poses": str(a.poses)})
             print(f"wrote {a.out}: {len(scenes['rgb'])} scene frames, {len(sensors['images'])} sensor images")
         else:
             if not a.frames.is_file():
