@@ -6,8 +6,12 @@
 #   bash benchmarks/train_suite.sh data/demos_v2.h5 runs/small2000 [STEPS]
 #
 # STEPS (optional) overrides the preset's step count for every variant alike (the budget, not a tuned
-# hyperparameter: the same for every row). ENCODER=path/encoder.safetensors starts every row from the same
-# pretrained encoder (python -m policies.musevla.pretrain fit), FREEZE=1 keeps it fixed with cached tokens.
+# hyperparameter: the same for every row). Every row starts from the same pretrained encoder, kept fixed with
+# its tokens cached (issue 18 item 7; RESULTS.md "Encoder pretraining": on the selection task it tied the
+# from-scratch encoder, 2/40 each, at half the training time): ENCODER (default the shipped
+# assets/encoder/encoder.safetensors, written by python -m policies.musevla.pretrain fit) and FREEZE
+# (default 1). ENCODER= (empty) trains every encoder from scratch, the suite before issue 18 item 7;
+# FREEZE= (empty) fine-tunes the pretrained one.
 # Same data, preset, steps and seed for every variant; only the switches differ (policies/musevla/config.py).
 # Each run resumes from its last checkpoint when the script is started again after a kill.
 set -euo pipefail
@@ -16,8 +20,10 @@ OUT=${2:-runs/small2000}
 STEPS=${3:-}
 STEPS_ARG=()
 if [ -n "$STEPS" ]; then STEPS_ARG=(--steps "$STEPS"); fi
-if [ -n "${ENCODER:-}" ]; then STEPS_ARG+=(--encoder "$ENCODER"); fi
-if [ -n "${FREEZE:-}" ]; then STEPS_ARG+=(--freeze-encoder); fi
+ENCODER=${ENCODER-assets/encoder/encoder.safetensors}
+FREEZE=${FREEZE-1}
+if [ -n "$ENCODER" ]; then STEPS_ARG+=(--encoder "$ENCODER"); fi
+if [ -n "$ENCODER" ] && [ -n "$FREEZE" ]; then STEPS_ARG+=(--freeze-encoder); fi
 mkdir -p "$OUT"
 # two lanes balanced by measured cost (2000 steps side by side, train_log.jsonl wall_s: pi0.5-Raw 52 min,
 # Raw and pi0-Raw 41-42, MuseVLA and RawAdapt 22-24, pi0.5-RGB 23, the other RGB rows 16-17): about 2 h each

@@ -171,3 +171,22 @@ def test_cli_usage_errors(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["fit", "--frames", str(tmp_path / "none.h5"), "--out", str(tmp_path / "o")])
     assert e.value.code == 2 and "no such frames file" in capsys.readouterr().err
+
+
+def test_shipped_encoder_is_whole_and_fits_the_small_encoder():
+    import json
+    from pathlib import Path
+
+    from policies.musevla.pretrain import file_sha256
+
+    root = Path(__file__).resolve().parents[2] / "assets" / "encoder"
+    meta = json.loads((root / "encoder.json").read_text())
+    assert meta["format"] == "muse-encoder"
+    assert file_sha256(root / "encoder.safetensors") == meta["encoder_sha256"]
+    enc = ConvEncoder(make_config("small"))
+    before = [p.clone() for p in enc.parameters()]
+    load_encoder(root / "encoder.safetensors", enc)
+    assert any(not torch.equal(a, b) for a, b in zip(before, enc.parameters()))
+    # its held-out figures were logged by fit (RESULTS.md, "Encoder pretraining")
+    last = meta["log"][-1]
+    assert last["val_fg_class_acc"] > 0.8 and last["val_target_within_1_cell"] > 0.7
