@@ -1,6 +1,7 @@
 """How good must a chunk be? The scripted expert's own plan, executed the way MuseVLA executes its chunks.
 
     python -m benchmarks.chunk_oracle --ids MuseEnvs/PickPlace-v0 --seeds 20 --errors 0,0 0.5,2 1,4
+    python -m benchmarks.chunk_oracle --errors 0,0 --finger-shifts -4 4          # the fingers' timing alone
 
 Every ``exec_steps`` control steps an oracle plans a chunk: it copies the env and its scripted expert
 (``copy.deepcopy``, bit-exact), lets the copy act for ``chunk`` steps with its clean actions and records
@@ -31,8 +32,13 @@ MEAN_NORM = math.sqrt(8 / math.pi)  # mean length of a 3-D standard normal vecto
 
 
 def oracle_episode(env, seed: int, err0_cm: float = 0.0, err7_cm: float = 0.0, chunk: int = 16,
-                   exec_steps: int = 8, label_slack: float = 0.2, max_steps: int | None = None) -> dict:
-    """One episode of the chunked oracle on ``env``; returns its task success, steps and stage results."""
+                   exec_steps: int = 8, label_slack: float = 0.2, max_steps: int | None = None,
+                   finger_shift: int = 0) -> dict:
+    """One episode of the chunked oracle on ``env``; returns its task success, steps and stage results.
+
+    ``finger_shift`` s: chunk step k takes the finger targets the plan has at step k + s (clamped to the
+    planned steps), so s > 0 closes and opens the hand s steps early, s < 0 late (a timing error of the
+    fingers alone; the wrist is unchanged)."""
     from muse_envs.experts.scripted import ScriptedExpert
     from policies.musevla.policy import WRIST_SCALE
 
@@ -50,7 +56,7 @@ def oracle_episode(env, seed: int, err0_cm: float = 0.0, err7_cm: float = 0.0, c
         if not queue:
             sim, sim_expert = copy.deepcopy((env, expert))
             o, targets = obs, []
-            for k in range(chunk):
+            for k in range(chunk + max(0, finger_shift)):
                 sim_expert.act(o)
                 a = sim_expert.last_clean_action.copy()
                 o, _, term, trunc, _ = sim.step(a)
@@ -58,7 +64,9 @@ def oracle_episode(env, seed: int, err0_cm: float = 0.0, err7_cm: float = 0.0, c
                 if term or trunc:
                     break
             sim.close()
-            targets += [targets[-1]] * (chunk - len(targets))
+            targets += [targets[-1]] * (chunk + max(0, finger_shift) - len(targets))
+            fingers = [targets[min(len(targets) - 1, max(0, k + finger_shift))][6:].copy() for k in range(chunk)]
+            targets = [np.concatenate([tg[:6], f]) for tg, f in zip(targets[:chunk], fingers)]
             e0, e7 = rng.normal(0, s0, 3), rng.normal(0, s7, 3)
             for k, tg in enumerate(targets):
                 tg[:3] += e0 + (k / 7) * e7
@@ -86,6 +94,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed-start", type=int, default=50000)
     p.add_argument("--errors", nargs="+", default=["0,0", "0.5,2", "1,4"],
                    help="step-0,step-7 wrist errors in cm (default 0,0 0.5,2 1,4)")
+    p.add_argument("--finger-shifts", nargs="+", type=int, default=[0],
+                   help="finger timing errors in steps (+ early, - late; default 0)")
     p.add_argument("--out", default=None, help="also write one JSON line per episode here")
     a = p.parse_args(argv)
     try:
@@ -99,14 +109,15 @@ def main(argv: list[str] | None = None) -> None:
     lines = []
     for env_id in a.ids:
         env = gym.make(env_id, image_size=32)
-        for e0, e7 in errors:
+        for (e0, e7), fs in [(e, f) for e in errors for f in a.finger_shifts]:
             ok = 0
-            for s in tqdm(range(a.seed_start, a.seed_start + a.seeds), desc=f"{env_id} err {e0},{e7}",
+            for s in tqdm(range(a.seed_start, a.seed_start + a.seeds), desc=f"{env_id} err {e0},{e7} fingers {fs:+d}",
                           dynamic_ncols=True):
-                r = oracle_episode(env, s, e0, e7)
+                r = oracle_episode(env, s, e0, e7, finger_shift=fs)
                 ok += r["task_success"]
-                lines.append({"env_id": env_id, "err0_cm": e0, "err7_cm": e7} | r)
-            print(f"{env_id}  wrist error step0 {e0:.1f} cm, step7 {e7:.1f} cm:  task {ok}/{a.seeds}")
+                lines.append({"env_id": env_id, "err0_cm": e0, "err7_cm": e7, "finger_shift": fs} | r)
+            print(f"{env_id}  wrist error step0 {e0:.1f} cm, step7 {e7:.1f} cm, fingers {fs:+d} steps:  "
+                  f"task {ok}/{a.seeds}")
         env.close()
     if a.out:
         with open(a.out, "w") as f:
