@@ -120,17 +120,15 @@ def render_scenes(ids, scenes: int, frames: int, poses: np.ndarray, image_size: 
     for env_id in ids:
         env = gym.make(env_id, image_size=image_size)
         u = env.unwrapped
-        seg_r = depth_r = None
+        seg_r = sized_renderer(u.model, image_size, image_size)
+        seg_r.enable_segmentation_rendering()
+        depth_r = sized_renderer(u.model, image_size, image_size)
+        depth_r.enable_depth_rendering()
+        gcls = _geom_classes(u)
+        lo, hi = u.hand.ranges[:, 0], u.hand.ranges[:, 1]
         for s in range(scenes):
             env.reset(seed=seed + s)
-            if seg_r is None:
-                seg_r = sized_renderer(u.model, image_size, image_size)
-                seg_r.enable_segmentation_rendering()
-                depth_r = sized_renderer(u.model, image_size, image_size)
-                depth_r.enable_depth_rendering()
-                gcls = _geom_classes(u)
             q0 = u.data.qpos.copy()
-            lo, hi = u.hand.ranges[:, 0], u.hand.ranges[:, 1]
             loose = [n for n in u.episode.placements if u.scene.slots[n].category in ("drink", "item", "phone")]
             for _ in range(frames):
                 u.data.qpos[:] = q0
@@ -159,9 +157,8 @@ def render_scenes(ids, scenes: int, frames: int, poses: np.ndarray, image_size: 
                 out["classes"].append(_cells(cls, "major"))
                 out["depth"].append(_cells(d, "mean").astype(np.float16))
                 bar.update(1)
-        for r in (seg_r, depth_r):
-            if r is not None:
-                r.close()
+        seg_r.close()
+        depth_r.close()
         env.close()
     bar.close()
     return {k: np.stack(v) for k, v in out.items()}
@@ -420,9 +417,9 @@ def encoder_file_sha256(path: str | Path) -> str:
     return file_sha256(_encoder_path(path))
 
 
-def load_encoder(path: str | Path, encoder: nn.Module) -> str:
+def load_encoder(path: str | Path, encoder: nn.Module) -> None:
     """Load a pretrained encoder file into ``encoder`` (every key and shape must match; nothing is loaded
-    otherwise) and return its sha256. The path must be an existing ``.safetensors`` file."""
+    otherwise). The path must be an existing ``.safetensors`` file (:func:`encoder_file_sha256` hashes it)."""
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
@@ -435,7 +432,6 @@ def load_encoder(path: str | Path, encoder: nn.Module) -> str:
     if set(tensors) != set(own) or any(tensors[k].shape != own[k].shape for k in own):
         raise PretrainError(f"{p}: its tensors do not match this config's encoder (keys or shapes differ)")
     encoder.load_state_dict(tensors)
-    return file_sha256(p)
 
 
 # ------------------------------------------------------------------------------------------------ CLI
@@ -462,6 +458,8 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     try:
         if a.cmd == "frames":
+            from policies.data import data_hash
+
             a.poses = a.poses or a.demos
             for flag, path in (("--demos", a.demos), ("--poses", a.poses)):
                 if not path.is_file():
@@ -473,7 +471,7 @@ def main(argv: list[str] | None = None) -> None:
             sensors = sensor_pictures(a.demos, a.sensor_steps)
             write_frames(a.out, scenes, sensors, {"ids": a.ids, "scenes": a.scenes, "frames_per_scene":
                          a.frames_per_scene, "seed": a.seed, "demos": str(a.demos),
-                         "demos_sha256": file_sha256(a.demos), "poses": str(a.poses)})
+                         "demos_data_hash": data_hash(a.demos), "poses": str(a.poses)})
             print(f"wrote {a.out}: {len(scenes['rgb'])} scene frames, {len(sensors['images'])} sensor images")
         else:
             if not a.frames.is_file():

@@ -538,16 +538,19 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         same = {k: v for k, v in saved.items() if k not in runtime}
         if same != {k: v for k, v in cfg.to_dict().items() if k not in runtime}:
             raise ValueError(f"{out}: holds a checkpoint of another config; choose another --out or delete it")
+    encoder_sha = ""
+    if cfg.encoder_init:  # checked (an existing .safetensors file) before the data is loaded
+        from policies.musevla.pretrain import encoder_file_sha256
+
+        encoder_sha = encoder_file_sha256(cfg.encoder_init)
     tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
     data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed,
                                   cache_images=levers.cache_images, synth_path=synth_path)
     dhash = data_hash(data_path)
     if synth_path is not None:  # the checkpoint names both files' data and the mix
         dhash = f"{dhash}+synth:{data_hash(synth_path)}@{synth_fraction}"
-    if cfg.encoder_init:  # the pretrained encoder is part of what the run trains on
-        from policies.musevla.pretrain import encoder_file_sha256
-
-        dhash = f"{dhash}+encoder:{encoder_file_sha256(cfg.encoder_init)}"
+    if encoder_sha:  # the pretrained encoder is part of what the run trains on
+        dhash = f"{dhash}+encoder:{encoder_sha}"
     if resume_ckpt is not None and resume_ckpt.data_hash not in (None, dhash):
         raise ValueError(f"{out}: was trained on other data (data_hash {resume_ckpt.data_hash[:16]}..., this run's "
                          f"{dhash[:16]}...); choose another --out or delete it")
@@ -640,9 +643,6 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     if a.freeze_encoder and a.encoder is None:
         p.error("--freeze-encoder needs --encoder")
-    if a.encoder is not None and not (a.encoder.is_file() and a.encoder.suffix == ".safetensors"):
-        p.error(f"--encoder {a.encoder}: not an existing .safetensors file; write one with "
-                "`python -m policies.musevla.pretrain fit`")
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file; collect one with `muse-bench collect`")
     for name in ("steps", "threads"):

@@ -161,9 +161,14 @@ def test_frozen_encoder_tokens_equal_the_encoders_and_stay_fixed(demos, tmp_path
         make_config("tiny", freeze_encoder=True)
 
 
-def test_cli_usage_errors(tmp_path, capsys):
+def test_cli_usage_errors(demos, tmp_path, capsys):
     from policies.musevla.train import main as train_main
 
+    with pytest.raises(SystemExit) as e:
+        train_main(["--policy", "musevla", "--config", "tiny", "--data", str(demos), "--out", str(tmp_path / "o"),
+                    "--encoder", str(tmp_path / "missing.safetensors")])
+    assert e.value.code == 2 and "not an existing .safetensors file" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
     with pytest.raises(SystemExit) as e:
         train_main(["--policy", "musevla", "--data", str(tmp_path / "x.h5"), "--out", str(tmp_path / "o"),
                     "--freeze-encoder"])
