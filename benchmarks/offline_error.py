@@ -22,7 +22,18 @@ Per file, one line: the mean over samples of
 - the same for "hold still": repeating the commanded pose at planning time;
 - wrist yaw error (degrees) at the same two steps, policy and hold;
 - finger error (mean absolute, action units in [-1, 1]) at the same two steps; its "hold" is the current
-  finger joint pose mapped to action units (``hand.finger_actions``), the nearest policy-visible analogue.
+  finger joint pose mapped to action units (``hand.finger_actions``), the nearest policy-visible analogue;
+- what kind of wrist error it is, at the same two steps (issue 18: is the closed loop's failure a lag, a
+  bias, or scatter?):
+  - ``wrist_gain``: the share of the expert's motion the plan makes, dot(plan - cmd, target - cmd) /
+    |target - cmd|^2, averaged over the samples where the expert moves at least ``MIN_MOTION_CM`` (1 is the
+    right pace, below 1 the plan lags, 0 is holding still);
+  - ``wrist_cross_cm``: the error's part across the expert's motion on those samples (cm, mean length);
+  - ``wrist_bias_cm``: the length of the mean signed error vector over all samples, world frame (against
+    the mean error length ``wrist_cm``: near it, one systematic offset; near 0, scatter);
+- ``finger_moving``: the finger error on the samples whose target fingers change over the chunk by at
+  least ``FINGER_MOVING`` (mean absolute, action units): closing on an object or releasing it, where a
+  wrong finger value drops or knocks the object; ``moving_samples`` counts them.
 
 Compare a training-seed file with an unseen-seed one (``muse-bench collect --seed-offset 900000``) to tell
 under-fitting (both bad) from over-fitting (unseen worse).
@@ -39,6 +50,8 @@ from typing import Any
 import numpy as np
 
 STEP_NAMES = ("step0", "step_last")
+MIN_MOTION_CM = 0.5  # below it the expert's motion has no direction worth projecting on (noise-level moves)
+FINGER_MOVING = 0.1  # action units: a grasp closes the fingers by about 1 over a chunk, a held pose by 0
 
 
 class FileTools:
@@ -102,7 +115,7 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
     f_lo, f_hi = ranges[6:, 0], ranges[6:, 1]
     last = cfg.exec_steps - 1
     rec: dict[str, list] = {k: [] for k in ("wrist_cm", "hold_wrist_cm", "yaw_deg", "hold_yaw_deg", "finger",
-                                            "hold_finger")}
+                                            "hold_finger", "err_vec", "motion_vec", "moving")}
     with DemoDataset(data_path, chunk=cfg.chunk) as ds:
         if ds.image_size != (cfg.image_size, cfg.image_size):
             raise ValueError(f"{data_path}: demos are {ds.image_size} px, the policy takes {cfg.image_size}")
@@ -140,15 +153,40 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
                 rec["hold_yaw_deg"].append(np.degrees(np.abs(cmd[3] - tgt[:, 3])))
                 rec["finger"].append(np.abs(np.clip(pred[:, 6:], -1, 1) - tgt[:, 6:]).mean(1))
                 rec["hold_finger"].append(np.abs(fingers_now[None] - tgt[:, 6:]).mean(1))
+                rec["err_vec"].append(100 * (pred[:, :3] - tgt[:, :3]))  # (2, 3) cm, signed
+                rec["motion_vec"].append(100 * (tgt[:, :3] - cmd[None, :3]))
+                rec["moving"].append(np.abs(tgt[1, 6:] - tgt[0, 6:]).mean() >= FINGER_MOVING)
                 k += 1
-    per = {key: np.stack(v) for key, v in rec.items()}  # (n, 2): step 0, step exec_steps - 1
+    per = {key: np.stack(v) for key, v in rec.items()}  # (n, 2[, 3]): step 0, step exec_steps - 1
+    err, motion, moving = per.pop("err_vec"), per.pop("motion_vec"), per.pop("moving")
     out: dict[str, Any] = {"data": str(data_path), "variant": policy.variant,
                            "wrist_targets": cfg.wrist_targets, "grounding": grounding,
-                           "episodes": len(eps), "samples": k, "every": every, "exec_steps": cfg.exec_steps}
+                           "episodes": len(eps), "samples": k, "every": every, "exec_steps": cfg.exec_steps,
+                           "moving_samples": int(moving.sum())}
     for key, v in per.items():
         for j, name in enumerate(STEP_NAMES):
             out[f"{key}_{name}"] = float(v[:, j].mean())
-    out["per_sample"] = per
+    out.update(error_kinds(err, motion, per["finger"], moving))
+    out["per_sample"] = per | {"err_vec": err, "motion_vec": motion, "moving": moving}
+    return out
+
+
+def error_kinds(err: np.ndarray, motion: np.ndarray, finger: np.ndarray, moving: np.ndarray) -> dict[str, float]:
+    """``wrist_gain``, ``wrist_cross_cm``, ``wrist_bias_cm`` and ``finger_moving`` per step (module docstring)
+    from the signed errors ``err`` (n, 2, 3) cm, the expert's motion from the commanded pose ``motion``
+    (n, 2, 3) cm, the finger errors (n, 2) and the finger-moving mask (n,). NaN where no sample qualifies."""
+    out: dict[str, float] = {}
+    for j, name in enumerate(STEP_NAMES):
+        e, m = err[:, j], motion[:, j]
+        n2 = (m * m).sum(1)
+        ok = n2 >= MIN_MOTION_CM ** 2
+        plan = e + m  # plan - cmd
+        along = (plan * m).sum(1)
+        out[f"wrist_gain_{name}"] = float((along[ok] / n2[ok]).mean()) if ok.any() else float("nan")
+        cross = e[ok] - ((e[ok] * m[ok]).sum(1) / n2[ok])[:, None] * m[ok]
+        out[f"wrist_cross_cm_{name}"] = float(np.linalg.norm(cross, axis=1).mean()) if ok.any() else float("nan")
+        out[f"wrist_bias_cm_{name}"] = float(np.linalg.norm(e.mean(0))) if len(e) else float("nan")
+        out[f"finger_moving_{name}"] = float(finger[moving, j].mean()) if moving.any() else float("nan")
     return out
 
 
@@ -161,7 +199,11 @@ def format_line(r: dict[str, Any]) -> str:
             f"(hold {r['hold_yaw_deg_step0']:.2f}) step{e} {r['yaw_deg_step_last']:.2f} "
             f"(hold {r['hold_yaw_deg_step_last']:.2f}) | finger step0 {r['finger_step0']:.3f} "
             f"(hold {r['hold_finger_step0']:.3f}) step{e} {r['finger_step_last']:.3f} "
-            f"(hold {r['hold_finger_step_last']:.3f})")
+            f"(hold {r['hold_finger_step_last']:.3f}) | kind step0 / step{e}: gain {r['wrist_gain_step0']:.2f} / "
+            f"{r['wrist_gain_step_last']:.2f}, across {r['wrist_cross_cm_step0']:.2f} / "
+            f"{r['wrist_cross_cm_step_last']:.2f} cm, bias {r['wrist_bias_cm_step0']:.2f} / "
+            f"{r['wrist_bias_cm_step_last']:.2f} cm, fingers while moving ({r['moving_samples']}) "
+            f"{r['finger_moving_step0']:.3f} / {r['finger_moving_step_last']:.3f}")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -11,7 +11,7 @@ import torch
 import muse_envs  # noqa: F401
 import policies
 from benchmarks.collect import collect
-from benchmarks.offline_error import format_line, main, offline_error, pick_episodes
+from benchmarks.offline_error import MIN_MOTION_CM, error_kinds, format_line, main, offline_error, pick_episodes
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.train import prepare, set_normalisation
 
@@ -94,6 +94,31 @@ def test_a_perfect_planner_scores_zero_and_an_untrained_one_worse_than_holding_s
         assert good[f"wrist_cm_{step}"] < 1e-3 and good[f"yaw_deg_{step}"] < 1e-3 and good[f"finger_{step}"] < 1e-6
         assert good[f"hold_wrist_cm_{step}"] == bad[f"hold_wrist_cm_{step}"]
     assert good["wrist_cm_step0"] < bad["hold_wrist_cm_step0"] < bad["wrist_cm_step0"]
+    # the expert's own chunk moves at the expert's pace, with no error across it or on average
+    assert good["wrist_gain_step_last"] == pytest.approx(1.0, abs=1e-4)
+    assert good["wrist_cross_cm_step_last"] < 1e-3 and good["wrist_bias_cm_step0"] < 1e-3
+    assert good["moving_samples"] > 0 and good["finger_moving_step_last"] < 1e-6
+
+
+def test_error_kinds_tell_a_lag_from_a_bias_from_scatter():
+    rng = np.random.default_rng(0)
+    n = 400
+    motion = rng.normal(0, 3, (n, 2, 3))  # cm: the expert's motion from the commanded pose
+    motion[:5] = 0.0  # standing still: no direction, left out of gain and across
+    finger, moving = np.abs(rng.normal(0, 0.1, (n, 2))), np.zeros(n, bool)
+    moving[:10] = True
+    lag = error_kinds(-0.5 * motion, motion, finger, moving)  # the plan makes half of each move
+    assert lag["wrist_gain_step0"] == pytest.approx(0.5) and lag["wrist_cross_cm_step_last"] < 1e-9
+    offset = np.zeros((n, 2, 3))
+    offset[..., 2] = -2.0  # 2 cm too low everywhere
+    bias = error_kinds(offset, motion, finger, moving)
+    assert bias["wrist_bias_cm_step0"] == pytest.approx(2.0)
+    assert bias["wrist_gain_step0"] == pytest.approx(1.0, abs=0.1)  # a constant offset barely projects on motion
+    scatter = error_kinds(rng.normal(0, 2, (n, 2, 3)), motion, finger, moving)
+    assert scatter["wrist_bias_cm_step0"] < 0.4 and scatter["wrist_cross_cm_step0"] > 1.5
+    assert lag["finger_moving_step0"] == pytest.approx(finger[:10, 0].mean())
+    still = error_kinds(np.zeros((3, 2, 3)), np.full((3, 2, 3), MIN_MOTION_CM / 10), finger[:3], np.zeros(3, bool))
+    assert np.isnan(still["wrist_gain_step0"]) and np.isnan(still["finger_moving_step0"])
 
 
 def test_grounded_rows_get_the_true_labels_and_the_file_sensor_image(demos, monkeypatch):
