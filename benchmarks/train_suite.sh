@@ -25,10 +25,11 @@ FREEZE=${FREEZE-1}
 if [ -n "$ENCODER" ]; then STEPS_ARG+=(--encoder "$ENCODER"); fi
 if [ -n "$ENCODER" ] && [ -n "$FREEZE" ]; then STEPS_ARG+=(--freeze-encoder); fi
 mkdir -p "$OUT"
-# two lanes balanced by measured cost (2000 steps side by side, train_log.jsonl wall_s: pi0.5-Raw 52 min,
-# Raw and pi0-Raw 41-42, MuseVLA and RawAdapt 22-24, pi0.5-RGB 23, the other RGB rows 16-17): about 2 h each
-LANE_A="pi05-raw musevla-raw musevla"
-LANE_B="pi0-raw musevla-rawadapt pi05-rgb musevla-rgb pi0-rgb"
+# two lanes balanced by measured cost (frozen encoder, 2000 steps side by side, minutes of training after
+# about 3.5 min of token caching each, issue 18 suite: pi0.5-Raw 34, pi0-Raw 23, RawAdapt 14; the rest
+# estimated from their step rates, Raw about 17, MuseVLA 15, pi0.5-RGB 18, the other RGB rows 12-15)
+LANE_A="pi05-raw musevla-raw musevla pi0-rgb"
+LANE_B="pi0-raw musevla-rawadapt pi05-rgb musevla-rgb"
 lane() {
   for v in $1; do
     if [ -f "$OUT/$v.done" ]; then continue; fi
