@@ -25,11 +25,11 @@ FREEZE=${FREEZE-1}
 if [ -n "$ENCODER" ]; then STEPS_ARG+=(--encoder "$ENCODER"); fi
 if [ -n "$ENCODER" ] && [ -n "$FREEZE" ]; then STEPS_ARG+=(--freeze-encoder); fi
 mkdir -p "$OUT"
-# two lanes balanced by measured cost (frozen encoder, 2000 steps side by side, minutes of training after
-# about 3.5 min of token caching each, issue 18 suite: pi0.5-Raw 34, pi0-Raw 23, RawAdapt 14; the rest
-# estimated from their step rates, Raw about 17, MuseVLA 15, pi0.5-RGB 18, the other RGB rows 12-15)
-LANE_A="pi05-raw musevla-raw musevla pi0-rgb"
-LANE_B="pi0-raw musevla-rawadapt pi05-rgb musevla-rgb"
+# two lanes balanced by measured cost (frozen encoder, 2000 steps side by side on a quiet machine, minutes of
+# training after 2-5 min of token caching each, the issue 18 suite of 2026-12-22: pi0.5-Raw 27, Raw 19,
+# pi0.5-RGB 18, pi0-Raw 18, MuseVLA 13, RawAdapt 12, the RGB rows 9-11): about 70 min each
+LANE_A="pi05-raw musevla-raw musevla"
+LANE_B="pi0-raw musevla-rawadapt pi05-rgb musevla-rgb pi0-rgb"
 lane() {
   for v in $1; do
     if [ -f "$OUT/$v.done" ]; then continue; fi
