@@ -3,7 +3,7 @@
 # thread each: the machine has 2 cores), then export each to assets/checkpoints/<variant> as float16
 # weights (the shipped checkpoints; python -m benchmarks.export_checkpoints).
 #
-#   bash benchmarks/train_suite.sh data/demos_v2.h5 runs/small2000 [STEPS]
+#   bash benchmarks/train_suite.sh data/demos_v3.h5 runs/suite [STEPS]
 #
 # STEPS (optional) overrides the preset's step count for every variant alike (the budget, not a tuned
 # hyperparameter: the same for every row). Every row starts from the same pretrained encoder, kept fixed with
@@ -15,8 +15,8 @@
 # Same data, preset, steps and seed for every variant; only the switches differ (policies/musevla/config.py).
 # Each run resumes from its last checkpoint when the script is started again after a kill.
 set -euo pipefail
-DATA=${1:-data/demos_v2.h5}
-OUT=${2:-runs/small2000}
+DATA=${1:-data/demos_v3.h5}
+OUT=${2:-runs/suite}
 STEPS=${3:-}
 STEPS_ARG=()
 if [ -n "$STEPS" ]; then STEPS_ARG=(--steps "$STEPS"); fi
