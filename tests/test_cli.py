@@ -129,6 +129,21 @@ def test_train_refuses_a_bad_preset_a_missing_file_and_a_truncated_one(capsys, t
     assert not (tmp_path / "run").exists()  # refused before anything was written
 
 
+def test_train_passes_a_seed_to_the_config_and_refuses_a_negative_one(capsys, tmp_path, truncated_h5, monkeypatch):
+    import policies.musevla.train as tr
+
+    out = str(tmp_path / "run")
+    _usage_error(capsys, ["train", "--policy", "musevla", "--data", str(truncated_h5), "--out", out, "--seed", "-1"],
+                 "train", "--seed must be >= 0, got -1")
+    seen = {}
+    monkeypatch.setattr(tr, "train", lambda *args, **kw: seen.update(kw))
+    tr.main(["--policy", "musevla", "--data", str(truncated_h5), "--out", out, "--seed", "3", "--steps", "7"])
+    assert seen["seed"] == 3 and seen["steps"] == 7  # overrides of the preset, recorded in the checkpoint's config
+    seen.clear()
+    tr.main(["--policy", "musevla", "--data", str(truncated_h5), "--out", out])
+    assert "seed" not in seen  # no flag: the preset's seed (0), as the shipped suite was trained
+
+
 def test_policy_efficiency_refuses_zero_runs(capsys):
     _usage_error(capsys, ["policy-efficiency", "--runs", "0"], "policy-efficiency", "--runs", "got 0")
 

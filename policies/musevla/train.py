@@ -634,6 +634,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--synth-fraction", type=float, default=0.5,
                    help="share of every batch drawn from --synth (default 0.5)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    p.add_argument("--seed", type=int, default=None,
+                   help="training seed (default: the preset's, 0): the episode split, the initial weights and "
+                        "the batch order; a second seed measures how much one training of a recipe varies")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads (default: the preset's; 1 is faster when other jobs share the cores)")
     p.add_argument("--encoder", type=Path, default=None,
@@ -653,7 +656,9 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"--synth {a.synth}: no such synthetic demo file; write one with `python -m muse_envs.synthesis`")
     if a.out.exists() and not a.out.is_dir():
         p.error(f"--out {a.out}: is a file, expected a checkpoint folder")
-    over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads)) if v is not None}
+    if a.seed is not None and a.seed < 0:
+        p.error(f"--seed must be >= 0, got {a.seed}")
+    over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed)) if v is not None}
     if a.encoder is not None:
         over |= {"encoder_init": str(a.encoder), "freeze_encoder": a.freeze_encoder}
     try:
