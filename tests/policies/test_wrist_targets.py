@@ -1,6 +1,7 @@
 """The wrist-target parameterisation (issue 18 item 3): ``wrist_targets="relative"`` chunks are offsets from
 the commanded pose at planning time, in the labels, the normalisation and ``act``; checkpoints written before
-the switch (no key in config.json) load as "absolute" and act exactly as they did."""
+the switch (no key in config.json) load as "absolute" and act exactly as they did; the shipped checkpoints
+(all "relative" since the issue 18 suite) act as recorded."""
 
 from __future__ import annotations
 
@@ -73,17 +74,58 @@ def shipped_rollout(variant: str) -> np.ndarray:
 
 
 @pytest.mark.parametrize("variant", REFERENCE_VARIANTS)
-def test_shipped_checkpoints_act_as_before_the_switch(variant):
-    """The shipped config.json files lack ``wrist_targets``; they load as "absolute" and their actions over
-    a two-chunk rollout equal the ones recorded with the code before the switch (at commit 9ca02c3, in
-    shipped_actions_reference.json beside this file)."""
-    assert "wrist_targets" not in read_checkpoint(ROOT / variant).config
-    assert policies.load(ROOT / variant).cfg.wrist_targets == "absolute"
+def test_shipped_checkpoints_are_relative_and_act_as_recorded(variant):
+    """The shipped suite (issue 18 item 9) records ``wrist_targets="relative"``; its actions over a two-chunk
+    rollout equal the ones recorded when it was shipped (commit 7f88520's code, in
+    shipped_actions_reference.json beside this file), so a code change that moves them shows here."""
+    assert read_checkpoint(ROOT / variant).config["wrist_targets"] == "relative"
+    assert policies.load(ROOT / variant).cfg.wrist_targets == "relative"
     ref = np.asarray(json.loads(REFERENCE.read_text())[variant], dtype=np.float32)
     got = shipped_rollout(variant)
     # same code path, same kernels, one thread: equal up to float32 summation noise amplified by the
     # delta conversion ((target - cmd) / 0.02 m), far below any behaviour change
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-5)
+
+
+def test_a_checkpoint_from_before_the_switch_loads_as_absolute_and_acts_as_one(tmp_path):
+    """A config.json without ``wrist_targets`` (every checkpoint written before item 3) is read as
+    "absolute": the same weights act exactly as with the key set to "absolute", and not as "relative"."""
+    torch.manual_seed(0)
+    pol = MuseVLAPolicy(preset="tiny", variant="musevla", wrist_targets="absolute")
+    pol.save(tmp_path / "absolute", train_log=[], data_hash="test")
+    old = tmp_path / "old"
+    old.mkdir()
+    for f in (tmp_path / "absolute").iterdir():
+        (old / f.name).write_bytes(f.read_bytes())
+    cfg_file = old / "config.json"
+    d = json.loads(cfg_file.read_text())
+    del d["config"]["wrist_targets"]
+    cfg_file.write_text(json.dumps(d))
+    assert "wrist_targets" not in read_checkpoint(old).config
+    rel = json.loads((tmp_path / "absolute" / "config.json").read_text())
+    rel["config"]["wrist_targets"] = "relative"
+    (tmp_path / "relative").mkdir()
+    for f in (tmp_path / "absolute").iterdir():
+        (tmp_path / "relative" / f.name).write_bytes(f.read_bytes())
+    (tmp_path / "relative" / "config.json").write_text(json.dumps(rel))
+
+    def rollout(folder: Path) -> np.ndarray:
+        policy = policies.load(folder)
+        size = policy.cfg.image_size
+        obs = synthetic_obs(0, size)
+        policy.reseed(0)
+        policy.reset(INSTRUCTION, FakeTools(obs["rgb"]))
+        out = []
+        for t in range(2 * policy.cfg.exec_steps):
+            obs = synthetic_obs(t, size)
+            policy.tools.rgb = obs["rgb"]
+            out.append(policy.act(obs))
+        return np.stack(out)
+
+    assert policies.load(old).cfg.wrist_targets == "absolute"
+    got, ref, other = rollout(old), rollout(tmp_path / "absolute"), rollout(tmp_path / "relative")
+    np.testing.assert_array_equal(got, ref)
+    assert np.abs(got - other).max() > 1e-3  # the key matters: a relative reading would move the wrist
 
 
 def test_a_missing_key_means_absolute_and_a_bad_value_is_refused():
