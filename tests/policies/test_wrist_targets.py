@@ -60,13 +60,18 @@ def shipped_rollout(variant: str) -> np.ndarray:
     """(ROLLOUT_STEPS, 18) actions of a shipped checkpoint on fixed synthetic observations (no env: the
     reference must not move when the simulator does)."""
     torch.set_num_threads(1)
-    policy = policies.load(ROOT / variant)
+    return rollout(ROOT / variant, ROLLOUT_STEPS)
+
+
+def rollout(folder: Path, steps: int) -> np.ndarray:
+    """(steps, 18) actions of the checkpoint in ``folder`` on the fixed synthetic observations, reseeded."""
+    policy = policies.load(folder)
     size = policy.cfg.image_size
     obs = synthetic_obs(0, size)
     policy.reseed(0)
     policy.reset(INSTRUCTION, FakeTools(obs["rgb"]))
     out = []
-    for t in range(ROLLOUT_STEPS):
+    for t in range(steps):
         obs = synthetic_obs(t, size)
         policy.tools.rgb = obs["rgb"]
         out.append(policy.act(obs))
@@ -93,37 +98,24 @@ def test_a_checkpoint_from_before_the_switch_loads_as_absolute_and_acts_as_one(t
     torch.manual_seed(0)
     pol = MuseVLAPolicy(preset="tiny", variant="musevla", wrist_targets="absolute")
     pol.save(tmp_path / "absolute", train_log=[], data_hash="test")
-    old = tmp_path / "old"
-    old.mkdir()
-    for f in (tmp_path / "absolute").iterdir():
-        (old / f.name).write_bytes(f.read_bytes())
-    cfg_file = old / "config.json"
-    d = json.loads(cfg_file.read_text())
-    del d["config"]["wrist_targets"]
-    cfg_file.write_text(json.dumps(d))
+
+    def copy_with(name: str, edit) -> Path:
+        """The saved checkpoint copied to ``name`` with its config.json's ``config`` edited in place."""
+        dst = tmp_path / name
+        dst.mkdir()
+        for f in (tmp_path / "absolute").iterdir():
+            (dst / f.name).write_bytes(f.read_bytes())
+        d = json.loads((dst / "config.json").read_text())
+        edit(d["config"])
+        (dst / "config.json").write_text(json.dumps(d))
+        return dst
+
+    old = copy_with("old", lambda c: c.pop("wrist_targets"))
+    relative = copy_with("relative", lambda c: c.update(wrist_targets="relative"))
     assert "wrist_targets" not in read_checkpoint(old).config
-    rel = json.loads((tmp_path / "absolute" / "config.json").read_text())
-    rel["config"]["wrist_targets"] = "relative"
-    (tmp_path / "relative").mkdir()
-    for f in (tmp_path / "absolute").iterdir():
-        (tmp_path / "relative" / f.name).write_bytes(f.read_bytes())
-    (tmp_path / "relative" / "config.json").write_text(json.dumps(rel))
-
-    def rollout(folder: Path) -> np.ndarray:
-        policy = policies.load(folder)
-        size = policy.cfg.image_size
-        obs = synthetic_obs(0, size)
-        policy.reseed(0)
-        policy.reset(INSTRUCTION, FakeTools(obs["rgb"]))
-        out = []
-        for t in range(2 * policy.cfg.exec_steps):
-            obs = synthetic_obs(t, size)
-            policy.tools.rgb = obs["rgb"]
-            out.append(policy.act(obs))
-        return np.stack(out)
-
     assert policies.load(old).cfg.wrist_targets == "absolute"
-    got, ref, other = rollout(old), rollout(tmp_path / "absolute"), rollout(tmp_path / "relative")
+    steps = 2 * pol.cfg.exec_steps
+    got, ref, other = rollout(old, steps), rollout(tmp_path / "absolute", steps), rollout(relative, steps)
     np.testing.assert_array_equal(got, ref)
     assert np.abs(got - other).max() > 1e-3  # the key matters: a relative reading would move the wrist
 
