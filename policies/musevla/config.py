@@ -196,8 +196,8 @@ PRESETS: dict[str, dict] = {
     # the costliest row stays inside the 60 min budget. With the frozen pretrained encoder (the issue 18
     # suite, data/demos_v3.h5) the same steps took 9.3-27.3 min plus 1-4.5 min of token caching. Why 2000
     # and not more: the held-out base-task success of the suite was 0/72 for every row at 1000 steps and
-    # 7-8/72 for the sensing rows at 2000 (RESULTS.md), so steps are what the rows lack; 2000 is what the Raw rows fit in 60 min. The budget
-    # is the machine's limit, and the same for every row.
+    # 7-8/72 for the sensing rows at 2000 (RESULTS.md), so steps are what the rows lack; 2000 is what the
+    # Raw rows fit in 60 min. The budget is the machine's limit, and the same for every row.
     # wrist_targets="relative" (issue 18 item 3), chosen per the fairness rule on MuseVLA-RGB / PickPlace-v0:
     # 400 steps at batch 32, seed 0, one thread, the same 112 demos (120 seeds from 100000, noise 0.2), then
     # benchmarks.offline_error on 8 training-seed and 8 unseen-seed (900000+) episodes: first-step wrist
