@@ -21,7 +21,10 @@ ran 5-6x slower on this 2-core machine).
 alternated blocks over the same random actions, their ratio (the target: all/RGB >= 0.5), and ms per
 ``tools.read`` of each sensor at its default resolution (a fresh render each time: one read after every
 random-action step, so the radar's per-object caches and the thermal camera's incremental segmentation
-see a moving hand). The load average at the start and the end is printed last. ``--vector`` adds env steps/s of one env against
+see a moving hand). Beside them: the mmWave read's median (its mean is dominated by the reads after a
+box moved, whose image paths are recomputed), the three reads' sum ("reads ms") and the RGB-only step's
+time ("budget ms"): all/RGB >= 0.5 holds when the three reads together cost at most one RGB-only step.
+The load average at the start and the end is printed last. ``--vector`` adds env steps/s of one env against
 ``gymnasium.vector.AsyncVectorEnv`` with 2 workers at its defaults (shared memory), counting the steps of
 both. The machine is shared: compare the columns of one run (or runs alternated back to back), not
 figures from different runs.
@@ -124,15 +127,16 @@ def measure_sensors(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> 
     for s in SENSORS:
         u.reset(seed=seed)
         u.tools.read(s)  # build the sensor (renderer, caches) outside the timing
-        total = 0.0
-        for a in actions:
+        times = np.empty(steps)
+        for i, a in enumerate(actions):
             _, _, term, _, _ = u.step(a)
             if term:
                 u.reset(seed=seed)
             t0 = time.perf_counter()
             u.tools.read(s)
-            total += time.perf_counter() - t0
-        out[f"{s}_ms"] = total / steps * 1e3
+            times[i] = time.perf_counter() - t0
+        out[f"{s}_ms"] = times.mean() * 1e3
+        out[f"{s}_median_ms"] = float(np.median(times)) * 1e3
     env.close()
     envs = {key: gym.make(env_id, sensors=sensors) for key, sensors in (("rgb", "none"), ("all", "all"))}
     for e in envs.values():
@@ -150,6 +154,10 @@ def measure_sensors(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> 
         out[f"{key}_steps_per_s"] = n * blocks / t[key]
         e.close()
     out["all_over_rgb"] = out["all_steps_per_s"] / out["rgb_steps_per_s"]
+    # all/RGB >= 0.5 holds when the sensors together cost at most one RGB-only step: that step's time is
+    # their budget, set beside the sum of the three reads.
+    out["reads_ms"] = sum(out[f"{s}_ms"] for s in SENSORS)
+    out["budget_ms"] = 1e3 / out["rgb_steps_per_s"]
     return out
 
 
@@ -202,10 +210,14 @@ def main(argv: list[str] | None = None) -> None:
     if a.sensors:
         srows = [(i, measure_sensors(i, a.steps)) for i in tqdm(a.ids, desc="sensors")]
         print(f"\n{'env id':34s} {'RGB steps/s':>12s} {'all-sensor steps/s':>19s} {'all/RGB':>8s} "
-              f"{'thermal ms':>10s} {'acoustic ms':>11s} {'mmwave ms':>10s}")
+              f"{'thermal ms':>10s} {'acoustic ms':>11s} {'mmwave ms':>10s} {'mmwave median ms':>17s} "
+              f"{'reads ms':>9s} {'budget ms':>10s}")
         for env_id, r in srows:
             print(f"{env_id:34s} {r['rgb_steps_per_s']:12.0f} {r['all_steps_per_s']:19.0f} {r['all_over_rgb']:8.2f} "
-                  f"{r['thermal_ms']:10.2f} {r['acoustic_ms']:11.2f} {r['mmwave_ms']:10.2f}")
+                  f"{r['thermal_ms']:10.2f} {r['acoustic_ms']:11.2f} {r['mmwave_ms']:10.2f} "
+                  f"{r['mmwave_median_ms']:17.2f} {r['reads_ms']:9.2f} {r['budget_ms']:10.2f}")
+        print("reads ms: the three reads' sum; budget ms: one RGB-only step, what the sensors may cost together "
+              "for all/RGB >= 0.5")
 
     if a.vector:
         vrows = [(i, measure_vector(i, a.steps)) for i in tqdm(a.ids, desc="vector")]

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from benchmarks.experts import _load
-from benchmarks.perf import measure, measure_vector
+from benchmarks.perf import measure, measure_sensors, measure_vector
 
 
 def test_truncated_last_line_is_dropped_and_rerun(tmp_path):
@@ -29,6 +29,29 @@ def test_perf_reports_the_floor_and_the_async_speed_up():
     assert r["floor_steps_per_s"] > 0 and r["env_over_floor"] > 0
     v = measure_vector("MuseEnvs/PickPlace-v0", steps=4)
     assert v["one_env_steps_per_s"] > 0 and v["async_steps_per_s"] > 0 and v["speedup"] > 0
+
+
+def test_perf_sets_the_sensor_reads_beside_their_budget():
+    """all/RGB >= 0.5 is the same as the three reads costing at most one RGB-only step: the table sets
+    the reads' sum beside that step's time, from the same run."""
+    r = measure_sensors("MuseEnvs/PickPlace-v0", steps=4, blocks=2)
+    assert r["reads_ms"] == pytest.approx(r["thermal_ms"] + r["acoustic_ms"] + r["mmwave_ms"])
+    assert r["budget_ms"] == pytest.approx(1e3 / r["rgb_steps_per_s"])
+    assert 0 < r["mmwave_median_ms"] and r["all_over_rgb"] == pytest.approx(r["all_steps_per_s"] / r["rgb_steps_per_s"])
+
+
+def test_sensor_costs_nest_the_radar_pieces_in_its_read_and_restore_the_functions():
+    from benchmarks import sensor_costs as sc
+
+    before = [(o, n, o.__dict__[n] if isinstance(o, type) else getattr(o, n)) for _, o, n in sc.PIECES]
+    r = sc.measure("MuseEnvs/RadarBoxOpen-v0", steps=4, blocks=2)
+    for owner, name, f in before:  # the timers are gone: later reads run the real functions
+        assert (owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)) is f
+    # The pieces are timed inside their read (nested, not beside it): what is left of each read is >= 0.
+    assert r["PO integrals"] > 0 and r["back-projection"] > 0 and r["thermal geom-id frame"] >= 0
+    assert r["mmwave rest"] >= 0 and r["thermal rest"] >= 0
+    assert r["reads"] == pytest.approx(r["thermal"] + r["acoustic"] + r["mmwave"])
+    assert r["all"] > r["reads"]  # the all-sensor step holds the reads and the RGB step's own work
 
 
 def test_training_summary_reads_each_checkpoints_own_log(tmp_path, capsys):

@@ -1,0 +1,152 @@
+"""Where an all-sensor env step goes, piece by piece, beside the budget that all/RGB >= 0.5 leaves the sensors.
+
+    python -m benchmarks.sensor_costs [--steps 200] [--ids ...]
+
+Per ID: the RGB-only env step (ms, same random actions, the two envs stepped in alternated blocks so load
+drifting on a shared machine hits both alike), which is the sensors' whole budget (an all-sensor step at
+most twice an RGB-only step is all/RGB >= 0.5), and the ``sensors="all"`` env step with timers round its
+pieces, in ms per step:
+
+- thermal: the read (``tools.read``), of it the geom-id frame (``_SegmentationRenderer.geom_ids``: GL
+  render and readback of the window round what moved) and the rest (radiance, optics blur, noise, warp);
+- acoustic: the read;
+- mmWave: the read, of it the lit-facet pass (``lit_facets``), the physical-optics integrals of the lit
+  facets (``facet_amplitudes``), the image paths via box faces and the table (``image_facets`` +
+  ``double_image_facets``) with their leg losses (``segment_losses`` / ``wall_losses``), the 16-channel
+  range-profile terms (``echo_terms``), the beam powers (``weighted_beam_power``), the back-projection onto
+  the RGB grid (``back_project_max``), and the rest (cache bookkeeping, noise, array glue).
+
+The timers wrap the functions where the sensor modules call them (module attributes), so they measure the
+real reads; their own cost is ~1 us a call. Numbers of one run compare; runs on a shared machine do not.
+"""
+
+from __future__ import annotations
+
+import numpy as np  # noqa: I001 - first, as in benchmarks/perf.py
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import os  # noqa: E402
+import time  # noqa: E402
+from collections import defaultdict  # noqa: E402
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+import muse_envs  # noqa: E402
+from muse_envs.sensors import beamforming, radar, scattering, scene_sensors, thermal, tools  # noqa: E402
+
+# (column, module, attribute): what each timer wraps. Class methods are wrapped on the class.
+PIECES = (
+    ("thermal", tools.SensorTools, "_render_thermal"),
+    ("thermal geom-id frame", thermal._SegmentationRenderer, "geom_ids"),
+    ("acoustic", tools.SensorTools, "_render_acoustic"),
+    ("mmwave", tools.SensorTools, "_render_radar_rgb"),
+    ("lit facets", scene_sensors, "lit_facets"),
+    ("PO integrals", scattering, "facet_amplitudes"),
+    ("image paths", scattering, "image_facets"),
+    ("image paths", scattering, "double_image_facets"),
+    ("leg losses", scene_sensors, "segment_losses"),
+    ("leg losses", scene_sensors, "wall_losses"),
+    ("echo terms", radar, "echo_terms"),
+    ("beam powers", beamforming, "weighted_beam_power"),
+    ("back-projection", scene_sensors, "back_project_max"),
+)
+RADAR_PARTS = ("lit facets", "PO integrals", "image paths", "leg losses", "echo terms", "beam powers",
+               "back-projection")
+
+
+@contextlib.contextmanager
+def timed_pieces(totals: dict[str, float]):
+    """Wrap every PIECES function with a timer adding its seconds to ``totals[column]``; restored on exit."""
+    saved = []
+
+    def timer(column, f):
+        def run(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                totals[column] += time.perf_counter() - t0
+        return run
+
+    for column, owner, name in PIECES:
+        f = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
+        saved.append((owner, name, f))
+        setattr(owner, name, timer(column, f))
+    try:
+        yield totals
+    finally:
+        for owner, name, f in reversed(saved):
+            setattr(owner, name, f)
+
+
+def _run(u, actions: np.ndarray, seed: int) -> float:
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, _, _ = u.step(a)
+        if term:
+            u.reset(seed=seed)
+    return time.perf_counter() - t0
+
+
+def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str, float]:
+    """ms per step: the RGB-only step ("budget"), the all-sensor step ("all") and its timed pieces."""
+    actions = np.random.default_rng(seed).uniform(-1, 1, (steps, 18)).astype(np.float32)
+    envs = {key: gym.make(env_id, sensors=s).unwrapped for key, s in (("budget", "none"), ("all", "all"))}
+    for u in envs.values():
+        u.reset(seed=seed)
+        u.step(actions[0])  # first frame, sensor build and compiled kernels outside the timing
+        u.reset(seed=seed)
+    n = max(1, steps // blocks)
+    wall = {key: 0.0 for key in envs}
+    totals: dict[str, float] = defaultdict(float)
+    for b in range(blocks):
+        block = actions[b * n:(b + 1) * n]
+        wall["budget"] += _run(envs["budget"], block, seed)
+        with timed_pieces(totals):
+            wall["all"] += _run(envs["all"], block, seed)
+    for u in envs.values():
+        u.close()
+    done = n * blocks
+    out = {key: t / done * 1e3 for key, t in wall.items()}
+    out.update({key: t / done * 1e3 for key, t in totals.items()})
+    out["thermal rest"] = out.get("thermal", 0.0) - out.get("thermal geom-id frame", 0.0)
+    out["mmwave rest"] = out.get("mmwave", 0.0) - sum(out.get(p, 0.0) for p in RADAR_PARTS)
+    out["reads"] = sum(out.get(s, 0.0) for s in ("thermal", "acoustic", "mmwave"))
+    out["over budget"] = out["reads"] / out["budget"]
+    return out
+
+
+COLUMNS = ("budget", "all", "reads", "over budget", "thermal", "thermal geom-id frame", "thermal rest", "acoustic",
+           "mmwave", *RADAR_PARTS, "mmwave rest")
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.sensor_costs", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS))
+    a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if a.steps < 4:
+        p.error(f"--steps must be >= 4 (four alternated blocks), got {a.steps}")
+    load0 = os.getloadavg()
+    rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="sensor costs")]
+    print("ms per env step; budget = the RGB-only step (what the three reads may cost together for all/RGB >= 0.5), "
+          "over budget = reads / budget\n")
+    print("| ID | " + " | ".join(COLUMNS) + " |")
+    print("|---|" + "---|" * len(COLUMNS))
+    for env_id, r in rows:
+        cells = [f"{r.get(c, 0.0):.2f}" for c in COLUMNS]
+        print(f"| {env_id.split('/')[-1].removesuffix('-v0')} | " + " | ".join(cells) + " |")
+    print(f"\nload average (1 min) {load0[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end "
+          f"({os.cpu_count()} CPUs)")
+
+
+if __name__ == "__main__":
+    main()
