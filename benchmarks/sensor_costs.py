@@ -7,17 +7,19 @@ drifting on a shared machine hits both alike), which is the sensors' whole budge
 most twice an RGB-only step is all/RGB >= 0.5), and the ``sensors="all"`` env step with timers round its
 pieces, in ms per step:
 
-- thermal: the read (``tools.read``), of it the geom-id frame (``_SegmentationRenderer.geom_ids``: GL
-  render and readback of the window round what moved) and the rest (radiance, optics blur, noise, warp);
+- thermal: the read onto the RGB grid (``SensorTools._read_uncached``, what ``tools.read`` costs), of it
+  the geom-id frame (``_SegmentationRenderer.geom_ids``: GL render and readback of the window round what
+  moved) and the rest (radiance, optics blur, noise, the warp onto the RGB grid);
 - acoustic: the read;
 - mmWave: the read, of it the lit-facet pass (``lit_facets``), the physical-optics integrals of the lit
   facets (``facet_amplitudes``), the image paths via box faces and the table (``image_facets`` +
   ``double_image_facets``) with their leg losses (``segment_losses`` / ``wall_losses``), the 16-channel
-  range-profile terms (``echo_terms``), the beam powers (``weighted_beam_power``), the back-projection onto
+  range-profile terms (``echo_terms``), the beam powers (``PixelBeamformer.powers``), the back-projection onto
   the RGB grid (``back_project_max``), and the rest (cache bookkeeping, noise, array glue).
 
 The timers wrap the functions where the sensor modules call them (module attributes), so they measure the
-real reads; their own cost is ~1 us a call. Numbers of one run compare; runs on a shared machine do not.
+real reads; a piece counts only inside its own read (the acoustic beamformer shares kernels with the
+radar's); their own cost is ~1 us a call. Numbers of one run compare; runs on a shared machine do not.
 """
 
 from __future__ import annotations
@@ -36,60 +38,64 @@ import gymnasium as gym  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import muse_envs  # noqa: E402
+from benchmarks.perf import _steps_per_s  # noqa: E402
 from muse_envs.sensors import beamforming, radar, scattering, scene_sensors, thermal, tools  # noqa: E402
 
-# (column, module, attribute): what each timer wraps. Class methods are wrapped on the class.
+# (column, owner, attribute, the read it belongs to): what each timer wraps (class methods on the class). A
+# piece is timed only inside its read (the acoustic beamformer shares kernels with the radar's).
+# READ (column None) is each sensor's whole read onto the RGB grid, its column the sensor it reads.
+READ = (None, tools.SensorTools, "_read_uncached", None)
 PIECES = (
-    ("thermal", tools.SensorTools, "_render_thermal"),
-    ("thermal geom-id frame", thermal._SegmentationRenderer, "geom_ids"),
-    ("acoustic", tools.SensorTools, "_render_acoustic"),
-    ("mmwave", tools.SensorTools, "_render_radar_rgb"),
-    ("lit facets", scene_sensors, "lit_facets"),
-    ("PO integrals", scattering, "facet_amplitudes"),
-    ("image paths", scattering, "image_facets"),
-    ("image paths", scattering, "double_image_facets"),
-    ("leg losses", scene_sensors, "segment_losses"),
-    ("leg losses", scene_sensors, "wall_losses"),
-    ("echo terms", radar, "echo_terms"),
-    ("beam powers", beamforming, "weighted_beam_power"),
-    ("back-projection", scene_sensors, "back_project_max"),
+    READ,
+    ("thermal geom-id frame", thermal._SegmentationRenderer, "geom_ids", "thermal"),
+    ("lit facets", scene_sensors, "lit_facets", "mmwave"),
+    ("PO integrals", scattering, "facet_amplitudes", "mmwave"),
+    ("image paths", scattering, "image_facets", "mmwave"),
+    ("image paths", scattering, "double_image_facets", "mmwave"),
+    ("leg losses", scene_sensors, "segment_losses", "mmwave"),
+    ("leg losses", scene_sensors, "wall_losses", "mmwave"),
+    ("echo terms", radar, "echo_terms", "mmwave"),
+    ("beam powers", beamforming.PixelBeamformer, "powers", "mmwave"),
+    ("back-projection", scene_sensors, "back_project_max", "mmwave"),
 )
 RADAR_PARTS = ("lit facets", "PO integrals", "image paths", "leg losses", "echo terms", "beam powers",
                "back-projection")
 
 
+def _get(owner, name):
+    return owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
+
+
 @contextlib.contextmanager
 def timed_pieces(totals: dict[str, float]):
-    """Wrap every PIECES function with a timer adding its seconds to ``totals[column]``; restored on exit."""
+    """Wrap every PIECES function with a timer adding its seconds to ``totals[column]`` (a piece only while
+    its read runs); the functions are restored on exit."""
+    active: set[str] = set()
     saved = []
 
-    def timer(column, f):
+    def timer(column, read, f):
         def run(*args, **kwargs):
+            if read is not None and read not in active:
+                return f(*args, **kwargs)
+            col = args[1] if column is None else column  # READ: _read_uncached(self, sensor)
+            active.add(col)
             t0 = time.perf_counter()
             try:
                 return f(*args, **kwargs)
             finally:
-                totals[column] += time.perf_counter() - t0
+                totals[col] += time.perf_counter() - t0
+                active.discard(col)
         return run
 
-    for column, owner, name in PIECES:
-        f = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
+    for column, owner, name, read in PIECES:
+        f = _get(owner, name)
         saved.append((owner, name, f))
-        setattr(owner, name, timer(column, f))
+        setattr(owner, name, timer(column, read, f))
     try:
         yield totals
     finally:
         for owner, name, f in reversed(saved):
             setattr(owner, name, f)
-
-
-def _run(u, actions: np.ndarray, seed: int) -> float:
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, term, _, _ = u.step(a)
-        if term:
-            u.reset(seed=seed)
-    return time.perf_counter() - t0
 
 
 def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str, float]:
@@ -105,9 +111,9 @@ def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str
     totals: dict[str, float] = defaultdict(float)
     for b in range(blocks):
         block = actions[b * n:(b + 1) * n]
-        wall["budget"] += _run(envs["budget"], block, seed)
+        wall["budget"] += len(block) / _steps_per_s(envs["budget"], block, seed)
         with timed_pieces(totals):
-            wall["all"] += _run(envs["all"], block, seed)
+            wall["all"] += len(block) / _steps_per_s(envs["all"], block, seed)
     for u in envs.values():
         u.close()
     done = n * blocks

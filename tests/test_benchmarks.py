@@ -43,12 +43,13 @@ def test_perf_sets_the_sensor_reads_beside_their_budget():
 def test_sensor_costs_nest_the_radar_pieces_in_its_read_and_restore_the_functions():
     from benchmarks import sensor_costs as sc
 
-    before = [(o, n, o.__dict__[n] if isinstance(o, type) else getattr(o, n)) for _, o, n in sc.PIECES]
+    before = [(o, n, sc._get(o, n)) for _, o, n, _ in sc.PIECES]
     r = sc.measure("MuseEnvs/RadarBoxOpen-v0", steps=4, blocks=2)
     for owner, name, f in before:  # the timers are gone: later reads run the real functions
-        assert (owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)) is f
-    # The pieces are timed inside their read (nested, not beside it): what is left of each read is >= 0.
-    assert r["PO integrals"] > 0 and r["back-projection"] > 0 and r["thermal geom-id frame"] >= 0
+        assert sc._get(owner, name) is f
+    # The pieces are timed inside their own read only (nested, not beside it, and not the acoustic
+    # beamformer's use of a shared kernel): what is left of each read is >= 0.
+    assert r["PO integrals"] > 0 and r["beam powers"] > 0 and r["back-projection"] > 0 and r["thermal geom-id frame"] >= 0
     assert r["mmwave rest"] >= 0 and r["thermal rest"] >= 0
     assert r["reads"] == pytest.approx(r["thermal"] + r["acoustic"] + r["mmwave"])
     assert r["all"] > r["reads"]  # the all-sensor step holds the reads and the RGB step's own work
