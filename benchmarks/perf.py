@@ -185,6 +185,15 @@ def measure_vector(env_id: str, steps: int, seed: int = 0, workers: int = 2) -> 
     return {"one_env_steps_per_s": one, "async_steps_per_s": rate, "speedup": rate / one}
 
 
+def check_ids_and_steps(p: argparse.ArgumentParser, ids: list[str], steps: int, min_steps: int) -> None:
+    """Usage error (exit 2, one line) for an unknown env ID or too few ``--steps``."""
+    unknown = [i for i in ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if steps < min_steps:
+        p.error(f"--steps must be >= {min_steps}, got {steps}")
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="muse-bench perf", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -193,11 +202,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--sensors", action="store_true", help="also time the sensor reads and all-sensor env steps")
     p.add_argument("--vector", action="store_true", help="also time AsyncVectorEnv with 2 workers against one env")
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
-    if a.steps < 1:
-        p.error(f"--steps must be >= 1, got {a.steps}")
+    check_ids_and_steps(p, a.ids, a.steps, 1)
     load0 = os.getloadavg()
     rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="perf")]
     print(f"{'env id':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'render ms':>10s} "

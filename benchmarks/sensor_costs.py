@@ -38,7 +38,7 @@ import gymnasium as gym  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import muse_envs  # noqa: E402
-from benchmarks.perf import _steps_per_s  # noqa: E402
+from benchmarks.perf import _steps_per_s, check_ids_and_steps  # noqa: E402
 from muse_envs.sensors import beamforming, radar, scattering, scene_sensors, thermal, tools  # noqa: E402
 
 # (column, owner, attribute, the read it belongs to): what each timer wraps (class methods on the class). A
@@ -136,11 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--ids", nargs="*", default=list(muse_envs.ENV_IDS))
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
-    if a.steps < 4:
-        p.error(f"--steps must be >= 4 (four alternated blocks), got {a.steps}")
+    check_ids_and_steps(p, a.ids, a.steps, 4)  # four alternated blocks
     load0 = os.getloadavg()
     rows = [(i, measure(i, a.steps)) for i in tqdm(a.ids, desc="sensor costs")]
     print("ms per env step; budget = the RGB-only step (what the three reads may cost together for all/RGB >= 0.5), "
