@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np  # noqa: I001 - first on purpose (module docstring)
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import os  # noqa: E402
 import time  # noqa: E402
 
@@ -116,6 +117,31 @@ def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 
+def alternated_step_seconds(env_id: str, actions: np.ndarray, seed: int, blocks: int,
+                            around_all=contextlib.nullcontext) -> dict[str, float]:
+    """Seconds per env step of an RGB-only env ("rgb") and a ``sensors="all"`` one ("all") of ``env_id`` over
+    the same ``actions``, stepped in ``blocks`` alternated blocks so that load drifting on a shared machine
+    hits both alike (the first step, first reads and compiled kernels outside the timing). ``around_all``:
+    a context-manager factory entered round each block of the all-sensor env (``sensor_costs``' timers)."""
+    envs = {key: gym.make(env_id, sensors=sensors) for key, sensors in (("rgb", "none"), ("all", "all"))}
+    for e in envs.values():
+        ue = e.unwrapped
+        ue.reset(seed=seed)
+        ue.step(actions[0])
+        ue.reset(seed=seed)
+    steps = len(actions)
+    n = max(1, steps // blocks)
+    t = {key: 0.0 for key in envs}
+    for b in range(blocks):
+        block = actions[(b * n) % steps:][:n]
+        for key, e in envs.items():
+            with around_all() if key == "all" else contextlib.nullcontext():
+                t[key] += len(block) / _steps_per_s(e.unwrapped, block, seed)
+    for e in envs.values():
+        e.close()
+    return {key: t[key] / (n * blocks) for key in envs}
+
+
 def measure_sensors(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str, float]:
     """ms per read of each sensor, and env steps/s with all sensors vs RGB only (same actions, same run):
     the two envs step in alternated blocks, so load drifting on a shared machine hits both alike."""
@@ -138,21 +164,8 @@ def measure_sensors(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> 
         out[f"{s}_ms"] = times.mean() * 1e3
         out[f"{s}_median_ms"] = float(np.median(times)) * 1e3
     env.close()
-    envs = {key: gym.make(env_id, sensors=sensors) for key, sensors in (("rgb", "none"), ("all", "all"))}
-    for e in envs.values():
-        ue = e.unwrapped
-        ue.reset(seed=seed)
-        ue.step(actions[0])  # first frame, first reads and compiled kernels outside the timing
-        ue.reset(seed=seed)
-    n = max(1, steps // blocks)
-    t = {key: 0.0 for key in envs}
-    for b in range(blocks):
-        block = actions[(b * n) % steps:][:n]
-        for key, e in envs.items():
-            t[key] += len(block) / _steps_per_s(e.unwrapped, block, seed)
-    for key, e in envs.items():
-        out[f"{key}_steps_per_s"] = n * blocks / t[key]
-        e.close()
+    for key, sec in alternated_step_seconds(env_id, actions, seed, blocks).items():
+        out[f"{key}_steps_per_s"] = 1.0 / sec
     out["all_over_rgb"] = out["all_steps_per_s"] / out["rgb_steps_per_s"]
     # all/RGB >= 0.5 holds when the sensors together cost at most one RGB-only step: that step's time is
     # their budget, set beside the sum of the three reads.

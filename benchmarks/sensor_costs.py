@@ -34,11 +34,10 @@ from collections import defaultdict  # noqa: E402
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import gymnasium as gym  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import muse_envs  # noqa: E402
-from benchmarks.perf import _steps_per_s, check_ids_and_steps  # noqa: E402
+from benchmarks.perf import alternated_step_seconds, check_ids_and_steps  # noqa: E402
 from muse_envs.sensors import beamforming, radar, scattering, scene_sensors, thermal, tools  # noqa: E402
 
 # (column, owner, attribute, the read it belongs to): what each timer wraps (class methods on the class). A
@@ -101,23 +100,10 @@ def timed_pieces(totals: dict[str, float]):
 def measure(env_id: str, steps: int, seed: int = 0, blocks: int = 4) -> dict[str, float]:
     """ms per step: the RGB-only step ("budget"), the all-sensor step ("all") and its timed pieces."""
     actions = np.random.default_rng(seed).uniform(-1, 1, (steps, 18)).astype(np.float32)
-    envs = {key: gym.make(env_id, sensors=s).unwrapped for key, s in (("budget", "none"), ("all", "all"))}
-    for u in envs.values():
-        u.reset(seed=seed)
-        u.step(actions[0])  # first frame, sensor build and compiled kernels outside the timing
-        u.reset(seed=seed)
-    n = max(1, steps // blocks)
-    wall = {key: 0.0 for key in envs}
     totals: dict[str, float] = defaultdict(float)
-    for b in range(blocks):
-        block = actions[b * n:(b + 1) * n]
-        wall["budget"] += len(block) / _steps_per_s(envs["budget"], block, seed)
-        with timed_pieces(totals):
-            wall["all"] += len(block) / _steps_per_s(envs["all"], block, seed)
-    for u in envs.values():
-        u.close()
-    done = n * blocks
-    out = {key: t / done * 1e3 for key, t in wall.items()}
+    sec = alternated_step_seconds(env_id, actions, seed, blocks, around_all=lambda: timed_pieces(totals))
+    done = max(1, steps // blocks) * blocks
+    out = {"budget": sec["rgb"] * 1e3, "all": sec["all"] * 1e3}
     out.update({key: t / done * 1e3 for key, t in totals.items()})
     out["thermal rest"] = out.get("thermal", 0.0) - out.get("thermal geom-id frame", 0.0)
     out["mmwave rest"] = out.get("mmwave", 0.0) - sum(out.get(p, 0.0) for p in RADAR_PARTS)

@@ -49,7 +49,8 @@ def test_sensor_costs_nest_the_radar_pieces_in_its_read_and_restore_the_function
         assert sc._get(owner, name) is f
     # The pieces are timed inside their own read only (nested, not beside it, and not the acoustic
     # beamformer's use of a shared kernel): what is left of each read is >= 0.
-    assert r["PO integrals"] > 0 and r["beam powers"] > 0 and r["back-projection"] > 0 and r["thermal geom-id frame"] >= 0
+    assert r["PO integrals"] > 0 and r["beam powers"] > 0 and r["back-projection"] > 0
+    assert r["thermal geom-id frame"] > 0  # called on every thermal read, even when nothing moved
     assert r["mmwave rest"] >= 0 and r["thermal rest"] >= 0
     assert r["reads"] == pytest.approx(r["thermal"] + r["acoustic"] + r["mmwave"])
     assert r["all"] > r["reads"]  # the all-sensor step holds the reads and the RGB step's own work
