@@ -37,10 +37,12 @@ import muse_envs
 from muse_envs.experts.scripted import ScriptedExpert
 from muse_envs.perception import SimSegmenter
 from muse_envs.robot.hand import MAX_DPOS
-from muse_envs.episodes.demos import HEATMAP_QUANTUM, SENSORS, DemoDataError, DemoWriter, file_size_report
+from muse_envs.episodes.demos import (EXPERT_PLAN, HEATMAP_QUANTUM, SENSORS, DemoDataError, DemoWriter,
+                                      file_size_report)
 from muse_envs.episodes.labels import stage_labels, token_index
 
 DEFAULT_SEED_OFFSET = 100_000  # evaluation seeds start at 0: training seeds never meet them
+PLAN_CHUNK = 16  # --plan-chunk default: the small preset's action chunk (policies.musevla.config)
 SET_SEED_STRIDE = 1000  # --variant-sets: set k's seeds start at seed_offset + k * SET_SEED_STRIDE
 
 
@@ -54,7 +56,8 @@ def _centroid(mask: np.ndarray) -> np.ndarray:
 
 def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int | None = None,
                    noise_on: str = "wrist", start_jitter: float = 0.0, policy=None,
-                   replan_every: int = 0, label_slack: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
+                   replan_every: int = 0, label_slack: float = 0.0, plan_chunk: int = 0
+                   ) -> tuple[dict[str, np.ndarray], dict]:
     """Run the scripted expert for one episode of ``env`` (made with ``sensors="all"``) and return the
     per-step arrays of ``muse_envs.episodes.demos.step_schema`` and the episode's attributes (``complete`` left to the
     writer).
@@ -79,13 +82,19 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     being valid (:func:`label_invalid`: a drink knocked over, or a wrong object committed); attrs then
     carry ``dagger``, ``policy``, ``replan_every`` and ``cut`` (why it stopped: "topple", "wrong commit",
     "done" or "time").
+
+    ``plan_chunk`` C > 0: every step also records ``expert_plan`` (C, 18), the expert's clean plan from that
+    state (``ScriptedExpert.plan_chunk``: looked ahead in the env and undone), the chunk labels training uses:
+    in demos they leave out the injected noise the executed path carries, in DAgger episodes the policy's own
+    motion. Looking ahead costs C physics steps per recorded step, no sensor reads.
     """
     if noise_on not in ("wrist", "all"):
         raise ValueError(f"noise_on must be 'wrist' or 'all', got {noise_on!r}")
     if policy is not None and (noise > 0 or start_jitter > 0):
         raise ValueError("record_episode: a policy-driven (DAgger) episode takes no noise or start jitter")
-    if replan_every < 0 or label_slack < 0:
-        raise ValueError(f"replan_every and label_slack must be >= 0, got {replan_every} and {label_slack}")
+    if replan_every < 0 or label_slack < 0 or plan_chunk < 0:
+        raise ValueError(f"replan_every, label_slack and plan_chunk must be >= 0, got {replan_every}, "
+                         f"{label_slack} and {plan_chunk}")
     u = env.unwrapped
     missing = [s for s in SENSORS if s not in u.sensors]
     if missing:
@@ -110,6 +119,8 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     limit = max_steps or (env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 400)
     rec: dict[str, list] = {k: [] for k in ("rgb", "proprio", "action", "expert_action", "wrist_target", "stage",
                                             "token", "description", "mask", "target_px", *SENSORS)}
+    if plan_chunk:
+        rec[EXPERT_PLAN] = []
     for t in range(limit):
         k = int(info["stage"])
         token, desc = labels[k]
@@ -125,10 +136,12 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         # re-rendering the RGB frame.
         rec["mask"].append(np.asarray(segmenter(obs["rgb"], desc), dtype=bool))
         rec["target_px"].append(_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
+        if policy is not None and replan_every and t and t % replan_every == 0:
+            expert = ScriptedExpert(env, noise=label_slack, seed=seed)
+            expert.reset()
+        if plan_chunk:  # before act(): the plan's row 0 is the action act() labels this state with
+            rec[EXPERT_PLAN].append(expert.plan_chunk(plan_chunk))
         if policy is not None:
-            if replan_every and t and t % replan_every == 0:
-                expert = ScriptedExpert(env, noise=label_slack, seed=seed)
-                expert.reset()
             expert.act(obs)  # the label at this state; the policy's action is executed
             a = np.asarray(policy.act(obs), dtype=np.float32)
         else:
@@ -201,14 +214,15 @@ _WORKER_ENVS: dict[tuple[str, int, str], gym.Env] = {}
 def _record_job(job: tuple) -> tuple[int, dict, dict, float]:
     """One episode in a worker process (its envs cached per ID and kwargs; of one ID's variant sets only the
     latest): (seed, steps, attrs, seconds)."""
-    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, env_kwargs = job
+    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, env_kwargs, plan_chunk = job
     key = (env_id, image_size, json.dumps(env_kwargs, sort_keys=True))
     if key not in _WORKER_ENVS:
         for old in [k for k in _WORKER_ENVS if k[:2] == key[:2] and env_kwargs]:
             _WORKER_ENVS.pop(old).close()
         _WORKER_ENVS[key] = gym.make(env_id, sensors="all", image_size=image_size, **env_kwargs)
     t0 = time.perf_counter()
-    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on, start_jitter)
+    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on, start_jitter,
+                                  plan_chunk=plan_chunk)
     if env_kwargs:
         attrs["env_kwargs"] = key[2]
     return seed, steps, attrs, time.perf_counter() - t0
@@ -237,7 +251,7 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
             heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM, compression: str = "gzip",
             compression_level: int = 6, max_steps: int | None = None, noise_on: str = "wrist",
             start_jitter: float = 0.0, workers: int = 1, progress: bool = True,
-            variant_sets=None) -> dict[str, dict]:
+            variant_sets=None, plan_chunk: int = 0) -> dict[str, dict]:
     """Collect seeds ``seed_offset .. seed_offset + episodes - 1`` of each ID into ``out`` (resumable);
     returns per ID: tried, kept, failed (this run), kept_total / failed_total (in the file), the seconds
     one episode took (``s_per_episode``, in the process that ran it) and the wall time.
@@ -245,14 +259,16 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
     ``workers`` > 1 runs episodes in that many processes (spawned; each builds its own envs) while this
     process alone writes the file, in the order episodes finish; a kill loses only the episodes in flight.
     ``variant_sets`` (set indices, e.g. ``range(132)``): IDs that take ``variant_set`` run ``episodes`` seeds
-    in each of those sets (module docstring); other IDs are unaffected.
+    in each of those sets (module docstring); other IDs are unaffected. ``plan_chunk``: the expert's clean
+    plan of that many steps from every recorded state (``expert_plan``; :func:`record_episode`).
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     summary: dict[str, dict] = {}
     pool = None
     try:
-        with DemoWriter(out, image_size, SENSORS, heatmap_quantum, compression, compression_level) as w:
+        with DemoWriter(out, image_size, SENSORS, heatmap_quantum, compression, compression_level,
+                        plan_chunk=plan_chunk) as w:
             if w.repaired and progress:
                 print(f"{out}: deleted {len(w.repaired)} half-written episode(s) {w.repaired}; redoing them")
             for env_id in ids:
@@ -264,14 +280,15 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
                 s_fail = sum(not w.attempted[(env_id, s)] for s in wanted if (env_id, s) in w.attempted)
                 run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0, "wall_s": 0.0}
                 if seeds:
-                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, kw) for seed, kw in todo]
+                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, kw, plan_chunk)
+                            for seed, kw in todo]
                     if workers > 1 and len(jobs) > 1:
                         if pool is None:
                             import multiprocessing as mp
 
                             pool = mp.get_context("spawn").Pool(workers)
                         # One variant set's seeds go to one worker together (an env is built per set).
-                        chunk = max(1, min(episodes, len(jobs) // workers)) if jobs[0][-1] else 1
+                        chunk = max(1, min(episodes, len(jobs) // workers)) if jobs[0][7] else 1
                         results = pool.imap_unordered(_record_job, jobs, chunksize=chunk)
                     else:
                         results = map(_record_job, jobs)
@@ -374,13 +391,17 @@ def main(argv: list[str] | None = None) -> None:
                         "seeds in each variant set A..B-1 (or all), an env per set (default: set 0 only)")
     p.add_argument("--workers", type=int, default=1,
                    help="processes running episodes (the file is written by this one); default 1")
+    p.add_argument("--plan-chunk", type=int, default=PLAN_CHUNK,
+                   help="steps of the expert's clean plan recorded from every state (expert_plan: the chunk "
+                        f"labels); default {PLAN_CHUNK}, the small preset's chunk; 0: none (a new file only)")
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if unknown:
         p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
     if a.episodes < 0:
         p.error(f"--episodes must be >= 0, got {a.episodes}")
-    for name, v, lo in (("workers", a.workers, 1), ("image-size", a.image_size, 8), ("max-steps", a.max_steps, 1)):
+    for name, v, lo in (("workers", a.workers, 1), ("image-size", a.image_size, 8), ("max-steps", a.max_steps, 1),
+                        ("plan-chunk", a.plan_chunk, 0)):
         if v is not None and v < lo:
             p.error(f"--{name} must be >= {lo}, got {v}")
     if a.noise < 0 or a.start_jitter < 0:
@@ -396,7 +417,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
                           a.compression, a.compression_level, a.max_steps, a.noise_on, a.start_jitter,
-                          a.workers, variant_sets=a.variant_sets)
+                          a.workers, variant_sets=a.variant_sets, plan_chunk=a.plan_chunk)
     except (DemoDataError, OSError) as e:  # an existing --out that is corrupt, locked or of another layout
         p.error(str(e))
     print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'steps/ep':>8s} {'s/ep':>6s} {'wall s':>7s} "

@@ -61,6 +61,7 @@ depends on (``set_state`` refuses a state of an env made with others, naming the
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import string
 from typing import Any
@@ -350,13 +351,7 @@ class MuseEnv(gym.Env):
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)  # raises before anything changes
-        m, d = self.model, self.data
-        self.wrist_target = self.hand.integrate_wrist(self.wrist_target, a[:6])
-        self.finger_target = self.hand.finger_targets(a[6:])
-        self.hand.set_ctrl(d, self.wrist_target, self.finger_target)
-        mujoco.mj_step(m, d, nstep=self.n_substeps)
-        self.elapsed_steps += 1
-        touching = self.hand_contacts()  # once per step: the heat model and the scorer both use it
+        touching = self._advance_physics(a)
         if self.tools is not None:
             self.tools.advance(self.cfg.control_dt, touching)
         was = self.scorer.task_success
@@ -365,6 +360,38 @@ class MuseEnv(gym.Env):
         reward = float(info["task_success"] and not was)
         terminated = bool(self.scorer.finished)
         return self._obs(), reward, terminated, False, info
+
+    def _advance_physics(self, a: np.ndarray) -> set[str]:
+        """One control step of the controller and the physics for a checked action; the instances the hand
+        touches after it (once per step: the heat model and the scorer both use it)."""
+        m, d = self.model, self.data
+        self.wrist_target = self.hand.integrate_wrist(self.wrist_target, a[:6])
+        self.finger_target = self.hand.finger_targets(a[6:])
+        self.hand.set_ctrl(d, self.wrist_target, self.finger_target)
+        mujoco.mj_step(m, d, nstep=self.n_substeps)
+        self.elapsed_steps += 1
+        return self.hand_contacts()
+
+    @contextlib.contextmanager
+    def lookahead(self):
+        """Step a copy of the world ahead and come back: ``with env.lookahead() as sim: info = sim.step(a)``.
+
+        Inside, ``sim.step(action)`` runs what :meth:`step` runs of the controller, the physics and the scoring
+        (the same code) and returns the info; no sensor reads, no observation, no frame, and the sensors'
+        clocks and hidden temperatures stand still (nothing in the scoring reads them). On exit everything
+        ``step`` may have changed is restored (the state :meth:`get_state` holds but the sensor tools', which
+        the lookahead never touches), so the env continues bit-identically, as if it had never looked. This
+        is how the scripted expert's clean plan from a state is labelled (``ScriptedExpert.plan_chunk``): a
+        physics step costs about a millisecond, an all-sensor observation several."""
+        if self.episode is None:
+            raise RuntimeError("lookahead() before reset(): there is no episode to look ahead in")
+        # The episode object stays: the sensor tools hold references into it (the hidden temperatures), and
+        # nothing the lookahead runs changes it (the scorer reads it; only tools.advance evolves it).
+        saved = self._core_state(episode=False)
+        try:
+            yield _Lookahead(self)
+        finally:
+            self._restore_core(saved)
 
     # --- scoring from physical state -----------------------------------------------------------------
     def hand_contacts(self) -> set[str]:
@@ -436,15 +463,20 @@ class MuseEnv(gym.Env):
         """
         if self.episode is None:
             raise RuntimeError("get_state() before reset(): there is no episode to copy")
+        return self._core_state() | {"tools": None if self.tools is None else self.tools.get_state()}
+
+    def _core_state(self, episode: bool = True) -> dict[str, Any]:
+        """:meth:`get_state` but the sensor tools' part; ``episode=False`` leaves the episode out too (what
+        :meth:`lookahead` saves and restores)."""
         m = self.model
-        return {
+        out = {
             "version": STATE_VERSION,
             "task": self.task.name,
             "args": self.state_args(),
             "data": copy.copy(self.data),
             "data_scalars": _data_scalars(self.data),  # SLEEP_COUNTERS: so that a pickled state restores
             "model": {f: getattr(m, f).copy() for f in EPISODE_MODEL_FIELDS},
-            "episode": copy.deepcopy(self.episode),
+            "episode": copy.deepcopy(self.episode) if episode else None,
             "scorer": copy.deepcopy({"results": self.scorer.results, "stage": self.scorer.stage,
                                      "done_objects": self.scorer.done_objects}),
             "wrist_target": self.wrist_target.copy(),
@@ -453,8 +485,10 @@ class MuseEnv(gym.Env):
             "colours": dict(self.colours),
             "rest_z": dict(self.rest_z),
             "np_random": copy.deepcopy(self.np_random.bit_generator.state),
-            "tools": None if self.tools is None else self.tools.get_state(),
         }
+        if not episode:
+            del out["episode"]
+        return out
 
     def state_args(self) -> dict[str, Any]:
         """The constructor arguments a state depends on (``STATE_ARGS``), normalised: ``sensors="all"`` and
@@ -481,13 +515,20 @@ class MuseEnv(gym.Env):
         if state["task"] != self.task.name or state["data"].qpos.shape != self.data.qpos.shape:
             raise ValueError(f"set_state: the state is of a {state['task']!r} env with nq="
                              f"{state['data'].qpos.shape[0]}; this env is {self.task.name!r} with nq={self.model.nq}")
+        self._restore_core(state)
+        if self.tools is not None and state["tools"] is not None:
+            self.tools.set_state(state["tools"])
+
+    def _restore_core(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`_core_state` saved (checked by the caller)."""
         m = self.model
         for f, v in state["model"].items():
             getattr(m, f)[:] = v
         mujoco.mj_copyData(self.data, m, state["data"])
         for f, v in state["data_scalars"].items():
             setattr(self.data, f, v)
-        self.episode = copy.deepcopy(state["episode"])
+        if "episode" in state:
+            self.episode = copy.deepcopy(state["episode"])
         self.scorer = Scorer(self.episode)
         sc = copy.deepcopy(state["scorer"])
         self.scorer.results, self.scorer.stage, self.scorer.done_objects = sc["results"], sc["stage"], \
@@ -498,8 +539,6 @@ class MuseEnv(gym.Env):
         self.colours = dict(state["colours"])
         self.rest_z = dict(state["rest_z"])
         self.np_random.bit_generator.state = copy.deepcopy(state["np_random"])
-        if self.tools is not None and state["tools"] is not None:
-            self.tools.set_state(state["tools"])
 
     def __getstate__(self) -> dict[str, Any]:
         """pickle / deepcopy: the constructor arguments and :meth:`get_state` (GL contexts cannot be copied;
@@ -556,3 +595,16 @@ class MuseEnv(gym.Env):
         self._renderer = self._view_renderer = None
         if self.tools is not None:
             self.tools.close()
+
+
+class _Lookahead:
+    """The handle :meth:`MuseEnv.lookahead` yields: ``step(action) -> info`` on the env being looked ahead in."""
+
+    def __init__(self, env: MuseEnv):
+        self._env = env
+
+    def step(self, action) -> dict:
+        env = self._env
+        touching = env._advance_physics(env._check_action(action))
+        env._score(touching)
+        return env._info()

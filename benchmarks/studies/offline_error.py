@@ -94,12 +94,24 @@ def pick_episodes(n_file: int, n: int) -> list[int]:
     return sorted(set(np.linspace(0, n_file - 1, n).round().astype(int).tolist()))
 
 
+ABLATIONS = ("velocity", "command", "images")
+
+
 def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int = 4, grounding: str = "true",
-                  seed: int = 0) -> dict[str, Any]:
-    """The figures of one file (see the module docstring) as a dict, plus ``per_sample`` arrays."""
+                  seed: int = 0, ablate: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The figures of one file (see the module docstring) as a dict, plus ``per_sample`` arrays.
+
+    ``ablate`` takes inputs away from the planner (the targets and the conversion of its relative wrist
+    offsets stay the true ones), to see what its fit reads (issue 28 item 3):
+    - "velocity": the 18 joint velocities of the state set to their training mean (the model's
+      ``state_mean``): the motion the hand is making now, from which the last action can be read;
+    - "command": the commanded wrist pose in the state replaced by the measured one: the servo lag
+      (commanded minus measured), which also tells the last action;
+    - "images": the RGB frame, heatmaps and mask of another sample of the same file (drawn with ``seed``):
+      a planner that ignores the scene loses nothing by it."""
     import functools
 
-    from muse_envs.episodes.demos import DemoDataset
+    from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset
     from muse_envs.episodes.labels import SENSOR_TOKENS
     from policies.musevla.config import SENSORS
     from policies.musevla.policy import given_grounding
@@ -109,6 +121,9 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
         raise ValueError(f"grounding must be 'true' or 'generated', got {grounding!r}")
     if every < 1 or episodes < 1:
         raise ValueError(f"episodes and every must be >= 1, got {episodes} and {every}")
+    bad = [x for x in ablate if x not in ABLATIONS]
+    if bad:
+        raise ValueError(f"unknown ablations {bad}; choose from {ABLATIONS}")
     cfg = policy.cfg
     ranges = _hand_ranges()
     lo, hi = ranges[:6, 0], ranges[:6, 1]
@@ -119,10 +134,18 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
     with DemoDataset(data_path, chunk=cfg.chunk) as ds:
         if ds.image_size != (cfg.image_size, cfg.image_size):
             raise ValueError(f"{data_path}: demos are {ds.image_size} px, the policy takes {cfg.image_size}")
+        # The targets: the expert's clean plan from each state where the file has it, else the commanded
+        # path as executed (older files: only step 0 then compares the policy with the expert).
+        labels = "plan" if ds.plan_chunk > last else "path"
         keys = ["rgb", "proprio", "token", "description", "mask", "wrist_target", "expert_action"]
+        if labels == "plan":
+            keys.append(EXPERT_PLAN)
         if cfg.sensor_input != "none":
             keys += list(SENSORS)
         eps = pick_episodes(len(ds.episodes), episodes)
+        scene_keys = ["rgb", "mask", *(s for s in SENSORS if s in keys)]
+        donors = _scene_donors(ds, eps, scene_keys, seed) if "images" in ablate else None
+        vel_mean = policy.model.state_mean[18:36].cpu().numpy().astype(np.float32)
         k = 0
         for e in eps:
             meta = ds.episodes[e]
@@ -131,21 +154,33 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
             target = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi).astype(np.float64)
             for t in range(0, T, every):
                 token, desc = SENSOR_TOKENS[int(a["token"][t])], str(a["description"][t])
-                heat = {s: a[s][t] for s in SENSORS if s in a}
-                tools = FileTools(a["rgb"][t], heat, a["mask"][t], desc)
+                scene = {n: a[n][t] for n in scene_keys} if donors is None else donors[k % len(donors)]
+                heat = {s: scene[s] for s in SENSORS if s in scene}
+                tools = FileTools(scene["rgb"], heat, scene["mask"], desc)
                 policy.reset(meta.instruction, tools)
-                policy.wrist_cmd = a["wrist_target"][t].astype(np.float64).copy()
-                cmd = policy.wrist_cmd.copy()
+                cmd = a["wrist_target"][t].astype(np.float64).copy()
+                proprio = a["proprio"][t].copy()
+                if "velocity" in ablate:
+                    proprio[18:36] = vel_mean
+                shown = cmd.copy()
+                if "command" in ablate:
+                    shown = proprio[:6].astype(np.float64)  # the measured wrist pose
+                policy.wrist_cmd = shown.copy()
                 if grounding == "true":
                     policy._grounding = functools.partial(given_grounding, policy, token=token, desc=desc)
                 try:
                     policy.reseed(seed + k)
-                    policy._plan({"rgb": a["rgb"][t], "proprio": a["proprio"][t], "instruction": meta.instruction})
+                    policy._plan({"rgb": scene["rgb"], "proprio": proprio, "instruction": meta.instruction})
                 finally:
                     policy.__dict__.pop("_grounding", None)
                 plan = np.stack(policy.queue)  # (exec_steps, 18) absolute targets, as act() would execute
-                rows = np.minimum(t + np.array([0, last]), T - 1)
-                tgt, pred = target[rows], plan[[0, last]]
+                if cfg.wrist_targets == "relative":  # offsets taken from the true commanded pose
+                    plan[:, :6] += cmd - shown
+                if labels == "plan":
+                    tgt = a[EXPERT_PLAN][t][[0, last]].astype(np.float64)
+                else:
+                    tgt = target[np.minimum(t + np.array([0, last]), T - 1)]
+                pred = plan[[0, last]]
                 fingers_now = np.clip(2 * (a["proprio"][t, 6:18] - f_lo) / (f_hi - f_lo) - 1, -1, 1)
                 rec["wrist_cm"].append(100 * np.linalg.norm(pred[:, :3] - tgt[:, :3], axis=1))
                 rec["hold_wrist_cm"].append(100 * np.linalg.norm(cmd[None, :3] - tgt[:, :3], axis=1))
@@ -159,8 +194,8 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
                 k += 1
     per = {key: np.stack(v) for key, v in rec.items()}  # (n, 2[, 3]): step 0, step exec_steps - 1
     err, motion, moving = per.pop("err_vec"), per.pop("motion_vec"), per.pop("moving")
-    out: dict[str, Any] = {"data": str(data_path), "variant": policy.variant,
-                           "wrist_targets": cfg.wrist_targets, "grounding": grounding,
+    out: dict[str, Any] = {"data": str(data_path), "variant": policy.variant, "labels": labels,
+                           "ablate": list(ablate), "wrist_targets": cfg.wrist_targets, "grounding": grounding,
                            "episodes": len(eps), "samples": k, "every": every, "exec_steps": cfg.exec_steps,
                            "moving_samples": int(moving.sum())}
     for key, v in per.items():
@@ -169,6 +204,18 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
     out.update(error_kinds(err, motion, per["finger"], moving))
     out["per_sample"] = per | {"err_vec": err, "motion_vec": motion, "moving": moving}
     return out
+
+
+def _scene_donors(ds, eps: list[int], keys: list[str], seed: int, n: int = 256) -> list[dict[str, np.ndarray]]:
+    """``n`` scenes (the frame, mask and heatmaps of one step each) drawn from the chosen episodes in a
+    shuffled order: the "images" ablation gives sample k the scene of donor k (almost never its own)."""
+    rng = np.random.default_rng([int(seed), 7])
+    out = []
+    for e in rng.permutation(eps):
+        a = ds.read_episode(int(e), keys)
+        for t in rng.choice(len(a["rgb"]), size=min(len(a["rgb"]), max(1, n // len(eps))), replace=False):
+            out.append({key: a[key][t] for key in keys})
+    return [out[i] for i in rng.permutation(len(out))]
 
 
 def error_kinds(err: np.ndarray, motion: np.ndarray, finger: np.ndarray, moving: np.ndarray) -> dict[str, float]:
@@ -192,7 +239,9 @@ def error_kinds(err: np.ndarray, motion: np.ndarray, finger: np.ndarray, moving:
 
 def format_line(r: dict[str, Any]) -> str:
     e = r["exec_steps"] - 1
-    return (f"{r['data']}: {r['variant']} ({r['wrist_targets']}, {r['grounding']} grounding) "
+    ablated = f", ablated: {'+'.join(r['ablate'])}" if r.get("ablate") else ""
+    return (f"{r['data']}: {r['variant']} ({r['wrist_targets']}, {r['grounding']} grounding, {r['labels']} labels"
+            f"{ablated}) "
             f"{r['samples']} samples of {r['episodes']} episodes | wrist cm step0 {r['wrist_cm_step0']:.2f} "
             f"(hold {r['hold_wrist_cm_step0']:.2f}) step{e} {r['wrist_cm_step_last']:.2f} "
             f"(hold {r['hold_wrist_cm_step_last']:.2f}) | yaw deg step0 {r['yaw_deg_step0']:.2f} "
@@ -216,6 +265,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--grounding", choices=("true", "generated"), default="true",
                    help="grounded rows: the file's true token/description (default) or the model's own")
     p.add_argument("--seed", type=int, default=0, help="sampler seed of the first sample (then +1 each)")
+    p.add_argument("--ablate", nargs="*", default=[], choices=ABLATIONS,
+                   help="inputs taken away from the planner: velocity (joint velocities at their mean), command "
+                        "(the commanded wrist pose replaced by the measured one), images (another sample's scene)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--json", type=Path, default=None, help="also write the figures (no per-sample arrays)")
     a = p.parse_args(argv)
@@ -239,7 +291,7 @@ def main(argv: list[str] | None = None) -> None:
     results = []
     for path in a.data:
         try:
-            r = offline_error(policy, path, a.episodes, a.every, a.grounding, a.seed)
+            r = offline_error(policy, path, a.episodes, a.every, a.grounding, a.seed, tuple(a.ablate))
         except ValueError as e:
             p.error(str(e))
         print(format_line(r), flush=True)

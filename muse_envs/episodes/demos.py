@@ -4,7 +4,8 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
 
     /                      attrs: format="muse-demos", format_version=1, image_size (H, W), sensors
                                   ("thermal,acoustic,mmwave"), heatmap_quantum (JSON), compression,
-                                  collector_version, created (ISO time, UTC)
+                                  collector_version, created (ISO time, UTC), plan_chunk (0 or absent: no
+                                  expert_plan; files collected before it read as before)
     /episodes/<k>          k zero-padded ("000042"); one group per successful episode, per step t = 0..T-1
                            (obs_t and the action taken at it):
         rgb            (T, H, W, 3) uint8     head RGB frame
@@ -20,6 +21,11 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
                                               rounded to multiples of heatmap_quantum[sensor] (see below)
         target_px      (T, 2)       float32   (x, y) pixel centroid of the stage target's visible pixels in
                                               the RGB frame (column, row; NaN when not visible; training-only)
+        expert_plan    (T, C, 18)   float32   files with the root attribute plan_chunk = C > 0: the expert's
+                                              clean plan from the state at t (training-only): the wrist pose
+                                              it would command after each of its next C actions and their
+                                              finger targets (action units), looked ahead in the env
+                                              (``ScriptedExpert.plan_chunk``); row 0 is expert_action's target
       attrs: env_id, seed, subtask, instruction, task_success, sensing_success, manipulation_success, steps,
              noise, noise_on, start_jitter, start_offset (3,), stage_results (JSON), complete=True (written
              last: a group without it is a crash mid-write; the collector deletes and redoes it, the reader
@@ -92,6 +98,8 @@ ACTION_KEYS = ("expert_action", "action")
 SENSOR_HEATMAP = "sensor_heatmap"
 # The synthesized grounded sensor image of a synthetic file's step (see "Synthetic files").
 SENSOR_IMAGE = "sensor_image"
+# The expert's clean plan from each recorded state (files with plan_chunk > 0): the chunk labels.
+EXPERT_PLAN = "expert_plan"
 
 
 class DemoDataError(ValueError):
@@ -100,9 +108,10 @@ class DemoDataError(ValueError):
     episode and dataset) and says how to fix it."""
 
 
-def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS, synthetic: bool = False
-                ) -> dict[str, tuple[tuple, str]]:
-    """Dataset name -> (shape after T, dtype) of one episode group (``synthetic``: plus ``sensor_image``)."""
+def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS, synthetic: bool = False,
+                plan_chunk: int = 0) -> dict[str, tuple[tuple, str]]:
+    """Dataset name -> (shape after T, dtype) of one episode group (``synthetic``: plus ``sensor_image``;
+    ``plan_chunk`` C > 0: plus ``expert_plan`` (C, 18))."""
     H, W = image_size
     s: dict[str, tuple[tuple, str]] = {
         "rgb": ((H, W, 3), "uint8"), "proprio": ((PROPRIO_DIM,), "float32"), "action": ((ACTION_DIM,), "float32"),
@@ -114,6 +123,8 @@ def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS, s
         s[sensor] = ((H, W), "float16")
     if synthetic:
         s[SENSOR_IMAGE] = ((H, W, 3), "uint8")
+    if plan_chunk:
+        s[EXPERT_PLAN] = ((int(plan_chunk), ACTION_DIM), "float32")
     return s
 
 
@@ -155,9 +166,13 @@ class DemoWriter:
 
     def __init__(self, path: str | Path, image_size: int | tuple[int, int] = 64,
                  sensors: Sequence[str] = SENSORS, heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM,
-                 compression: str = "gzip", compression_level: int = 6, synthetic: bool = False):
+                 compression: str = "gzip", compression_level: int = 6, synthetic: bool = False,
+                 plan_chunk: int = 0):
         self.path = Path(path)
         self.synthetic = bool(synthetic)
+        if isinstance(plan_chunk, bool) or not isinstance(plan_chunk, (int, np.integer)) or plan_chunk < 0:
+            raise ValueError(f"plan_chunk must be an int >= 0 (0: no expert_plan), got {plan_chunk!r}")
+        self.plan_chunk = int(plan_chunk)
         if isinstance(image_size, (int, np.integer)):
             image_size = (int(image_size), int(image_size))
         self.image_size = tuple(int(v) for v in image_size)
@@ -192,6 +207,8 @@ class DemoWriter:
             a["created"] = _now()
             if self.synthetic:
                 a["synthetic"] = True
+            if self.plan_chunk:
+                a["plan_chunk"] = self.plan_chunk
             self.f.create_group("episodes")
             self.f.create_dataset("attempts", shape=(0,), maxshape=(None,), dtype=ATTEMPT_DTYPE, chunks=(256,))
             self.f.flush()
@@ -199,7 +216,7 @@ class DemoWriter:
         self.heatmap_quantum: dict[str, float | None] = json.loads(_s(a["heatmap_quantum"]))
         comp = json.loads(_s(a["compression"]))
         self.compression, self.compression_level = comp["filter"], comp["level"]
-        self.schema = step_schema(self.image_size, self.sensors, self.synthetic)
+        self.schema = step_schema(self.image_size, self.sensors, self.synthetic, self.plan_chunk)
         self.done: set[tuple[str, int]] = set()
         for key, g in self.f["episodes"].items():
             self.done.add((_s(g.attrs["env_id"]), int(g.attrs["seed"])))
@@ -223,6 +240,9 @@ class DemoWriter:
         if size != self.image_size or sensors != self.sensors:
             raise DemoDataError(f"{where}: holds image_size {size} and sensors {sensors}, asked for "
                                 f"{self.image_size} and {self.sensors}; use the file's settings or another --out")
+        if int(a.get("plan_chunk", 0)) != self.plan_chunk:
+            raise DemoDataError(f"{where}: holds expert plans of {int(a.get('plan_chunk', 0))} steps, asked for "
+                                f"{self.plan_chunk} (0: none); use the file's --plan-chunk or another --out")
         if bool(a.get("synthetic", False)) != self.synthetic:
             kind = {True: "synthetic", False: "collected"}
             raise DemoDataError(f"{where}: is a {kind[bool(a.get('synthetic', False))]} demo file, asked to append "
@@ -404,11 +424,14 @@ class DemoDataset:
             self.sensors = tuple(s for s in _s(a["sensors"]).split(",") if s)
             self.heatmap_quantum = json.loads(_s(a["heatmap_quantum"]))
             self.synthetic = bool(a.get("synthetic", False))
+            self.plan_chunk = int(a.get("plan_chunk", 0))
         except (KeyError, ValueError) as e:
             raise DemoDataError(f"{where}: missing or malformed file attribute ({e})") from e
         if "episodes" not in f:
             raise DemoDataError(f"{where}: no /episodes group")
-        schema = step_schema(self.image_size, self.sensors, self.synthetic)
+        if self.plan_chunk < 0:
+            raise DemoDataError(f"{where}: plan_chunk attribute {self.plan_chunk} is negative")
+        schema = step_schema(self.image_size, self.sensors, self.synthetic, self.plan_chunk)
         self.schema = schema
         self.episodes: list[EpisodeMeta] = []
         start = 0

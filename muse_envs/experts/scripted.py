@@ -23,6 +23,7 @@ extents of its geoms) clears every object on the table, and only then descends.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import mujoco
@@ -73,10 +74,23 @@ CLEARANCE = 0.004  # m: a candidate in-box grasp pose keeps the hand this far fr
 FLOOR_CLEAR = 0.004  # m: the open hand's lowest point above a box floor at an in-box grasp pose
 DESCENT_STEP = 0.025  # m between the poses checked on the descent onto an in-box grasp
 # A waypoint is reached once the wrist angles are this close too (a hand still turning sweeps through
-# whatever is beside it); once the wrist target is there, the hand gets SETTLE_STEPS to arrive.
+# whatever is beside it). Where the wrist target is there but the hand is not, it moves on once the hand
+# has stopped (a contact holds it: blocked): wrist slower than these, fingers too. Every rule that moves the
+# plan on reads the state (poses, velocities, contacts), never a clock: off the expert's own path (a
+# policy's rollout, labelled for DAgger) a time-out would advance it to "close" or "carry" wherever the
+# hand was (issue 28 item 2).
 ROT_TOL = 0.05
-SETTLE_STEPS = 20
-MAX_WAIT = 60  # steps past a waypoint's own count after which the hand moves on whatever happened
+STILL_LIN = 0.01  # m/s: the wrist has stopped (half a millimetre per control step)
+STILL_ANG = 0.05  # rad/s
+FINGER_STILL = 0.2  # rad/s: the fingers have stopped (closed on the object, or at their targets)
+FINGER_TOL = 0.15  # rad: fingers at their targets
+# The plan is re-made from the scene as it is when the target moved this far since it was planned, while the
+# hand is still on its way to it (a bumped object: the grasp pose follows it) ...
+REPLAN_MOVE = 0.02  # m
+REPLAN_TURN = 0.2  # rad (objects whose squeeze axis turns with them)
+# ... or when a waypoint that carries the object finds it not held (thumb and a finger touching it), or the
+# lid fallen back this far behind the arc the hook was taking it along.
+ARC_LAG = 0.35  # rad
 IN_BOX_OPEN = OPEN.copy()
 IN_BOX_OPEN[1:3] = (0.05, 0.0)
 IN_BOX_RAISE = -0.015  # measured: +0.02 -> 0/8, -0.015 -> 4/8 RadarThenThermal successes
@@ -106,6 +120,11 @@ class Waypoint:
     steps: int  # control steps to spend on this waypoint (at least)
     tol: float = 0.004  # position tolerance (m) before moving on once steps have passed
     speed: float | None = None  # m per control step for the wrist target (None: the interface's limit)
+    # What the state must be for this waypoint's label to hold (``ScriptedExpert._consistent``): "approach"
+    # (on the way to the target: re-planned if it moved), "hold" (carrying it: re-planned if it is not held),
+    # "arc" (taking the lid along its arc to ``angle``: re-planned if the lid fell back), "free" (no condition).
+    phase: str = "free"
+    angle: float = 0.0  # "arc": the lid's planned angle at this waypoint (rad)
 
 
 def _wrap(a: float) -> float:
@@ -131,11 +150,22 @@ class ScriptedExpert:
         self._fk = mujoco.MjData(self.env.model)
         self._cd = mujoco.MjData(self.env.model)  # collision checks of candidate grasp poses
         self._hand_set = set(self.env.hand.geom_ids.tolist())
+        # geom -> the hand part it belongs to (0 palm / wrist, 1-5 thumb, index, mid, ring, pinky): ``_holding``
+        m = self.env.model
+        self._is_hand = np.zeros(m.ngeom, bool)
+        self._is_hand[self.env.hand.geom_ids] = True
+        self._part_of = np.zeros(m.ngeom, np.int8)
+        for g in self.env.hand.geom_ids:
+            name = m.body(m.geom_bodyid[g]).name
+            self._part_of[g] = next((k for k, f in enumerate(("thumb", "index", "mid", "ring", "pinky"), 1)
+                                     if f in name), 0)
         self.queue: list[Waypoint] = []
         self._step_in_wp = 0
-        self._settle = 0
         self._stage_planned = -1
         self._plan_done = False
+        self._plan_ref: tuple[str, np.ndarray, float] | None = None  # target, its position and yaw when planned
+        self.replans = 0  # plans re-made because the state no longer fit them (the target moved, not held)
+        self.label_phase = ""  # the phase of the waypoint the last act() steered to
         # (18,) float32: the last action before the injected noise (the DART label of that state); None
         # before the first act().
         self.last_clean_action: np.ndarray | None = None
@@ -199,9 +229,10 @@ class ScriptedExpert:
         self.last_clean_action = None
         self.queue = []
         self._step_in_wp = 0
-        self._settle = 0
         self._stage_planned = -1
         self._plan_done = False
+        self._plan_ref = None
+        self.replans = 0
 
     def _plan_stage(self) -> None:
         env = self.env
@@ -216,9 +247,10 @@ class ScriptedExpert:
             self.queue = self._plan_open_box(target)
         else:
             self.queue = self._plan_pick_place(target)
+        p, yaw = self._body_pose(target)
+        self._plan_ref = (target, p, yaw)
         self._stage_planned = k
         self._step_in_wp = 0
-        self._settle = 0
 
     def _body_pose(self, inst: str) -> tuple[np.ndarray, float]:
         env = self.env
@@ -471,14 +503,14 @@ class ScriptedExpert:
         slow = low and box is not None
         v_ease, v_move = (EASE_SLOW, CARRY_SLOW) if slow else (None, None)
         return [
-            Waypoint(w_up, RELAXED, 1),
-            Waypoint(w_above, open_shape, 14),
-            Waypoint(w_grasp, open_shape, 10),
+            Waypoint(w_up, RELAXED, 1, phase="approach"),
+            Waypoint(w_above, open_shape, 14, phase="approach"),
+            Waypoint(w_grasp, open_shape, 10, phase="approach"),
             Waypoint(w_grasp, close, 10),
-            Waypoint(w_ease, close, EASE_STEPS, speed=v_ease),
-            Waypoint(w_lift, close, 12, speed=v_move),
-            Waypoint(w_over, close, 16, speed=v_move),
-            Waypoint(w_drop, close, 6, speed=v_move),
+            Waypoint(w_ease, close, EASE_STEPS, speed=v_ease, phase="hold"),
+            Waypoint(w_lift, close, 12, speed=v_move, phase="hold"),
+            Waypoint(w_over, close, 16, speed=v_move, phase="hold"),
+            Waypoint(w_drop, close, 6, speed=v_move, phase="hold"),
             Waypoint(w_drop, open_shape, 8),
             Waypoint(w_over, RELAXED, 8),
         ]
@@ -505,10 +537,12 @@ class ScriptedExpert:
         w_front_hi = self._wrist_for(front + np.array([0, 0, 0.1]), rot, RELAXED, sites)
         w_front = self._wrist_for(front, rot, HOOK, sites)
         w_under = self._wrist_for(under_tab(0.0, 0.02), rot, HOOK, sites)
-        wps = [Waypoint(w_front_hi, RELAXED, 14), Waypoint(w_front, HOOK, 10), Waypoint(w_under, HOOK, 8)]
+        wps = [Waypoint(w_front_hi, RELAXED, 14, phase="approach"), Waypoint(w_front, HOOK, 10, phase="approach"),
+               Waypoint(w_under, HOOK, 8, phase="approach")]
         # The hook point stays under the tab in the lid's frame while the lid swings about its hinge.
         for ang in np.linspace(0.1, LID_ARC_END, 10):
-            wps.append(Waypoint(self._wrist_for(under_tab(float(ang)), rot, HOOK, sites), HOOK, 3, tol=0.01))
+            wps.append(Waypoint(self._wrist_for(under_tab(float(ang)), rot, HOOK, sites), HOOK, 3, tol=0.01,
+                                phase="arc", angle=float(ang)))
         # Leave the open lid without touching it: the hand ends behind the hinge, so it first slides
         # sideways past the lid's edge, then comes forward over the front of the box.
         last = wps[-1].wrist.copy()
@@ -522,15 +556,50 @@ class ScriptedExpert:
         return wps
 
     # --- acting --------------------------------------------------------------------------------------
+    def _holding(self, inst: str) -> bool:
+        """The hand holds ``inst``: two of its parts touch it (the thumb, a finger, another finger or the
+        palm; in a box the fingers close a can against each other with the thumb clear of the wall). A hand
+        closed on nothing touches it nowhere, a hand pushing it with one finger in one place."""
+        d = self.env.data
+        n = d.ncon
+        if n == 0:
+            return False
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        mine = self.env.scene.instance_geoms[inst]
+        hand = np.concatenate([g1[np.isin(g2, mine)], g2[np.isin(g1, mine)]])
+        parts = self._part_of[hand[self._is_hand[hand]]]
+        return len(np.unique(parts)) >= 2
+
+    def _consistent(self) -> bool:
+        """Whether the plan's current waypoint still fits the state (see ``Waypoint.phase``)."""
+        env, wp = self.env, self.queue[0]
+        if self._plan_ref is None or wp.phase == "free":
+            return True
+        inst, p0, yaw0 = self._plan_ref
+        if wp.phase == "approach":
+            p, yaw = self._body_pose(inst)
+            turns = env.scene.slots[inst].name not in ROUND
+            return (np.linalg.norm(p - p0) <= REPLAN_MOVE and
+                    (not turns or abs(_wrap(yaw - yaw0)) <= REPLAN_TURN))
+        if wp.phase == "hold":
+            return self._holding(inst)
+        if wp.phase == "arc":
+            return float(env.data.qpos[env._lid_qpos[inst]]) >= wp.angle - ARC_LAG
+        return True
+
     def act(self, obs: dict | None = None) -> np.ndarray:
         env = self.env
         # A plan runs to its end even when the stage completes midway (the lid must be swung fully open and
         # released before the hand leaves it); then the next stage is planned, or the same stage again if
-        # the attempt failed (a retry).
+        # the attempt failed (a retry). A plan the state no longer fits is made again from the scene as it is.
         if self._stage_planned == -1 or self._plan_done:
             self._plan_stage()
             self._plan_done = False
+        elif not self._consistent():
+            self._plan_stage()
+            self.replans += 1
         wp = self.queue[0]
+        self.label_phase = wp.phase  # the phase of the waypoint this action steers to (Waypoint.phase)
         scale = np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3)
         delta = (wp.wrist - env.wrist_target) / scale
         if wp.speed is not None:
@@ -541,26 +610,66 @@ class ScriptedExpert:
         self._step_in_wp += 1
         q = env.hand.wrist_qpos(env.data)
         # The wrist target travels at the interface's speed limit (a half turn of yaw takes 26 steps); once
-        # it is there, the hand gets SETTLE_STEPS to come within tolerance (it may be blocked by a contact).
-        # With action noise the target jitters about the waypoint by a few noise-sized steps.
+        # it is there, the hand comes within tolerance or stops against a contact (blocked). With action
+        # noise the target jitters about the waypoint by a few noise-sized steps.
         off = np.abs(np.clip(wp.wrist, *env.hand.ranges[:6].T) - env.wrist_target)
         slack = 3.0 * self.noise
         target_there = off[:3].max() <= 1e-6 + slack * MAX_DPOS and off[3:].max() <= 1e-6 + slack * MAX_DROT
-        self._settle = self._settle + 1 if target_there else 0
         reached = target_there and np.linalg.norm(q[:3] - wp.wrist[:3]) < wp.tol + slack * MAX_DPOS and \
             np.abs(q[3:] - wp.wrist[3:]).max() < ROT_TOL + slack * MAX_DROT
-        if self._step_in_wp >= wp.steps and (reached or self._settle >= SETTLE_STEPS or
-                                              self._step_in_wp >= wp.steps + MAX_WAIT):
+        v = env.data.qvel[env.hand.qvel_adr]
+        blocked = target_there and np.linalg.norm(v[:3]) < STILL_LIN and np.abs(v[3:6]).max() < STILL_ANG
+        qf = env.hand.finger_qpos(env.data)
+        fingers_done = np.abs(qf - wp.fingers).max() < FINGER_TOL or np.abs(v[6:]).max() < FINGER_STILL
+        if self._step_in_wp >= wp.steps and (reached or blocked) and fingers_done:
             if len(self.queue) > 1:
                 self.queue.pop(0)
             else:
                 self._plan_done = True
             self._step_in_wp = 0
-            self._settle = 0
         self.last_clean_action = np.clip(a, -1.0, 1.0).astype(np.float32)
         if self.noise > 0:
             a = a + self.rng.normal(0.0, self.noise, a.shape)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    # --- the clean plan from a state (chunk labels) --------------------------------------------------------
+    def _snapshot(self) -> dict:
+        return {"queue": list(self.queue), "step": self._step_in_wp, "stage": self._stage_planned,
+                "done": self._plan_done, "ref": self._plan_ref, "replans": self.replans,
+                "last": self.last_clean_action, "rng": copy.deepcopy(self.rng.bit_generator.state)}
+
+    def _restore(self, snap: dict) -> None:
+        self.queue = list(snap["queue"])
+        self._step_in_wp, self._stage_planned, self._plan_done = snap["step"], snap["stage"], snap["done"]
+        self._plan_ref, self.replans, self.last_clean_action = snap["ref"], snap["replans"], snap["last"]
+        self.rng.bit_generator.state = copy.deepcopy(snap["rng"])
+
+    def plan_chunk(self, chunk: int) -> np.ndarray:
+        """(chunk, 18) float32: the targets this expert would command over the next ``chunk`` steps from the
+        env's present state, without noise: the commanded wrist pose after each step (the env's own
+        integration of the clean action) and the finger targets in action units ([-1, 1]). Its row 0 is
+        what :meth:`act` returns clean at this state.
+
+        The env and this expert step ahead on a copy (``MuseEnv.lookahead``) and come back: neither changes.
+        These are the chunk labels of a recorded step (issue 28 item 1): what the expert would do from that
+        state, where the commanded path ``wrist_target[t + k]`` would carry the injected noise (demos) or the
+        policy's own motion (DAgger)."""
+        if chunk < 1:
+            raise ValueError(f"plan_chunk: chunk must be >= 1, got {chunk}")
+        env = self.env
+        saved = self._snapshot()
+        out = np.empty((chunk, 18), np.float32)
+        try:
+            with env.lookahead() as sim:
+                for k in range(chunk):
+                    self.act()
+                    a = self.last_clean_action
+                    sim.step(a)
+                    out[k, :6] = env.wrist_target
+                    out[k, 6:] = a[6:]
+        finally:
+            self._restore(saved)
+        return out
 
 
 def rollout(env, expert: ScriptedExpert, seed: int, max_steps: int | None = None, frames: list | None = None,

@@ -38,7 +38,7 @@ from muse_envs.synthesis import grammar
 from muse_envs.synthesis.describe import DescriptionGenerator, RuleDescriber, target_spec
 from muse_envs.synthesis.dictionary import MODALITIES, Keyword, keywords, sample_colour, wrong_states
 from muse_envs.synthesis.overlay import EDGE_DROP_MAX, find_shift, overlay
-from muse_envs.episodes.demos import DESCRIPTION_DTYPE, EPISODE_ATTRS, DemoDataset, DemoWriter
+from muse_envs.episodes.demos import DESCRIPTION_DTYPE, EPISODE_ATTRS, EXPERT_PLAN, DemoDataset, DemoWriter
 from muse_envs.episodes.labels import SENSOR_TOKENS, token_index, token_of
 
 SOURCE_KEYS = ("rgb", "proprio", "action", "expert_action", "wrist_target", "mask", "target_px", "description",
@@ -87,6 +87,7 @@ class Source:
     n_episodes: int
     eligible: tuple[int, ...]
     image_size: tuple[int, int]
+    plan_chunk: int = 0  # steps of the expert's clean plan it records per step (0: none)
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,7 @@ def scan_source(path: str | Path) -> Source:
             raise SynthesisError(f"{path}: is a synthetic file; synthesize from collected RGB demonstrations")
         eligible = tuple(e for e in range(len(ds.episodes))
                          if bool((ds.read_episode(e, ("token",))["token"] == RGB_TOKEN).all()))
-        return Source(str(path), len(ds.episodes), eligible, tuple(ds.image_size))
+        return Source(str(path), len(ds.episodes), eligible, tuple(ds.image_size), ds.plan_chunk)
 
 
 def _kind(cfg: SynthConfig, n: int) -> str:
@@ -164,7 +165,7 @@ def close_sources() -> None:
 
 def _read(path: str, e: int) -> tuple[dict[str, np.ndarray], dict[str, Any], str]:
     ds = _dataset(path)
-    arr = ds.read_episode(e, SOURCE_KEYS)
+    arr = ds.read_episode(e, SOURCE_KEYS + ((EXPERT_PLAN,) if ds.plan_chunk else ()))
     key = ds.episodes[e].key
     raw = ds.f["episodes"][key].attrs
     attrs = {k: raw[k] for k in raw if k not in ("complete", "steps")}
@@ -174,7 +175,8 @@ def _read(path: str, e: int) -> tuple[dict[str, np.ndarray], dict[str, Any], str
 def _episode(arr, attrs, key, path, seed: int, instruction: str, description: str, modality: str,
              stage: int, n_stages: int, kind: str, sensor_image, mask, extras: dict) -> tuple[dict, dict]:
     T = len(arr["action"])
-    steps = {k: arr[k] for k in ("rgb", "proprio", "action", "expert_action", "wrist_target", "target_px")}
+    steps = {k: arr[k] for k in ("rgb", "proprio", "action", "expert_action", "wrist_target", "target_px",
+                                 EXPERT_PLAN) if k in arr}
     steps.update(mask=mask, sensor_image=sensor_image, stage=np.full(T, stage, np.int8),
                  token=np.full(T, token_index(token_of(modality)), np.int8),
                  description=np.full(T, description.encode("ascii"), dtype=DESCRIPTION_DTYPE))
@@ -287,6 +289,9 @@ def run(sources: Sequence[str | Path], out: str | Path, cfg: SynthConfig = Synth
     settings = json.dumps({**asdict(cfg), "sources": [Path(s.path).name for s in srcs]}, sort_keys=True)
     summary = RunSummary(sources=[{"path": s.path, "episodes": s.n_episodes, "rgb_only": len(s.eligible)}
                                   for s in srcs])
+    # The sources' expert plans (the chunk labels) are carried where every source has them, of one length.
+    plans = {s.plan_chunk for s in srcs}
+    plan_chunk = plans.pop() if len(plans) == 1 else 0
     pool = None
     if workers > 1:  # forked before any HDF5 file is open here
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
@@ -295,7 +300,7 @@ def run(sources: Sequence[str | Path], out: str | Path, cfg: SynthConfig = Synth
         _init_worker(cfg, srcs)
     try:
         with DemoWriter(out, sizes.pop(), sensors=(), synthetic=True, compression=compression,
-                        compression_level=compression_level) as w:
+                        compression_level=compression_level, plan_chunk=plan_chunk) as w:
             old = w.f.attrs.get("synthesis")
             if old is not None and (old.decode() if isinstance(old, bytes) else str(old)) != settings:
                 raise SynthesisError(f"{out}: was synthesized with other settings ({old}); resume with those, or "

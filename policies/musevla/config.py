@@ -25,6 +25,7 @@ SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
 WRIST_TARGETS = ("absolute", "relative")
 ACTION_NORMS = ("dim", "step")
+CHUNK_LABELS = ("path", "plan")
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 # The named variants the benchmark reports (registry name -> switches).
@@ -71,6 +72,13 @@ class MuseVLAConfig:
     frame) or "relative" (offsets from the commanded pose at planning time, which the policy adds back).
     Finger targets are absolute in both. A hyperparameter of the recipe, the same for every row.
     Checkpoints written before this switch (no key in config.json) are "absolute": the dataclass default."""
+    chunk_labels: str = "path"
+    """What chunk step k > 0 is labelled with: "path" (``wrist_target[t + k]`` plus the clean delta at t + k:
+    the commanded path as executed, which carries the DART noise in demos and the policy's own motion in
+    DAgger files) or "plan" (the expert's clean plan from the state at t, ``expert_plan``: what the expert
+    would command over the next steps from that state; needs a file collected with ``--plan-chunk`` >=
+    ``chunk``). Step 0 is the same in both. Checkpoints without the key are "path" (the dataclass default;
+    the shipped suite)."""
     action_norm: str = "dim"
     """How the chunk's targets are scaled to [-1, 1]: "dim" (one min-max range per action dimension over
     every chunk step, ``act_lo``/``act_hi`` of shape (18,)) or "step" (one range per chunk step and
@@ -142,6 +150,8 @@ class MuseVLAConfig:
             raise ValueError(f"exec_steps must be in 1..chunk={self.chunk}, got {self.exec_steps}")
         if self.wrist_targets not in WRIST_TARGETS:
             raise ValueError(f"wrist_targets must be one of {WRIST_TARGETS}, got {self.wrist_targets!r}")
+        if self.chunk_labels not in CHUNK_LABELS:
+            raise ValueError(f"chunk_labels must be one of {CHUNK_LABELS}, got {self.chunk_labels!r}")
         if self.action_norm not in ACTION_NORMS:
             raise ValueError(f"action_norm must be one of {ACTION_NORMS}, got {self.action_norm!r}")
         if self.dit_prediction not in ("epsilon", "sample"):

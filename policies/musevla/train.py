@@ -38,7 +38,7 @@ import torch
 from tqdm import tqdm
 
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
-from muse_envs.episodes.demos import DemoDataset, chunk_index, data_hash
+from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data_hash
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
@@ -68,6 +68,7 @@ class TrainData:
     synth_idx: np.ndarray | None = None  # training rows from a synthetic file (empty without one)
     rgb_tokens: np.ndarray | None = None  # (N, T, d) float32: a frozen encoder's tokens (cache_tokens)
     sensor_tokens: np.ndarray | None = None  # (N, S, T, d) float32
+    plan: np.ndarray | None = None  # (N, chunk, 18) float32: the expert's clean plan (chunk_labels="plan")
 
 
 @dataclass(frozen=True)
@@ -117,17 +118,30 @@ def absolute_targets(wrist_target: np.ndarray, expert_action: np.ndarray, lo: np
 
 def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: np.ndarray | None = None
                   ) -> np.ndarray:
-    """(B, chunk, 18) float32 training labels of the samples ``idx`` in the config's frame: the absolute
-    targets of the chunk's rows, with ``wrist_targets="relative"`` the wrist part minus the commanded pose at
-    planning time (``wrist_target`` at the sample, the state the policy sees; fingers stay absolute)."""
+    """(B, chunk, 18) float32 training labels of the samples ``idx`` in the config's frame: with
+    ``chunk_labels="plan"`` the expert's clean plan from each sample's state (``data.plan``), with "path" the
+    absolute targets of the chunk's rows (the commanded path as executed); with ``wrist_targets="relative"``
+    the wrist part minus the commanded pose at planning time (``wrist_target`` at the sample, the state the
+    policy sees; fingers stay absolute)."""
     a = data.arrays
-    if rows is None:
-        rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
-    out = data.actions[rows]
+    if cfg.chunk_labels == "plan":
+        out = data.plan[idx]  # fancy indexing: a copy
+    else:
+        if rows is None:
+            rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
+        out = data.actions[rows]
     if cfg.wrist_targets == "relative":
-        out = out.copy()
+        out = out.copy() if cfg.chunk_labels == "path" else out
         out[..., :6] -= a["wrist_target"][idx][:, None, :].astype(np.float32)
     return out
+
+
+def _check_plans(path: Path, ds: DemoDataset, cfg: MuseVLAConfig) -> None:
+    """chunk_labels="plan" needs the file's expert plans, at least ``chunk`` steps of them."""
+    if cfg.chunk_labels == "plan" and ds.plan_chunk < cfg.chunk:
+        have = f"plans of {ds.plan_chunk} steps" if ds.plan_chunk else "no expert plans"
+        raise ValueError(f"{path}: has {have}; chunk_labels='plan' needs {cfg.chunk} (collect with "
+                         f"--plan-chunk {cfg.chunk}, or train with chunk_labels='path')")
 
 
 def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
@@ -157,7 +171,12 @@ def _load_synthetic(path: Path, cfg: MuseVLAConfig) -> tuple[dict[str, np.ndarra
                          f"{cfg.sensor_input!r} does not take (its rows read raw heatmaps)")
     keys = ["rgb", "proprio", "instruction", "token", "description", "target_px", "wrist_target", "expert_action",
             SENSOR_IMAGE]
+    _check_plans(path, ds, cfg)
+    if cfg.chunk_labels == "plan":
+        keys.append(EXPERT_PLAN)
     a = ds.load_all(keys)
+    if EXPERT_PLAN in a:
+        a[EXPERT_PLAN] = a[EXPERT_PLAN][:, :cfg.chunk]
     N, H = len(a["token"]), cfg.image_size
     if cfg.sensor_input == "none":
         a["sensor_imgs"], a["sensor_types"] = np.zeros((N, 0, H, H, 3), np.uint8), np.zeros((N, 0), np.int64)
@@ -208,9 +227,14 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         raise ValueError(f"{path}: no episodes of {ids}")
     keys = ["rgb", "proprio", "instruction", "token", "description", "mask", "target_px", "wrist_target",
             "expert_action"]
+    _check_plans(path, ds, cfg)
+    if cfg.chunk_labels == "plan":
+        keys.append(EXPERT_PLAN)
     if cfg.sensor_input != "none":
         keys += list(SENSORS)
     a = ds.load_all(keys, episodes=eps)
+    if EXPERT_PLAN in a:  # a file's plans may run longer than the chunk
+        a[EXPERT_PLAN] = a[EXPERT_PLAN][:, :cfg.chunk]
     syn = None
     if synth_path is not None:
         syn, sds = _load_synthetic(Path(synth_path), cfg)
@@ -254,6 +278,8 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     is_syn = np.arange(len(a["token"])) >= n_real
     data = TrainData(a, actions, state, instr, _pad(gen, glen), np.flatnonzero(~is_val), np.flatnonzero(is_val),
                      lo.astype(np.float32), hi.astype(np.float32))
+    if cfg.chunk_labels == "plan":
+        data.plan = np.ascontiguousarray(a.pop(EXPERT_PLAN), dtype=np.float32)
     data.synth_idx = np.flatnonzero(is_syn & ~is_val)
     data.train_idx = np.flatnonzero(~is_syn & ~is_val)
     if syn is not None:
@@ -617,6 +643,21 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     return policy
 
 
+def _config_override(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` for ``--set``: KEY a MuseVLAConfig field, VALUE JSON (a bare word is a string)."""
+    import dataclasses
+
+    key, eq, raw = text.partition("=")
+    fields = {f.name for f in dataclasses.fields(MuseVLAConfig)}
+    if not eq or key not in fields:
+        raise argparse.ArgumentTypeError(f"--set {text!r}: expected KEY=VALUE with KEY one of {sorted(fields)}")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return key, value
+
+
 def main(argv: list[str] | None = None) -> None:
     """``muse-bench train``: a bad preset, a missing or corrupt demo file or a clashing ``--out`` is a usage
     error (one line, exit 2)."""
@@ -643,6 +684,9 @@ def main(argv: list[str] | None = None) -> None:
                    help="a pretrained encoder.safetensors (python -m policies.musevla.pretrain fit) to start from")
     p.add_argument("--freeze-encoder", action="store_true",
                    help="keep the --encoder fixed and cache its tokens (no encoder cost per step, no shift augmentation)")
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", type=_config_override,
+                   help="override preset fields (a recipe lever), e.g. --set chunk_labels=plan batch_size=32; the "
+                        "value is JSON (strings may be bare); recorded in the checkpoint's config")
     a = p.parse_args(argv)
     if a.freeze_encoder and a.encoder is None:
         p.error("--freeze-encoder needs --encoder")
@@ -658,9 +702,14 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"--out {a.out}: is a file, expected a checkpoint folder")
     if a.seed is not None and a.seed < 0:
         p.error(f"--seed must be >= 0, got {a.seed}")
-    over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed)) if v is not None}
+    over = dict(kv for kv in a.set)
+    over |= {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed)) if v is not None}
     if a.encoder is not None:
         over |= {"encoder_init": str(a.encoder), "freeze_encoder": a.freeze_encoder}
+    try:  # a --set value of the wrong kind is a usage error, before any data loads
+        make_config(a.config, **(VARIANTS[a.policy] | over))
+    except (ValueError, TypeError) as e:
+        p.error(f"config: {e}")
     try:
         train(a.policy, a.data, a.out, a.config, a.ids, synth_path=a.synth, synth_fraction=a.synth_fraction, **over)
     except (ValueError, OSError) as e:  # DemoDataError / CheckpointError are ValueErrors; a missing file
