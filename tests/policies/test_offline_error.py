@@ -158,3 +158,75 @@ def test_cli_prints_one_line_per_file(demos, tmp_path, capsys):
     assert len(lines) == 2 and all("wrist cm step0" in x for x in lines)
     with pytest.raises(SystemExit):
         main(["--policy", str(tmp_path / "ck"), "--data", str(tmp_path / "missing.h5")])
+
+
+@pytest.fixture(scope="module")
+def plan_demos(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plans") / "demos.h5"
+    collect(["MuseEnvs/PickPlace-v0"], 2, path, image_size=32, noise=0.3, progress=False, plan_chunk=4)
+    return path
+
+
+def test_targets_are_the_experts_plan_where_the_file_has_it(plan_demos):
+    """With expert plans in the file, step k's target is the plan from the sample's state: a planner that
+    returns the file's plan scores zero, and the line says which labels it was scored on."""
+    from muse_envs.episodes.demos import DemoDataset
+
+    perfect = policies.make("musevla", variant="musevla-rgb", preset="tiny", wrist_targets="relative")
+    with DemoDataset(plan_demos) as ds:
+        rows = [(ep, t) for ep in pick_episodes(len(ds.episodes), 8) for t in range(0, ds.episodes[ep].steps, EVERY)]
+        eps = {ep: ds.read_episode(ep, ["expert_plan", "wrist_target"]) for ep, _ in rows}
+    visits = iter(rows)
+
+    def plan_chunk(cache, imgs, types, state_n, generator=None):
+        ep, t = next(visits)
+        ch = eps[ep]["expert_plan"][t].astype(np.float64).copy()
+        ch[:, :6] -= eps[ep]["wrist_target"][t]
+        return torch.from_numpy(ch).float()
+
+    perfect.model.act_chunk = plan_chunk
+    r = offline_error(perfect, plan_demos, every=EVERY)
+    assert r["labels"] == "plan" and "plan labels" in format_line(r)
+    assert r["wrist_cm_step0"] < 1e-3 and r["wrist_cm_step_last"] < 1e-3 and r["finger_step_last"] < 1e-6
+
+
+def test_ablations_show_what_a_planner_reads(demos):
+    """A planner that reads only the state loses nothing when the images are another sample's, and its error
+    moves when the velocities are taken away; one that reads the image is hurt by the image swap."""
+    def state_reader(cache, imgs, types, state_n, generator=None):
+        out = torch.zeros(4, 18)
+        out[:, :6] = state_n[0, 18:24] * 0.01  # a plan read off the joint velocities
+        return out
+
+    def image_reader(cache, imgs, types, state_n, generator=None):
+        out = torch.zeros(4, 18)
+        out[:, 6:] = cache_means.pop(0)
+        return out
+
+    p = policies.make("musevla", variant="musevla-rgb", preset="tiny", wrist_targets="relative")
+    p.model.act_chunk = state_reader
+    base = offline_error(p, demos, every=EVERY)
+    swapped = offline_error(p, demos, every=EVERY, ablate=("images",))
+    still = offline_error(p, demos, every=EVERY, ablate=("velocity",))
+    assert swapped["wrist_cm_step_last"] == pytest.approx(base["wrist_cm_step_last"], rel=1e-6)
+    assert still["wrist_cm_step_last"] != pytest.approx(base["wrist_cm_step_last"], rel=1e-3)
+    assert swapped["ablate"] == ["images"]
+    # a planner whose fingers follow the frame's brightness
+    seen = []
+    real_plan = p._plan
+
+    def spy(obs):
+        seen.append(float(np.asarray(obs["rgb"], np.float32).mean()) / 255.0)
+        cache_means.append(seen[-1])
+        return real_plan(obs)
+
+    cache_means: list[float] = []
+    p.model.act_chunk = image_reader
+    p._plan = spy
+    own = offline_error(p, demos, every=EVERY)
+    own_seen = list(seen)
+    seen.clear()
+    other = offline_error(p, demos, every=EVERY, ablate=("images",))
+    assert own_seen != seen and own["finger_step0"] != pytest.approx(other["finger_step0"], rel=1e-6)
+    with pytest.raises(ValueError, match="unknown ablations"):
+        offline_error(p, demos, every=EVERY, ablate=("smell",))
