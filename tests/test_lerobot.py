@@ -1,12 +1,17 @@
 """LeRobot interop by format: ``muse-bench export --format lerobot`` read back with pyarrow and an mp4 reader
-and checked against the HDF5 frame by frame; its usage errors; the LeRobotObservation wrapper."""
+and checked against the HDF5 frame by frame; its usage errors; the LeRobotObservation wrapper. The slow
+``test_lerobot_dataset_reads_the_export`` reads the export with LeRobot's own ``LeRobotDataset`` in the
+interpreter ``$MUSE_LEROBOT_PYTHON`` names (README "### LeRobot": LeRobot cannot sit beside this project's
+torch) and skips, saying why, where there is none."""
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import imageio_ffmpeg
@@ -19,8 +24,9 @@ pq = pytest.importorskip("pyarrow.parquet")
 
 import muse_envs  # noqa: E402,F401  (registers the IDs)
 from benchmarks.collect import record_episode  # noqa: E402
-from benchmarks.export_lerobot import (QUANTILE_KEYS, QUANTILES, VIDEO_KEY, action_names, export_lerobot,  # noqa: E402
-                                       main, state_names)
+from benchmarks.export_lerobot import (QUANTILE_KEYS, QUANTILES, VIDEO_KEY, action_names,  # noqa: E402
+                                       aggregate_stats, export_lerobot, frame_stats, main, state_names,
+                                       video_stats)
 from muse_envs.lerobot import LeRobotObservation  # noqa: E402
 from muse_envs.episodes.demos import DemoDataset, DemoWriter  # noqa: E402
 from muse_envs.episodes.labels import SENSOR_TOKENS  # noqa: E402
@@ -205,7 +211,6 @@ def test_tasks_table_and_episode_metadata(export, demo):
 def test_stats_json_equals_numpy_on_the_whole_data(export, demo):
     _, eps, metas = demo
     stats = json.loads((export / "meta/stats.json").read_text())
-    rows = _episode_rows(export)
     cat = lambda k: np.concatenate([r[k] for r in eps]).astype(np.float64)  # noqa: E731
     lens = [m.steps for m in metas]
     data = {"observation.state": cat("proprio"), "action": cat("action"), "expert_action": cat("expert_action"),
@@ -224,9 +229,55 @@ def test_stats_json_equals_numpy_on_the_whole_data(export, demo):
             assert got.shape == shape, (key, k)
             assert np.allclose(got.reshape(ref.shape), ref, rtol=1e-9, atol=1e-12), (key, k)
         assert st["count"] == [30]
-        for q, k in zip(QUANTILES, QUANTILE_KEYS):  # LeRobot's rule over the episodes' exact quantiles
-            per = np.stack([np.asarray(r[f"stats/{key}/{k}"]) for r in rows])
-            assert np.allclose(st[k], per.min(0) if q <= 0.5 else per.max(0)), (key, k)
+        # LeRobot's rule: each quantile is the count-weighted mean of the episodes' exact (numpy) quantiles
+        parts = np.split(x, np.cumsum(lens)[:-1]) if key != VIDEO_KEY else \
+            [r["rgb"].reshape(-1, 3).astype(np.float64) / 255.0 for r in eps]
+        for q, k in zip(QUANTILES, QUANTILE_KEYS):
+            ref = sum(n * np.quantile(part, q, axis=0) for n, part in zip(lens, parts)) / sum(lens)
+            got = np.asarray(st[k])
+            assert got.shape == shape, (key, k)
+            assert np.allclose(got.reshape(ref.shape), ref, rtol=1e-12, atol=1e-12), (key, k)
+
+
+def test_aggregation_is_lerobots_count_weighted_rule_on_synthetic_episodes():
+    """aggregate_stats on three synthetic episodes of unequal length (a (T, 4) float feature, an integer
+    one, RGB frames) against numpy on the pooled data (min, max, mean, std, count) and, for the quantiles,
+    the count-weighted mean of each episode's numpy quantile written out here: LeRobot's rule, which differs
+    from the pooled quantile and from the lowest / highest episode quantile on this data."""
+    rng = np.random.default_rng(0)
+    lens = (3, 11, 40)
+    floats = [rng.normal(loc=4.0 * e, scale=1.0 + e, size=(n, 4)) for e, n in enumerate(lens)]
+    ints = [rng.integers(-5 + 10 * e, 5 + 10 * e, size=n) for e, n in enumerate(lens)]
+    frames = [rng.integers(60 * e, 60 * e + 100, size=(n, 6, 8, 3)).astype(np.uint8) for e, n in enumerate(lens)]
+    cases = [(floats, [frame_stats(x) for x in floats], lambda x: x),
+             (ints, [frame_stats(x) for x in ints], lambda x: x.astype(np.float64)[:, None]),
+             (frames, [video_stats(x) for x in frames], lambda x: x.reshape(-1, 3).astype(np.float64) / 255.0)]
+    for raw, per_episode, flat in cases:
+        agg = aggregate_stats(per_episode)
+        pooled = np.concatenate([flat(x) for x in raw])
+        shape = agg["mean"].shape
+        assert agg["count"].tolist() == [sum(lens)] and agg["count"].dtype == np.int64
+        for k, ref in (("min", pooled.min(0)), ("max", pooled.max(0)), ("mean", pooled.mean(0)),
+                       ("std", pooled.std(0))):
+            assert agg[k].shape == shape and np.allclose(agg[k].ravel(), ref, rtol=1e-12, atol=1e-12), k
+        for q, k in zip(QUANTILES, QUANTILE_KEYS):
+            weighted = np.zeros(pooled.shape[1])
+            for x, n in zip(raw, lens):
+                weighted += n * np.quantile(flat(x), q, axis=0)
+            weighted /= sum(lens)
+            assert agg[k].shape == shape and np.allclose(agg[k].ravel(), weighted, rtol=1e-12, atol=1e-12), k
+            # neither the pooled quantile nor the old envelope (lowest q01 ... highest q99) of the episodes'
+            envelope = np.stack([s[k].ravel() for s in per_episode])
+            envelope = envelope.min(0) if q <= 0.5 else envelope.max(0)
+            assert not np.allclose(agg[k].ravel(), envelope), k
+            assert not np.allclose(agg[k].ravel(), np.quantile(pooled, q, axis=0)), k
+    # the module docstring's example: all-0 and all-1 episodes of equal length give q01 = q99 = 0.5
+    agg = aggregate_stats([frame_stats(np.zeros(10)), frame_stats(np.ones(10))])
+    assert [agg[k].tolist() for k in QUANTILE_KEYS] == [[0.5]] * 5
+    assert (agg["min"].tolist(), agg["max"].tolist(), agg["mean"].tolist(), agg["std"].tolist()) == \
+        ([0], [1], [0.5], [0.5])
+    with pytest.raises(ValueError, match="at least one episode"):
+        aggregate_stats([])
 
 
 def test_video_frames_are_the_hdf5_frames_within_h264_loss(export, demo):
@@ -335,6 +386,106 @@ def test_cli_dispatcher_runs_the_export(demo, tmp_path, capsys):
     with pytest.raises(SystemExit) as ex:
         cli.main(["export", "--format", "rlds", "--data", str(demo[0]), "--out", str(tmp_path / "e")])
     assert ex.value.code == 2 and "muse-bench export: error: unknown --format" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------------------------------
+# LeRobot's own dataset code, in its own interpreter
+LEROBOT_PYTHON = "MUSE_LEROBOT_PYTHON"
+READER = Path(__file__).with_name("lerobot_reader.py")
+FFMPEG_DEBS = "libavcodec59 libavformat59 libavutil57 libavdevice59 libavfilter8 libswscale6 libswresample4"
+
+
+def _run_reader(python: str, *args: str, tmp: Path, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_HOME=str(tmp / "hf_home"), OMP_NUM_THREADS="1")
+    return subprocess.run([python, str(READER), *args], capture_output=True, text=True, timeout=timeout, env=env,
+                          check=False)
+
+
+@pytest.fixture(scope="module")
+def lerobot_python(tmp_path_factory) -> tuple[str, dict]:
+    """The interpreter with LeRobot's dataset code (``$MUSE_LEROBOT_PYTHON``, else this one) and its probe
+    ({"package", "torchcodec"}); a skip that says why where neither imports it."""
+    tmp = tmp_path_factory.mktemp("lerobot_probe")
+    named = os.environ.get(LEROBOT_PYTHON, "").strip()
+    python = named or sys.executable
+    where = f"${LEROBOT_PYTHON}={named}" if named else f"${LEROBOT_PYTHON} is unset and this interpreter"
+    if named and not (os.path.isfile(named) and os.access(named, os.X_OK)):
+        pytest.skip(f"{where} is not an executable file (README '### LeRobot' builds one)")
+    r = _run_reader(python, "--probe", tmp=tmp)
+    if r.returncode != 0:
+        why = (r.stderr.strip().splitlines() or [f"exit {r.returncode}"])[-1]
+        pytest.skip(f"{where} cannot read a LeRobotDataset: {why} (README '### LeRobot' gives the recipe)")
+    return python, json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["torchcodec", "pyav"])
+def test_lerobot_dataset_reads_the_export(lerobot_python, backend, export, demo, tmp_path):
+    """``LeRobotDataset(repo_id, root=export)`` in LeRobot's interpreter gives back the HDF5: counts, fps,
+    features, tasks, episode boundaries, every item's numbers and strings exactly, its RGB frames exactly as
+    FFmpeg decodes the mp4 (and so within the h264 loss of the HDF5), ``delta_timestamps`` windows padded at
+    the episode ends as LeRobot pads them, and stats.json equal to the library's ``aggregate_stats`` over the
+    episodes' stats, quantiles included."""
+    python, probe = lerobot_python
+    if backend == "torchcodec" and probe["torchcodec"]:
+        pytest.skip(f"torchcodec cannot load FFmpeg here ({probe['torchcodec']}): apt-get install {FFMPEG_DEBS}")
+    r = _run_reader(python, str(export), str(tmp_path / "read"), "--video-backend", backend, tmp=tmp_path)
+    assert r.returncode == 0, f"{probe['package']} could not read the export:\n{r.stderr[-3000:]}"
+    _, eps, metas = demo
+    read = json.loads((tmp_path / "read/read.json").read_text())
+    z = np.load(tmp_path / "read/items.npz", allow_pickle=False)
+    info = json.loads((export / "meta/info.json").read_text())
+    stats = json.loads((export / "meta/stats.json").read_text())
+    lens = [m.steps for m in metas]
+    starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
+    N = sum(lens)
+    assert read["video_backend"] == backend
+    assert (read["len"], read["num_frames"], read["num_episodes"], read["fps"]) == (N, N, 3, FPS)
+    assert read["features"] == info["features"] and read["camera_keys"] == [VIDEO_KEY]
+    assert read["total_tasks"] == 2
+    assert read["tasks"] == {metas[0].instruction: 0, metas[1].instruction: 1}
+    assert read["episodes"] == [{"episode_index": e, "length": n, "tasks": [m.instruction], "from": int(a),
+                                 "to": int(a) + n} for e, (n, m, a) in enumerate(zip(lens, metas, starts))]
+    # every item, against the HDF5
+    cat = lambda k: np.concatenate([rec[k] for rec in eps])  # noqa: E731
+    frame = np.concatenate([np.arange(n) for n in lens])
+    item = lambda k: z[f"item/{k}"]  # noqa: E731
+    for k, ref in (("observation.state", cat("proprio")), ("action", cat("action")),
+                   ("expert_action", cat("expert_action")), ("observation.thermal", cat("thermal").astype(np.float32)),
+                   ("stage", cat("stage").astype(np.int64)), ("frame_index", frame), ("index", np.arange(N)),
+                   ("episode_index", np.repeat(np.arange(3), lens)), ("timestamp", (frame / FPS).astype(np.float32)),
+                   ("task_index", np.array([{0: 0, 1: 1, 2: 0}[e] for e in np.repeat(np.arange(3), lens)]))):
+        assert item(k).dtype == ref.dtype and np.array_equal(item(k), ref), k
+    assert list(item("task")) == [metas[e].instruction for e in np.repeat(np.arange(3), lens)]
+    assert list(item("sensor_token")) == [SENSOR_TOKENS[i] for i in cat("token")]
+    assert list(item("description")) == list(cat("description"))
+    rgb = item(VIDEO_KEY)
+    assert rgb.shape == (N, 3, SIZE, SIZE) and rgb.dtype == np.float32
+    decoded, _ = _decode(export / f"videos/{VIDEO_KEY}/chunk-000/file-000.mp4")
+    assert np.abs(rgb.transpose(0, 2, 3, 1) * 255 - decoded).max() < 1e-3  # FFmpeg's own frames
+    for t, (d, ref) in enumerate(zip(decoded, cat("rgb"))):
+        assert _psnr(_luma(d), _luma(ref)) > 35 and _psnr(d, ref) > 26, t
+    # delta_timestamps: LeRobot clamps each window to the episode and flags the frames outside it
+    delta = lambda k: z[f"delta/{k}"]  # noqa: E731
+    for key, src in (("action", item("action")), ("observation.state", item("observation.state")),
+                     (VIDEO_KEY, rgb)):
+        offsets = np.asarray(read["delta_frames"][key])
+        got, pad = delta(key), delta(f"{key}_is_pad")
+        assert got.shape == (N, len(offsets), *src.shape[1:]) and pad.shape == (N, len(offsets)), key
+        for i in range(N):
+            e = int(np.searchsorted(starts, i, side="right")) - 1
+            want = frame[i] + offsets
+            assert np.array_equal(pad[i], (want < 0) | (want >= lens[e])), (key, i)
+            assert np.array_equal(got[i], src[starts[e] + np.clip(want, 0, lens[e] - 1)]), (key, i)
+        assert pad.any() and not pad.all(), key
+    # stats: what LeRobot loaded is stats.json; the library's aggregate_stats over the episodes' stats gives it
+    assert read["meta_stats"] == stats
+    agg = read["aggregate_stats"]
+    assert set(agg) == set(stats)
+    for key, st in stats.items():
+        assert set(agg[key]) == set(st), key
+        for k, v in st.items():
+            assert np.allclose(agg[key][k], v, rtol=1e-12, atol=0), (key, k)
 
 
 # ----------------------------------------------------------------------------------------------------
