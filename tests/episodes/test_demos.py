@@ -337,3 +337,32 @@ def test_synthetic_files_carry_a_sensor_image_and_no_heatmaps(tmp_path):
             w.write_episode(bad, _synthetic_attrs(1))
     with pytest.raises(DemoDataError, match="synthetic demo file"):
         DemoWriter(path, image_size=16, sensors=(), synthetic=False)
+
+
+def test_expert_plans_are_stored_read_and_checked(tmp_path):
+    """A collection with --plan-chunk C stores the expert's plan (T, C, 18) per step under the file's
+    plan_chunk; appending with another C is refused; a plan dataset missing or of the wrong shape is
+    refused; a file without plans reads as before (plan_chunk 0)."""
+    from muse_envs.episodes.demos import EXPERT_PLAN, DemoWriter
+
+    path = tmp_path / "plans.h5"
+    collect([PLAIN], 1, path, noise=NOISE, seed_offset=SEED, image_size=SIZE, progress=False, plan_chunk=5)
+    with DemoDataset(path) as ds:
+        assert ds.plan_chunk == 5 and ds.schema[EXPERT_PLAN] == ((5, ACTION_DIM), "float32")
+        a = ds.load_all([EXPERT_PLAN, "wrist_target"])
+        assert a[EXPERT_PLAN].shape == (len(a["wrist_target"]), 5, ACTION_DIM)
+        assert np.isfinite(a[EXPERT_PLAN]).all()
+    with pytest.raises(DemoDataError, match="expert plans of 5 steps, asked for 0"):
+        DemoWriter(path, SIZE)
+    bad = tmp_path / "bad.h5"
+    shutil.copyfile(path, bad)
+    with h5py.File(bad, "a") as f:
+        del f["episodes/000000"][EXPERT_PLAN]
+    with pytest.raises(DemoDataError, match="dataset 'expert_plan' is missing"):
+        DemoDataset(bad)
+    with h5py.File(bad, "a") as f:
+        f.attrs["plan_chunk"] = 0  # a file that says it has none reads without them
+    with DemoDataset(bad) as ds:
+        assert ds.plan_chunk == 0 and EXPERT_PLAN not in ds.schema
+    with pytest.raises(ValueError, match="plan_chunk must be an int >= 0"):
+        DemoWriter(tmp_path / "neg.h5", SIZE, plan_chunk=-1)
