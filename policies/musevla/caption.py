@@ -80,7 +80,7 @@ def train_caption(data: str | Path, out: str | Path, steps: int = 600, preset: s
     save it to ``out`` (a MuseVLA checkpoint). Returns the policy."""
     from muse_envs.episodes.demos import DemoDataset
     from policies.musevla.config import make_config
-    from policies.musevla.policy import MuseVLAPolicy, default_corpus
+    from policies.musevla.policy import MuseVLAPolicy, default_corpus, state_vector
     from policies.musevla.train import _pad, lr_at, make_optimizer, wrist_ranges
 
     cfg = make_config(preset, **({"sensor_input": "grounded_selected", "max_desc_tokens": CAPTION_TOKENS,
@@ -98,7 +98,7 @@ def train_caption(data: str | Path, out: str | Path, steps: int = 600, preset: s
     instr = _pad([tok.encode(t) for t in a["instruction"]], cfg.max_instr_tokens)
     gen = _pad([[SEP] + tok.encode(caps[int(e)])[:cfg.max_desc_tokens + 1] + [EOS] for e in a["episode"]],
                cfg.max_desc_tokens + 3)
-    state = np.concatenate([a["proprio"], a["wrist_target"]], 1).astype(np.float32)
+    state = state_vector(cfg, a["proprio"], a["wrist_target"])
     model.state_mean.copy_(torch.from_numpy(state.mean(0)))
     model.state_std.copy_(torch.from_numpy(np.maximum(state.std(0), 1e-3)))
     lo, hi = wrist_ranges()

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
-WRIST_TARGETS = ("absolute", "relative")
+WRIST_TARGETS = ("absolute", "relative", "measured")
+STATE_INPUTS = ("full", "positions")
 ACTION_NORMS = ("dim", "step")
 CHUNK_LABELS = ("path", "plan")
 SENSORS = ("thermal", "acoustic", "mmwave")
@@ -69,9 +70,18 @@ class MuseVLAConfig:
     """Steps of each chunk executed before the policy observes and plans again."""
     wrist_targets: str = "absolute"
     """The frame of the chunk's wrist targets: "absolute" (the commanded wrist pose in the world / joint
-    frame) or "relative" (offsets from the commanded pose at planning time, which the policy adds back).
-    Finger targets are absolute in both. A hyperparameter of the recipe, the same for every row.
-    Checkpoints written before this switch (no key in config.json) are "absolute": the dataclass default."""
+    frame), "relative" (offsets from the commanded pose at planning time, which the policy adds back) or
+    "measured" (offsets from the measured wrist pose at planning time, proprio[:6]: with
+    ``state_input="positions"`` the model never needs the commanded pose). Finger targets are absolute in
+    all. A hyperparameter of the recipe, the same for every row. Checkpoints written before this switch
+    (no key in config.json) are "absolute": the dataclass default."""
+    state_input: str = "full"
+    """What of the robot's state the model sees (42 numbers either way, ``state_vector``): "full" (the 18
+    joint positions, their 18 velocities, the commanded wrist pose) or "positions" (the joint positions only:
+    velocities zeroed, the commanded wrist pose replaced by the measured one). The velocities and the servo
+    lag (commanded minus measured) tell the last action, which an expert holds for 10-16 steps: a model can
+    fit its labels by repeating it without looking at the scene (issue 28 item 3). Checkpoints without the
+    key are "full"."""
     chunk_labels: str = "path"
     """What chunk step k > 0 is labelled with: "path" (``wrist_target[t + k]`` plus the clean delta at t + k:
     the commanded path as executed, which carries the DART noise in demos and the policy's own motion in
@@ -150,6 +160,8 @@ class MuseVLAConfig:
             raise ValueError(f"exec_steps must be in 1..chunk={self.chunk}, got {self.exec_steps}")
         if self.wrist_targets not in WRIST_TARGETS:
             raise ValueError(f"wrist_targets must be one of {WRIST_TARGETS}, got {self.wrist_targets!r}")
+        if self.state_input not in STATE_INPUTS:
+            raise ValueError(f"state_input must be one of {STATE_INPUTS}, got {self.state_input!r}")
         if self.chunk_labels not in CHUNK_LABELS:
             raise ValueError(f"chunk_labels must be one of {CHUNK_LABELS}, got {self.chunk_labels!r}")
         if self.action_norm not in ACTION_NORMS:

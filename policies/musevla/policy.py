@@ -97,6 +97,17 @@ def sensor_images(cfg: MuseVLAConfig, rgb: np.ndarray, token: str | None, heat: 
     return col[None], np.array([IMAGE_TYPES[sensor]])
 
 
+def state_vector(cfg: MuseVLAConfig, proprio: np.ndarray, wrist_cmd: np.ndarray) -> np.ndarray:
+    """(..., 42) float32: the robot state the model is conditioned on (``cfg.state_input``) from proprio
+    (..., 36: joint positions, then velocities) and the commanded wrist pose (..., 6). "full": all of it;
+    "positions": the joint positions, zeros for the velocities, the measured wrist pose where the commanded
+    one was (nothing left that tells the last action)."""
+    proprio = np.asarray(proprio, dtype=np.float32)
+    if cfg.state_input == "full":
+        return np.concatenate([proprio, np.asarray(wrist_cmd, dtype=np.float32)], -1)
+    return np.concatenate([proprio[..., :18], np.zeros_like(proprio[..., 18:36]), proprio[..., :6]], -1)
+
+
 class MuseVLAPolicy(TrainablePolicy):
     """MuseVLA and its baselines (the config's switches pick the row)."""
 
@@ -191,7 +202,7 @@ class MuseVLAPolicy(TrainablePolicy):
         if rgb.shape[:2] != (cfg.image_size, cfg.image_size):
             raise ValueError(f"MuseVLA ({self.variant}) was trained on {cfg.image_size} px images; the env gives "
                              f"{rgb.shape[:2]}: make the env with image_size={cfg.image_size}")
-        state = torch.from_numpy(np.concatenate([obs["proprio"], self.wrist_cmd]).astype(np.float32))[None]
+        state = torch.from_numpy(state_vector(cfg, obs["proprio"], self.wrist_cmd))[None]
         # inference_mode, not just no_grad: the same kernels and the same numbers, without autograd's
         # version counting, 6-8% of a MuseVLA chunk at these tensor sizes (benchmarks.studies.policy_efficiency
         # --grad-mode no_grad vs inference)
@@ -203,6 +214,8 @@ class MuseVLAPolicy(TrainablePolicy):
                                 generator=self.generator).numpy().astype(np.float64)
         if cfg.wrist_targets == "relative":  # offsets from the commanded pose the state above carried
             chunk[:, :6] += self.wrist_cmd
+        elif cfg.wrist_targets == "measured":  # offsets from the measured wrist pose
+            chunk[:, :6] += np.asarray(obs["proprio"][:6], dtype=np.float64)
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
         self.last_plan = {"token": token, "description": desc, "images": imgs, "types": types}

@@ -42,7 +42,7 @@ from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
-from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images
+from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP, TextTokenizer
 
 TOKEN_SENSOR_OF = [TOKEN_SENSOR[t] for t in SENSOR_TOKENS]  # token index -> sensor name (None for <None>)
@@ -130,9 +130,10 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
         if rows is None:
             rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
         out = data.actions[rows]
-    if cfg.wrist_targets == "relative":
+    if cfg.wrist_targets in ("relative", "measured"):
         out = out.copy() if cfg.chunk_labels == "path" else out
-        out[..., :6] -= a["wrist_target"][idx][:, None, :].astype(np.float32)
+        origin = a["wrist_target"][idx] if cfg.wrist_targets == "relative" else a["proprio"][idx, :6]
+        out[..., :6] -= origin[:, None, :].astype(np.float32)
     return out
 
 
@@ -269,7 +270,7 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         gen, glen = [[SEP] for _ in tok_ids], 1
     lo, hi = wrist_ranges()
     actions = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi)
-    state = np.concatenate([a["proprio"], a["wrist_target"]], 1).astype(np.float32)
+    state = state_vector(cfg, a["proprio"], a["wrist_target"])
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(eps))
     n_val = max(1, int(round(val_fraction * len(eps)))) if len(eps) > 1 else 0
@@ -313,7 +314,7 @@ def set_normalisation(model, data: TrainData) -> None:
     rows = data.train_idx if data.synth_idx is None else np.concatenate([data.train_idx, data.synth_idx])
     if model.cfg.action_norm == "step":  # one range per chunk step and dimension: (chunk, 18)
         acts = chunk_targets(model.cfg, data, rows)
-    elif model.cfg.wrist_targets == "relative":
+    elif model.cfg.wrist_targets in ("relative", "measured"):
         acts = chunk_targets(model.cfg, data, rows).reshape(-1, data.actions.shape[1])
     else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
         acts = data.actions[rows]

@@ -72,3 +72,33 @@ def test_train_set_overrides_are_checked_before_anything_loads(files, tmp_path, 
 
     cfg = read_checkpoint(tmp_path / "r").config
     assert cfg["chunk_labels"] == "plan" and cfg["batch_size"] == 4 and cfg["steps"] == 2
+
+
+def test_positions_state_hides_the_last_action_and_measured_offsets_round_trip(files):
+    """state_input="positions" leaves nothing of the motion in the state (velocities zero, the measured wrist
+    pose where the commanded one was); wrist_targets="measured" labels offsets from the measured wrist pose,
+    and the policy adds that pose back: a planner that returns the labels executes the file's targets."""
+    import torch
+
+    import policies
+    from policies.musevla.policy import state_vector
+
+    plans, _ = files
+    cfg = make_config("tiny", **VARIANTS["musevla-rgb"], chunk_labels="plan", wrist_targets="measured",
+                      state_input="positions")
+    data, tok, ds = prepare(plans, cfg, None, val_fraction=0.0)
+    ds.close()
+    a = data.arrays
+    np.testing.assert_array_equal(data.state[:, 18:36], 0.0)
+    np.testing.assert_array_equal(data.state[:, 36:], a["proprio"][:, :6])
+    full = state_vector(make_config("tiny"), a["proprio"], a["wrist_target"])
+    np.testing.assert_array_equal(full, np.concatenate([a["proprio"], a["wrist_target"]], 1))
+    i = 5
+    labels = chunk_targets(cfg, data, np.array([i]))[0]
+    pol = policies.make("musevla", variant="musevla-rgb", preset="tiny", chunk_labels="plan",
+                        wrist_targets="measured", state_input="positions")
+    pol.model.act_chunk = lambda *args, **kw: torch.from_numpy(labels.copy())
+    pol.reset("x", None)
+    pol.wrist_cmd = a["wrist_target"][i].astype(np.float64)
+    pol._plan({"rgb": a["rgb"][i], "proprio": a["proprio"][i], "instruction": "x"})
+    np.testing.assert_allclose(np.stack(pol.queue), data.plan[i, :cfg.exec_steps], atol=1e-5)
