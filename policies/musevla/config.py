@@ -139,7 +139,15 @@ class MuseVLAConfig:
     warmup_steps: int = 200
     shift_px: int = 4
     """Random-shift augmentation of all images of a sample (pixels, replicate padding)."""
+    shift_copies: int = 1
+    """With a frozen encoder (its tokens cached once): how many versions of each sample's images are cached,
+    the first unshifted, each other shifted by its own draw within ``shift_px``; a batch takes one at random
+    per sample, which restores the shift augmentation a per-batch encoder gets (1: the unshifted tokens
+    only, as before; memory grows with it: 16 tokens x 128 floats = 8 KB per image and version)."""
     checkpoint_every: int = 500
+    snapshot_every: int = 0
+    """Keep a copy of the policy checkpoint every this many steps in ``<out>.snapshots/step_N/`` (0: none):
+    the points of one schedule's closed-loop learning curve. How a run is executed, like ``threads``."""
     seed: int = 0
     threads: int = 2
     """torch intra-op threads for training (the machine has 2 cores)."""
@@ -171,6 +179,8 @@ class MuseVLAConfig:
         if self.freeze_encoder and not self.encoder_init:
             raise ValueError("freeze_encoder needs a pretrained encoder (encoder_init): a frozen random encoder "
                              "would be a handicap, not a recipe")
+        if self.shift_copies < 1:
+            raise ValueError(f"shift_copies must be >= 1 (1: the unshifted tokens only), got {self.shift_copies}")
         if self.ki_steps > self.chunk:
             raise ValueError(f"ki_steps {self.ki_steps} exceeds chunk {self.chunk}")
 

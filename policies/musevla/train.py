@@ -66,8 +66,9 @@ class TrainData:
     sensor_imgs: np.ndarray | None = None  # (N, S, H, W, 3) uint8, precomputed in prepare (cache_images)
     sensor_types: np.ndarray | None = None  # (N, S) int64
     synth_idx: np.ndarray | None = None  # training rows from a synthetic file (empty without one)
-    rgb_tokens: np.ndarray | None = None  # (N, T, d) float32: a frozen encoder's tokens (cache_tokens)
-    sensor_tokens: np.ndarray | None = None  # (N, S, T, d) float32
+    rgb_tokens: np.ndarray | None = None  # (K, N, T, d) float32: a frozen encoder's tokens (cache_tokens)
+    sensor_tokens: np.ndarray | None = None  # (K, N, S, T, d) float32
+    token_shifts: np.ndarray | None = None  # (K, N, 2) int64 (dx, dy) of each cached version (copy 0: none)
     plan: np.ndarray | None = None  # (N, chunk, 18) float32: the expert's clean plan (chunk_labels="plan")
 
 
@@ -347,7 +348,11 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         gen = gen[:, :max(1, int((gen != PAD).sum(1).max()))]
     txy = a["target_px"][idx].astype(np.float32)
     H = cfg.image_size
-    tokens = data.rgb_tokens is not None  # a frozen encoder's cached tokens: of the unshifted images
+    tokens = data.rgb_tokens is not None  # a frozen encoder's cached tokens (cache_tokens)
+    version = np.zeros(len(idx), np.int64)
+    if tokens and augment and len(data.rgb_tokens) > 1:  # one cached version per sample, its shift with it
+        version = rng.integers(0, len(data.rgb_tokens), len(idx))
+        txy = txy + data.token_shifts[version, idx].astype(np.float32)
     if augment and cfg.shift_px > 0 and not tokens:
         # one random shift per sample, the same for all of its images (replicate padding)
         s = cfg.shift_px
@@ -364,32 +369,50 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         "gen_ids": torch.from_numpy(gen), "gen_valid": torch.from_numpy(gen != PAD),
         "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(chunk_targets(cfg, data, idx, rows)),
         "target_xy": torch.from_numpy(txy), "target_valid": torch.from_numpy(valid),
-    } | ({"rgb_tokens": torch.from_numpy(data.rgb_tokens[idx]),
-          "sensor_tokens": torch.from_numpy(data.sensor_tokens[idx])} if tokens else {})
+    } | ({"rgb_tokens": torch.from_numpy(data.rgb_tokens[version, idx]),
+          "sensor_tokens": torch.from_numpy(data.sensor_tokens[version, idx])} if tokens else {})
 
 
 @torch.no_grad()
-def cache_tokens(encoder, data: TrainData, chunk: int = 256, progress: bool = False) -> None:
+def cache_tokens(encoder, data: TrainData, chunk: int = 256, progress: bool = False, copies: int = 1,
+                 shift_px: int = 0, seed: int = 0) -> None:
     """A frozen encoder's tokens of every RGB frame and cached sensor image, computed once (``freeze_encoder``):
     :func:`make_batch` then hands them to the model, which skips its encoder; equal to running it per batch
-    on unshifted images (tests/policies/test_pretrain.py)."""
+    on the same images (tests/policies/test_pretrain.py). ``copies`` versions of each sample (config
+    ``shift_copies``): version 0 unshifted, each other one with all of the sample's images shifted by one
+    draw of (dx, dy) within ``shift_px`` (seeded by ``seed``), as :func:`make_batch` shifts them per batch."""
     if data.sensor_imgs is None:
         raise ValueError("freeze_encoder needs the cached sensor images (SpeedLevers.cache_images)")
     rgb = data.arrays["rgb"]
     N, S = len(rgb), data.sensor_imgs.shape[1]
+    rng = np.random.default_rng([int(seed), 11])
+    shifts = np.zeros((copies, N, 2), np.int64)
+    if copies > 1:
+        shifts[1:] = rng.integers(-shift_px, shift_px + 1, (copies - 1, N, 2))
     was = encoder.training
     encoder.eval()
-    parts, sparts = [], []
-    for k in tqdm(range(0, N, chunk), desc="cache encoder tokens", disable=not progress, dynamic_ncols=True):
-        parts.append(encoder(torch.from_numpy(rgb[k:k + chunk])).numpy())
-        if S:
-            im = data.sensor_imgs[k:k + chunk]
-            sparts.append(encoder(torch.from_numpy(im.reshape(-1, *im.shape[2:]))).numpy()
-                          .reshape(len(im), S, -1, parts[-1].shape[-1]))
+    rgb_tok, sens_tok = None, None
+    for c in range(copies):
+        desc = "cache encoder tokens" + (f" ({c + 1}/{copies})" if copies > 1 else "")
+        for k in tqdm(range(0, N, chunk), desc=desc, disable=not progress, dynamic_ncols=True):
+            sl = slice(k, k + chunk)
+            x = rgb[sl]
+            im = data.sensor_imgs[sl]
+            if c:
+                dx, dy = shifts[c, sl, 0], shifts[c, sl, 1]
+                x = _shift(x, dx, dy, shift_px)
+                if S:
+                    im = np.stack([_shift(im[:, j], dx, dy, shift_px) for j in range(S)], 1)
+            t = encoder(torch.from_numpy(np.ascontiguousarray(x))).numpy()
+            if rgb_tok is None:
+                rgb_tok = np.empty((copies, N, *t.shape[1:]), np.float32)
+                sens_tok = np.empty((copies, N, S, *t.shape[1:]), np.float32)
+            rgb_tok[c, sl] = t
+            if S:
+                sens_tok[c, sl] = encoder(torch.from_numpy(np.ascontiguousarray(im.reshape(-1, *im.shape[2:]))))\
+                    .numpy().reshape(len(im), S, *t.shape[1:])
     encoder.train(was)
-    data.rgb_tokens = np.concatenate(parts)
-    T, d = data.rgb_tokens.shape[1:]
-    data.sensor_tokens = np.concatenate(sparts) if S else np.zeros((N, 0, T, d), np.float32)
+    data.rgb_tokens, data.sensor_tokens, data.token_shifts = rgb_tok, sens_tok, shifts
 
 
 def _shift(x: np.ndarray, dx: np.ndarray, dy: np.ndarray, s: int) -> np.ndarray:
@@ -560,7 +583,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         resume_ckpt = read_checkpoint(out)
         # how the run is executed (threads, checkpoint cadence) may change on resume; what it trains may not.
         # Keys the checkpoint predates take their defaults (wrist_targets: "absolute", what it trained with).
-        runtime = ("threads", "checkpoint_every")
+        runtime = ("threads", "checkpoint_every", "snapshot_every")
         saved = config_from_dict(MuseVLAConfig, resume_ckpt.config, out / "config.json").to_dict()
         same = {k: v for k, v in saved.items() if k not in runtime}
         if same != {k: v for k, v in cfg.to_dict().items() if k not in runtime}:
@@ -590,7 +613,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     if cfg.freeze_encoder:
         for prm in model.encoder.parameters():
             prm.requires_grad_(False)
-        cache_tokens(model.encoder, data, progress=progress)
+        cache_tokens(model.encoder, data, progress=progress, copies=cfg.shift_copies, shift_px=cfg.shift_px,
+                     seed=cfg.seed)
     set_normalisation(model, data)
     model.train()
     ema = make_ema(model)
@@ -625,7 +649,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         bar.update(1)
         if step % 50 == 0:
             bar.set_postfix({k: f"{np.mean(v[-50:]):.3f}" for k, v in run_logs.items() if k in ("loss", "action", "aux", "sensor")})
-        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps or (cfg.snapshot_every and
+                                                                      step % cfg.snapshot_every == 0):
             rec = {"step": step, "lr": lr_at(step - 1, cfg), "wall_s": round(time.time() - t0, 1)}
             rec |= {k: float(np.mean(v)) for k, v in run_logs.items()}
             rec |= evaluate(ema, cfg, data, trim_text=levers.trim_text)
@@ -634,6 +659,9 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
             _save_train_state(state_root / f"step_{step:07d}", step, model, opt, np_rng, {"variant": variant})
             policy.model = ema
             policy.save(out, train_log=log, data_hash=dhash)
+            if cfg.snapshot_every and step % cfg.snapshot_every == 0:
+                policy.save(out.parent / f"{out.name}.snapshots" / f"step_{step:07d}", train_log=log,
+                            data_hash=dhash)
             policy.model = model
             for old in sorted(state_root.glob("step_*"))[:-2]:
                 shutil.rmtree(old)
@@ -676,6 +704,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--synth-fraction", type=float, default=0.5,
                    help="share of every batch drawn from --synth (default 0.5)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    p.add_argument("--snapshot-every", type=int, default=None,
+                   help="also keep the checkpoint every N steps in OUT.snapshots/step_N (a learning curve)")
     p.add_argument("--seed", type=int, default=None,
                    help="training seed (default: the preset's, 0): the episode split, the initial weights and "
                         "the batch order; a second seed measures how much one training of a recipe varies")
@@ -693,10 +723,10 @@ def main(argv: list[str] | None = None) -> None:
         p.error("--freeze-encoder needs --encoder")
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file; collect one with `muse-bench collect`")
-    for name in ("steps", "threads"):
+    for name in ("steps", "threads", "snapshot_every"):
         v = getattr(a, name)
         if v is not None and v < 1:
-            p.error(f"--{name} must be >= 1, got {v}")
+            p.error(f"--{name.replace('_', '-')} must be >= 1, got {v}")
     if a.synth is not None and not a.synth.is_file():
         p.error(f"--synth {a.synth}: no such synthetic demo file; write one with `python -m muse_envs.synthesis`")
     if a.out.exists() and not a.out.is_dir():
@@ -704,7 +734,8 @@ def main(argv: list[str] | None = None) -> None:
     if a.seed is not None and a.seed < 0:
         p.error(f"--seed must be >= 0, got {a.seed}")
     over = dict(kv for kv in a.set)
-    over |= {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed)) if v is not None}
+    over |= {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed),
+                               ("snapshot_every", a.snapshot_every)) if v is not None}
     if a.encoder is not None:
         over |= {"encoder_init": str(a.encoder), "freeze_encoder": a.freeze_encoder}
     try:  # a --set value of the wrong kind is a usage error, before any data loads

@@ -151,6 +151,29 @@ def test_frozen_encoder_tokens_equal_the_encoders_and_stay_fixed(demos, tmp_path
         computed = model.loss_terms(plain)  # the encoder run on the same (unshifted) images
     for k in cached:
         assert torch.allclose(cached[k][1], computed[k][1], atol=1e-6), k
+    # shifted copies (shift_copies): version 0 is the unshifted one, version c the encoder on the images
+    # shifted by that version's draw, and a training batch takes a version per sample with its shift
+    from policies.musevla.train import _shift
+
+    plain_tokens = data.rgb_tokens[0].copy()
+    cache_tokens(model.encoder, data, copies=3, shift_px=4, seed=5)
+    assert data.rgb_tokens.shape[0] == 3 and np.array_equal(data.rgb_tokens[0], plain_tokens)
+    assert (data.token_shifts[0] == 0).all() and np.abs(data.token_shifts[1:]).max() <= 4
+    i = idx[:3]
+    dx, dy = data.token_shifts[2, i, 0], data.token_shifts[2, i, 1]
+    with torch.no_grad():
+        want = model.encoder(torch.from_numpy(_shift(data.arrays["rgb"][i], dx, dy, 4))).numpy()
+        want_s = model.encoder(torch.from_numpy(_shift(data.sensor_imgs[i, 0], dx, dy, 4))).numpy()
+    np.testing.assert_allclose(data.rgb_tokens[2, i], want, atol=1e-6)
+    np.testing.assert_allclose(data.sensor_tokens[2, i, 0], want_s, atol=1e-6)
+    b2 = make_batch(cfg, data, idx, np.random.default_rng(1), augment=True)
+    picked = [next(c for c in range(3) if np.array_equal(b2["rgb_tokens"][j].numpy(), data.rgb_tokens[c, idx[j]]))
+              for j in range(len(idx))]
+    assert len(set(picked)) > 1  # the versions are drawn per sample
+    txy_px = (b2["target_xy"].numpy() + 1) / 2 * cfg.image_size - 0.5
+    ok = b2["target_valid"].numpy()
+    want_px = data.arrays["target_px"][idx] + data.token_shifts[picked, idx]
+    np.testing.assert_allclose(txy_px[ok], want_px[ok], atol=1e-4)
     policy = train("musevla", demos, tmp_path / "run", "tiny", progress=False, steps=6, **over)
     for k, v in pre.state_dict().items():
         assert torch.equal(policy.model.encoder.state_dict()[k], v), k
