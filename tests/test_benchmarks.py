@@ -79,3 +79,27 @@ def test_training_summary_reads_each_checkpoints_own_log(tmp_path, capsys):
     (tmp_path / "suite" / "musevla" / "train_log.jsonl").write_text("{not json\n")
     with pytest.raises(ValueError, match="train_log.jsonl"):
         ts.summarise(tmp_path / "suite" / "musevla")
+
+
+def test_levers_table_pools_training_seeds_per_budget_and_tests_against_the_first_recipe():
+    from pathlib import Path
+
+    from benchmarks.studies.levers import RECIPES, table, train_command
+
+    def rec(label, ok):
+        return {"policy": label, "task_success": ok}
+
+    recs = [rec("path/s0@2000", i < 2) for i in range(10)] + [rec("path/s1@2000", i < 1) for i in range(10)]
+    recs += [rec("plan/s0@2000", i < 9) for i in range(10)] + [rec("plan/s1@2000", i < 8) for i in range(10)]
+    recs += [rec("expert", True)]  # not a lever row: left out
+    out = table(recs)
+    rows = [line for line in out.splitlines() if line.startswith("| path") or line.startswith("| plan")]
+    assert rows[0].startswith("| path | 2000 | 3/20 (15%)") and "s0 2/10, s1 1/10" in rows[0]
+    assert rows[1].startswith("| plan | 2000 | 17/20 (85%)")
+    from benchmarks.stats import fisher_exact
+
+    assert f"{fisher_exact(17, 3, 3, 17):.3g}" in rows[1]
+    cmd = train_command(Path("d.h5"), Path("runs/x"), "musevla-rgb", "plan+positions", 1, 6000, 2000, "enc.st")
+    assert cmd[cmd.index("--set") + 1:] == [f"{k}={v}" for k, v in RECIPES["plan+positions"].items()]
+    assert "--freeze-encoder" in cmd and cmd[cmd.index("--out") + 1] == str(Path("runs/x/plan+positions/s1"))
+    assert "--set" not in train_command(Path("d.h5"), Path("o"), "musevla-rgb", "path", 0, 10, 5, "")

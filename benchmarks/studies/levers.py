@@ -1,0 +1,174 @@
+"""Which recipe lever buys closed-loop success, and at what budget? One variant trained with each named recipe
+and training seed on one demo file, snapshots kept along one schedule, every snapshot rolled out on
+selection seeds (below the demo seeds, never a reported seed): a learning curve per lever (issue 28).
+
+    python -m benchmarks.studies.levers --data data/pp_plan.h5 --out runs/levers --variant musevla-rgb \\
+        --ids MuseEnvs/PickPlace-v0 --recipes path plan plan+positions --seeds 0 1 --steps 6000 \\
+        --snapshot-every 2000 --trials 40 --seed-start 50000
+    python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl    # the table from the lines
+
+Every recipe is the ``small`` preset (the shipped suite's, from the frozen pretrained encoder unless
+``--encoder`` is empty) plus its overrides (``RECIPES``), with the same data, steps, batch and training
+seeds; only the lever differs. Trainings run ``--lanes`` at a time (one torch thread each), each resumable
+(``muse-bench train`` into ``OUT/<recipe>/s<seed>``, its snapshots in ``...s<seed>.snapshots/step_N``);
+the rollouts go through the harness (``OUT/episodes.jsonl``, resumable, one line per episode, row label
+``<recipe>/s<seed>@<step>``). The table: per recipe and budget, successes pooled over the training seeds
+with the Wilson 95 % interval, each seed's count, and Fisher's exact p against the first recipe at the
+same budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from benchmarks.records import load_records
+from benchmarks.stats import fisher_exact, wilson_interval
+
+# name -> overrides of the small preset (muse-bench train --set); "path" is the shipped suite's recipe.
+RECIPES: dict[str, dict[str, object]] = {
+    "path": {},
+    "plan": {"chunk_labels": "plan"},
+    "plan+positions": {"chunk_labels": "plan", "state_input": "positions", "wrist_targets": "measured"},
+    "plan+shift": {"chunk_labels": "plan", "shift_copies": 4},
+    "plan+positions+shift": {"chunk_labels": "plan", "state_input": "positions", "wrist_targets": "measured",
+                             "shift_copies": 4},
+}
+LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
+
+
+def run_dir(out: Path, recipe: str, seed: int) -> Path:
+    return out / recipe / f"s{seed}"
+
+
+def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, steps: int, snapshot_every: int,
+                  encoder: str) -> list[str]:
+    cmd = [sys.executable, "-m", "policies.musevla.train", "--policy", variant, "--config", "small", "--data",
+           str(data), "--out", str(run_dir(out, recipe, seed)), "--steps", str(steps), "--seed", str(seed),
+           "--threads", "1", "--snapshot-every", str(snapshot_every)]
+    if encoder:
+        cmd += ["--encoder", encoder, "--freeze-encoder"]
+    sets = [f"{k}={v}" for k, v in RECIPES[recipe].items()]
+    return cmd + (["--set", *sets] if sets else [])
+
+
+def _finished(folder: Path, steps: int) -> bool:
+    from policies.checkpoint import CheckpointError, read_checkpoint
+
+    try:
+        log = read_checkpoint(folder).train_log
+    except (CheckpointError, OSError, ValueError):
+        return False
+    return bool(log) and log[-1]["step"] >= steps
+
+
+def train_all(jobs: list[tuple[str, int]], a) -> None:
+    """Run the trainings ``lanes`` at a time; each writes its own log beside its run folder."""
+    todo = [j for j in jobs if not _finished(run_dir(a.out, *j), a.steps)]
+    running: list[tuple[subprocess.Popen, tuple[str, int], object]] = []
+    while todo or running:
+        while todo and len(running) < a.lanes:
+            recipe, seed = todo.pop(0)
+            folder = run_dir(a.out, recipe, seed)
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            log = open(folder.parent / f"s{seed}.log", "a")
+            cmd = train_command(a.data, a.out, a.variant, recipe, seed, a.steps, a.snapshot_every, a.encoder)
+            print(f"train {recipe} seed {seed}: {' '.join(cmd[1:])}", flush=True)
+            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (recipe, seed), log))
+        time.sleep(5)
+        for p, job, log in list(running):
+            if p.poll() is not None:
+                log.close()
+                running.remove((p, job, log))
+                if p.returncode != 0:
+                    raise RuntimeError(f"training {job} failed (exit {p.returncode}); see its log in {a.out}")
+
+
+def snapshots(out: Path, recipe: str, seed: int) -> list[tuple[int, Path]]:
+    folder = run_dir(out, recipe, seed)
+    snaps = sorted((folder.parent / f"{folder.name}.snapshots").glob("step_*"))
+    return [(int(p.name.split("_")[1]), p) for p in snaps if (p / "config.json").is_file()]
+
+
+def table(recs: list[dict]) -> str:
+    """The learning-curve table of the episode lines (module docstring)."""
+    cells: dict[tuple[str, int], dict[int, list[int]]] = {}
+    for r in recs:
+        m = LABEL.match(r["policy"])
+        if not m:
+            continue
+        c = cells.setdefault((m["recipe"], int(m["step"])), {}).setdefault(int(m["seed"]), [0, 0])
+        c[0] += bool(r["task_success"])
+        c[1] += 1
+    recipes = list(dict.fromkeys(k[0] for k in cells))
+    steps = sorted({k[1] for k in cells})
+    base = recipes[0] if recipes else None
+    lines = ["| recipe | steps | task success (pooled) | 95% CI | per training seed | p vs " + f"{base} |",
+             "|---|---:|---|---|---|---:|"]
+    for rec in recipes:
+        for st in steps:
+            if (rec, st) not in cells:
+                continue
+            seeds = cells[(rec, st)]
+            k, n = sum(v[0] for v in seeds.values()), sum(v[1] for v in seeds.values())
+            lo, hi = wilson_interval(k, n)
+            per = ", ".join(f"s{s} {v[0]}/{v[1]}" for s, v in sorted(seeds.items()))
+            p = ""
+            if rec != base and (base, st) in cells:
+                bk = sum(v[0] for v in cells[(base, st)].values())
+                bn = sum(v[1] for v in cells[(base, st)].values())
+                p = f"{fisher_exact(k, n - k, bk, bn - bk):.3g}"
+            lines.append(f"| {rec} | {st} | {k}/{n} ({100 * k / max(n, 1):.0f}%) | {100 * lo:.0f}-{100 * hi:.0f}% | "
+                         f"{per} | {p} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.studies.levers", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--table", type=Path, nargs="+", default=None, help="only print the table of these lines")
+    p.add_argument("--data", type=Path, help="the demo file every recipe trains on")
+    p.add_argument("--out", type=Path, default=Path("runs/levers"))
+    p.add_argument("--variant", default="musevla-rgb")
+    p.add_argument("--ids", nargs="+", default=["MuseEnvs/PickPlace-v0"])
+    p.add_argument("--recipes", nargs="+", default=["path", "plan"], choices=list(RECIPES))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1], help="training seeds")
+    p.add_argument("--steps", type=int, default=6000)
+    p.add_argument("--snapshot-every", type=int, default=2000)
+    p.add_argument("--trials", type=int, default=40, help="rollouts per ID and snapshot")
+    p.add_argument("--seed-start", type=int, default=50000, help="first selection seed (never a reported one)")
+    p.add_argument("--lanes", type=int, default=2, help="trainings at a time (one thread each)")
+    p.add_argument("--workers", type=int, default=2, help="rollout processes")
+    p.add_argument("--encoder", default="assets/encoder/encoder.safetensors",
+                   help="the frozen pretrained encoder every recipe starts from ('' to train from scratch)")
+    a = p.parse_args(argv)
+    if a.table:
+        recs = [r for f in a.table for r in load_records(f, resume=False)]
+        print(table(recs))
+        return
+    if a.data is None or not a.data.is_file():
+        p.error(f"--data {a.data}: no such demo file")
+    if min(a.steps, a.snapshot_every, a.trials, a.lanes, a.workers) < 1 or a.steps % a.snapshot_every:
+        p.error("--steps, --snapshot-every, --trials, --lanes and --workers must be >= 1, and --steps a multiple "
+                "of --snapshot-every")
+    if a.encoder and not Path(a.encoder).is_file():
+        p.error(f"--encoder {a.encoder}: no such file")
+    jobs = [(r, s) for r in a.recipes for s in a.seeds]
+    train_all(jobs, a)
+    from benchmarks.harness import evaluate, parse_policy, plan_trials
+
+    specs = [parse_policy(f"{r}/s{s}@{st}={path}") for r, s in jobs for st, path in snapshots(a.out, r, s)]
+    out = a.out / "episodes.jsonl"
+    try:
+        recs = evaluate(plan_trials(specs, a.ids, a.trials, a.seed_start), out, workers=a.workers)
+    except ValueError as e:
+        p.error(str(e))
+    print(table(recs))
+
+
+if __name__ == "__main__":
+    main()
