@@ -34,6 +34,7 @@ RECIPES: dict[str, dict[str, object]] = {
     "path": {},
     "plan": {"chunk_labels": "plan"},
     "plan+positions": {"chunk_labels": "plan", "state_input": "positions", "wrist_targets": "measured"},
+    "plan+no_velocity": {"chunk_labels": "plan", "state_input": "no_velocity"},
     "plan+shift": {"chunk_labels": "plan", "shift_copies": 4},
     "plan+positions+shift": {"chunk_labels": "plan", "state_input": "positions", "wrist_targets": "measured",
                              "shift_copies": 4},

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
 WRIST_TARGETS = ("absolute", "relative", "measured")
-STATE_INPUTS = ("full", "positions")
+STATE_INPUTS = ("full", "no_velocity", "positions")
 ACTION_NORMS = ("dim", "step")
 CHUNK_LABELS = ("path", "plan")
 SENSORS = ("thermal", "acoustic", "mmwave")
@@ -77,8 +77,9 @@ class MuseVLAConfig:
     (no key in config.json) are "absolute": the dataclass default."""
     state_input: str = "full"
     """What of the robot's state the model sees (42 numbers either way, ``state_vector``): "full" (the 18
-    joint positions, their 18 velocities, the commanded wrist pose) or "positions" (the joint positions only:
-    velocities zeroed, the commanded wrist pose replaced by the measured one). The velocities and the servo
+    joint positions, their 18 velocities, the commanded wrist pose), "no_velocity" (velocities zeroed) or
+    "positions" (the joint positions only: velocities zeroed, the commanded wrist pose replaced by the
+    measured one). The velocities and the servo
     lag (commanded minus measured) tell the last action, which an expert holds for 10-16 steps: a model can
     fit its labels by repeating it without looking at the scene (issue 28 item 3). Checkpoints without the
     key are "full"."""

@@ -100,12 +100,14 @@ def sensor_images(cfg: MuseVLAConfig, rgb: np.ndarray, token: str | None, heat: 
 def state_vector(cfg: MuseVLAConfig, proprio: np.ndarray, wrist_cmd: np.ndarray) -> np.ndarray:
     """(..., 42) float32: the robot state the model is conditioned on (``cfg.state_input``) from proprio
     (..., 36: joint positions, then velocities) and the commanded wrist pose (..., 6). "full": all of it;
-    "positions": the joint positions, zeros for the velocities, the measured wrist pose where the commanded
-    one was (nothing left that tells the last action)."""
+    "no_velocity": zeros for the velocities; "positions": the joint positions, zeros for the velocities, the
+    measured wrist pose where the commanded one was (nothing left that tells the last action)."""
     proprio = np.asarray(proprio, dtype=np.float32)
+    cmd = np.asarray(wrist_cmd, dtype=np.float32)
     if cfg.state_input == "full":
-        return np.concatenate([proprio, np.asarray(wrist_cmd, dtype=np.float32)], -1)
-    return np.concatenate([proprio[..., :18], np.zeros_like(proprio[..., 18:36]), proprio[..., :6]], -1)
+        return np.concatenate([proprio, cmd], -1)
+    cmd = proprio[..., :6] if cfg.state_input == "positions" else np.broadcast_to(cmd, proprio[..., :6].shape)
+    return np.concatenate([proprio[..., :18], np.zeros_like(proprio[..., 18:36]), cmd], -1)
 
 
 class MuseVLAPolicy(TrainablePolicy):

@@ -93,6 +93,9 @@ def test_positions_state_hides_the_last_action_and_measured_offsets_round_trip(f
     np.testing.assert_array_equal(data.state[:, 36:], a["proprio"][:, :6])
     full = state_vector(make_config("tiny"), a["proprio"], a["wrist_target"])
     np.testing.assert_array_equal(full, np.concatenate([a["proprio"], a["wrist_target"]], 1))
+    novel = state_vector(make_config("tiny", state_input="no_velocity"), a["proprio"], a["wrist_target"])
+    np.testing.assert_array_equal(novel[:, 18:36], 0.0)
+    np.testing.assert_array_equal(novel[:, 36:], a["wrist_target"])
     i = 5
     labels = chunk_targets(cfg, data, np.array([i]))[0]
     pol = policies.make("musevla", variant="musevla-rgb", preset="tiny", chunk_labels="plan",
