@@ -72,3 +72,30 @@ def test_table1_p_values_are_scipys(ref_wins, wins):
     assert rows["other"]["avg_success"] == wins
     ci = sps.binomtest(wins, N).proportion_ci(method="wilson")
     assert (rows["other"]["wilson_lo"], rows["other"]["wilson_hi"]) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
+def test_fisher_power_is_the_rejection_rate_of_the_test():
+    """Exact power against a simulation of the same design; the size under the null stays under alpha (the
+    exact test is conservative); power grows with the gap and with the trials."""
+    import numpy as np
+
+    from benchmarks.stats import fisher_exact, fisher_power, trials_for_power
+
+    rng = np.random.default_rng(0)
+    n, p1, p2 = 24, 0.6, 0.2
+    sims = [fisher_exact(int(a), n - int(a), int(b), n - int(b)) <= 0.05
+            for a, b in zip(rng.binomial(n, p1, 2000), rng.binomial(n, p2, 2000))]
+    assert abs(fisher_power(p1, p2, n, n) - np.mean(sims)) < 0.03  # 3.5 standard errors
+    assert fisher_power(0.3, 0.3, 30, 30) <= 0.05
+    assert fisher_power(0.5, 0.1, 24, 24) > fisher_power(0.4, 0.1, 24, 24) > fisher_power(0.4, 0.1, 12, 12)
+    n80 = trials_for_power(0.6, 0.2)
+    assert n80 <= 40 and fisher_power(0.6, 0.2, n80, n80) >= 0.8
+    assert all(fisher_power(0.6, 0.2, n, n) < 0.8 for n in range(2, n80))
+    from benchmarks.stats import _fisher_rejects
+
+    for n1, n2 in ((7, 9), (12, 12)):  # the vectorised rejection region is scipy's test, cell by cell
+        want = np.array([[fisher_exact(a, n1 - a, b, n2 - b) <= 0.05 for b in range(n2 + 1)] for a in range(n1 + 1)])
+        assert np.array_equal(_fisher_rejects(n1, n2, 0.05), want)
+    assert trials_for_power(0.3, 0.3) is None
+    with pytest.raises(ValueError):
+        fisher_power(1.5, 0.2, 10, 10)
