@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> None:
                 "of --snapshot-every")
     if a.encoder and not Path(a.encoder).is_file():
         p.error(f"--encoder {a.encoder}: no such file")
-    jobs = [(r, s) for r in a.recipes for s in a.seeds]
+    jobs = [(r, s) for s in a.seeds for r in a.recipes]  # seed-major: every recipe's first seed comes first
     train_all(jobs, a)
     from benchmarks.harness import evaluate, parse_policy, plan_trials
 
