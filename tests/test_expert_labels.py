@@ -184,3 +184,19 @@ def test_a_hand_that_holds_nothing_is_never_labelled_to_carry(env):
         own.append(labeller.label_phase)
         obs, *_ = env.step(a)
     assert own.count("hold") > 10
+
+
+def test_an_expert_aimed_elsewhere_watches_what_it_aims_at():
+    """expert-random (the expert aimed at a random candidate: perfect manipulation, no sensing) checks the
+    object it is carrying, not the stage's target: it lifts and places its own choice."""
+    import policies
+
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", image_size=32)
+    pol = policies.make("scripted", env=env, aim="random", seed=50001)
+    from benchmarks.rollout import run_episode
+
+    rec = run_episode(env, pol, 50001)
+    committed = rec["stage_results"][0]["committed"]
+    assert committed == pol.aimed[0] and rec["manipulation_success"]
+    assert committed not in env.unwrapped.episode.stages[0].targets  # this seed's draw is a wrong candidate
+    env.close()

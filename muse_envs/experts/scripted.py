@@ -247,8 +247,6 @@ class ScriptedExpert:
             self.queue = self._plan_open_box(target)
         else:
             self.queue = self._plan_pick_place(target)
-        p, yaw = self._body_pose(target)
-        self._plan_ref = (target, p, yaw)
         self._stage_planned = k
         self._step_in_wp = 0
 
@@ -426,7 +424,14 @@ class ScriptedExpert:
         """Wrist z of the waypoint above a grasp: 12 cm over it, and high enough to cross the table."""
         return max(g["w_grasp"][2] + 0.12, SAFE_Z - WRIST_BASE[2], self._transit_z(g["rot"], g["open"], inst))
 
+    def _watch(self, inst: str) -> None:
+        """The object the plan is made for (a subclass may aim elsewhere than the stage's target), as it is
+        now: what ``_consistent`` compares the scene with."""
+        p, yaw = self._body_pose(inst)
+        self._plan_ref = (inst, p, yaw)
+
     def _plan_pick_place(self, inst: str) -> list[Waypoint]:
+        self._watch(inst)
         env = self.env
         spec = env.scene.slots[inst]
         hint = spec.grasp
@@ -516,6 +521,7 @@ class ScriptedExpert:
         ]
 
     def _plan_open_box(self, box: str) -> list[Waypoint]:
+        self._watch(box)
         p, yaw = self._body_pose(box)
         c, s = np.cos(yaw), np.sin(yaw)
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
