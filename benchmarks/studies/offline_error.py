@@ -206,6 +206,53 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
     return out
 
 
+def state_baselines(data_path: str | Path, exec_steps: int = 8) -> dict[str, Any]:
+    """How much of the wrist labels the state alone predicts, without any scene (issue 28 item 3): over every
+    step of the file, the error (cm) at chunk steps 0 and ``exec_steps - 1`` against the file's targets
+    (the expert's plan where it has one, else the executed path) of three predictors that read only the
+    robot's own state:
+
+    - ``hold``: the commanded pose stays where it is;
+    - ``repeat``: the last commanded step (cmd_t - cmd_{t-1}) repeated k + 1 times (the expert holds a
+      saturated delta for 10-16 steps);
+    - ``lag``: the servo lag (commanded minus measured wrist position, which grows with the speed) scaled by
+      one least-squares factor per chunk step, fitted on this file, added to the commanded pose.
+    """
+    from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset
+    from policies.musevla.train import absolute_targets
+
+    ranges = _hand_ranges()
+    lo, hi = ranges[:6, 0], ranges[:6, 1]
+    last = exec_steps - 1
+    cmds, meas, tgts, prevs = [], [], [], []
+    with DemoDataset(data_path) as ds:
+        labels = "plan" if ds.plan_chunk > last else "path"
+        keys = ["proprio", "wrist_target", "expert_action"] + ([EXPERT_PLAN] if labels == "plan" else [])
+        for e in range(len(ds.episodes)):
+            a = ds.read_episode(e, keys)
+            cmd = a["wrist_target"][:, :3].astype(np.float64)
+            T = len(cmd)
+            if labels == "plan":
+                tgt = a[EXPERT_PLAN][:, [0, last], :3].astype(np.float64)
+            else:
+                path = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi)[:, :3].astype(np.float64)
+                tgt = np.stack([path, path[np.minimum(np.arange(T) + last, T - 1)]], 1)
+            cmds.append(cmd[1:])
+            prevs.append(cmd[:-1])
+            meas.append(a["proprio"][1:, :3].astype(np.float64))
+            tgts.append(tgt[1:])
+    cmd, prev, mea, tgt = (np.concatenate(x) for x in (cmds, prevs, meas, tgts))
+    step, lag = cmd - prev, cmd - mea
+    out: dict[str, Any] = {"data": str(data_path), "labels": labels, "samples": len(cmd)}
+    for j, (k, name) in enumerate(((0, "step0"), (last, "step_last"))):
+        want = tgt[:, j] - cmd
+        c = float((lag * want).sum() / max((lag * lag).sum(), 1e-12))
+        for pred_name, pred in (("hold", np.zeros_like(want)), ("repeat", step * (k + 1)), ("lag", c * lag)):
+            out[f"{pred_name}_cm_{name}"] = float(100 * np.linalg.norm(pred - want, axis=1).mean())
+        out[f"lag_factor_{name}"] = c
+    return out
+
+
 def _scene_donors(ds, eps: list[int], keys: list[str], seed: int, n: int = 256) -> list[dict[str, np.ndarray]]:
     """``n`` scenes (the frame, mask and heatmaps of one step each) drawn from the chosen episodes in a
     shuffled order: the "images" ablation gives sample k the scene of donor k (almost never its own)."""
@@ -265,6 +312,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--grounding", choices=("true", "generated"), default="true",
                    help="grounded rows: the file's true token/description (default) or the model's own")
     p.add_argument("--seed", type=int, default=0, help="sampler seed of the first sample (then +1 each)")
+    p.add_argument("--baselines", action="store_true",
+                   help="also print, per file, the error of predictors that read only the robot's state (hold, "
+                        "repeat the last step, the servo lag): how much of the labels needs no scene")
     p.add_argument("--ablate", nargs="*", default=[], choices=ABLATIONS,
                    help="inputs taken away from the planner: velocity (joint velocities at their mean), command "
                         "(the commanded wrist pose replaced by the measured one), images (another sample's scene)")
@@ -295,6 +345,15 @@ def main(argv: list[str] | None = None) -> None:
         except ValueError as e:
             p.error(str(e))
         print(format_line(r), flush=True)
+        if a.baselines:
+            b = state_baselines(path, policy.cfg.exec_steps)
+            e = policy.cfg.exec_steps - 1
+            print(f"{path}: state-only predictors of the {b['labels']} labels over {b['samples']} steps, wrist cm "
+                  f"step0 / step{e}: hold {b['hold_cm_step0']:.2f} / {b['hold_cm_step_last']:.2f}, repeat the last "
+                  f"step {b['repeat_cm_step0']:.2f} / {b['repeat_cm_step_last']:.2f}, servo lag x "
+                  f"{b['lag_factor_step0']:.2f} / x {b['lag_factor_step_last']:.2f}: {b['lag_cm_step0']:.2f} / "
+                  f"{b['lag_cm_step_last']:.2f}", flush=True)
+            r["state_baselines"] = b
         results.append({k: v for k, v in r.items() if k != "per_sample"})
     if a.json is not None:
         a.json.write_text(json.dumps({"policy": str(a.policy), "results": results}, indent=1) + "\n")

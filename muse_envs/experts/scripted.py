@@ -88,7 +88,7 @@ FINGER_TOL = 0.15  # rad: fingers at their targets
 # hand is still on its way to it (a bumped object: the grasp pose follows it) ...
 REPLAN_MOVE = 0.02  # m
 REPLAN_TURN = 0.2  # rad (objects whose squeeze axis turns with them)
-# ... or when a waypoint that carries the object finds it not held (thumb and a finger touching it), or the
+# ... or when a waypoint that carries the object finds it not held (two parts of the hand touching it), or the
 # lid fallen back this far behind the arc the hook was taking it along.
 ARC_LAG = 0.35  # rad
 IN_BOX_OPEN = OPEN.copy()

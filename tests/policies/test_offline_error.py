@@ -230,3 +230,26 @@ def test_ablations_show_what_a_planner_reads(demos):
     assert own_seen != seen and own["finger_step0"] != pytest.approx(other["finger_step0"], rel=1e-6)
     with pytest.raises(ValueError, match="unknown ablations"):
         offline_error(p, demos, every=EVERY, ablate=("smell",))
+
+
+def test_state_only_baselines_match_an_independent_computation(plan_demos):
+    """The hold / repeat-the-last-step predictors' errors against the plan labels, recomputed from the HDF5
+    directly; the fitted lag factor is the least-squares one (no other factor does better)."""
+    from benchmarks.studies.offline_error import state_baselines
+
+    b = state_baselines(plan_demos, exec_steps=4)
+    assert b["labels"] == "plan"
+    hold, rep, n = [], [], 0
+    with h5py.File(plan_demos, "r") as f:
+        for k in sorted(f["episodes"]):
+            g = f["episodes"][k]
+            cmd = g["wrist_target"][:, :3].astype(np.float64)
+            plan = g["expert_plan"][:, 3, :3].astype(np.float64)
+            for t in range(1, len(cmd)):
+                hold.append(np.linalg.norm(plan[t] - cmd[t]))
+                rep.append(np.linalg.norm(cmd[t] + 4 * (cmd[t] - cmd[t - 1]) - plan[t]))
+                n += 1
+    assert b["samples"] == n
+    assert b["hold_cm_step_last"] == pytest.approx(100 * np.mean(hold), rel=1e-9)
+    assert b["repeat_cm_step_last"] == pytest.approx(100 * np.mean(rep), rel=1e-9)
+    assert b["lag_cm_step0"] < b["hold_cm_step0"]  # the lag says something about where the expert goes next
