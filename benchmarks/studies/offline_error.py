@@ -217,6 +217,9 @@ def state_baselines(data_path: str | Path, exec_steps: int = 8) -> dict[str, Any
       saturated delta for 10-16 steps);
     - ``lag``: the servo lag (commanded minus measured wrist position, which grows with the speed) scaled by
       one least-squares factor per chunk step, fitted on this file, added to the commanded pose.
+
+    Where the file has plans, ``path_cm_*`` is how far the executed-path labels (``chunk_labels="path"``:
+    ``wrist_target[t + k]`` plus the clean delta) are from them: what the old labels taught beside the plan.
     """
     from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset
     from policies.musevla.train import absolute_targets
@@ -224,7 +227,7 @@ def state_baselines(data_path: str | Path, exec_steps: int = 8) -> dict[str, Any
     ranges = _hand_ranges()
     lo, hi = ranges[:6, 0], ranges[:6, 1]
     last = exec_steps - 1
-    cmds, meas, tgts, prevs = [], [], [], []
+    cmds, meas, tgts, prevs, paths = [], [], [], [], []
     with DemoDataset(data_path) as ds:
         labels = "plan" if ds.plan_chunk > last else "path"
         keys = ["proprio", "wrist_target", "expert_action"] + ([EXPERT_PLAN] if labels == "plan" else [])
@@ -232,16 +235,15 @@ def state_baselines(data_path: str | Path, exec_steps: int = 8) -> dict[str, Any
             a = ds.read_episode(e, keys)
             cmd = a["wrist_target"][:, :3].astype(np.float64)
             T = len(cmd)
-            if labels == "plan":
-                tgt = a[EXPERT_PLAN][:, [0, last], :3].astype(np.float64)
-            else:
-                path = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi)[:, :3].astype(np.float64)
-                tgt = np.stack([path, path[np.minimum(np.arange(T) + last, T - 1)]], 1)
+            path = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi)[:, :3].astype(np.float64)
+            path = np.stack([path, path[np.minimum(np.arange(T) + last, T - 1)]], 1)
+            tgt = a[EXPERT_PLAN][:, [0, last], :3].astype(np.float64) if labels == "plan" else path
             cmds.append(cmd[1:])
             prevs.append(cmd[:-1])
             meas.append(a["proprio"][1:, :3].astype(np.float64))
             tgts.append(tgt[1:])
-    cmd, prev, mea, tgt = (np.concatenate(x) for x in (cmds, prevs, meas, tgts))
+            paths.append(path[1:])
+    cmd, prev, mea, tgt, path = (np.concatenate(x) for x in (cmds, prevs, meas, tgts, paths))
     step, lag = cmd - prev, cmd - mea
     out: dict[str, Any] = {"data": str(data_path), "labels": labels, "samples": len(cmd)}
     for j, (k, name) in enumerate(((0, "step0"), (last, "step_last"))):
@@ -250,6 +252,8 @@ def state_baselines(data_path: str | Path, exec_steps: int = 8) -> dict[str, Any
         for pred_name, pred in (("hold", np.zeros_like(want)), ("repeat", step * (k + 1)), ("lag", c * lag)):
             out[f"{pred_name}_cm_{name}"] = float(100 * np.linalg.norm(pred - want, axis=1).mean())
         out[f"lag_factor_{name}"] = c
+        if labels == "plan":
+            out[f"path_cm_{name}"] = float(100 * np.linalg.norm(path[:, j] - tgt[:, j], axis=1).mean())
     return out
 
 
@@ -352,7 +356,9 @@ def main(argv: list[str] | None = None) -> None:
                   f"step0 / step{e}: hold {b['hold_cm_step0']:.2f} / {b['hold_cm_step_last']:.2f}, repeat the last "
                   f"step {b['repeat_cm_step0']:.2f} / {b['repeat_cm_step_last']:.2f}, servo lag x "
                   f"{b['lag_factor_step0']:.2f} / x {b['lag_factor_step_last']:.2f}: {b['lag_cm_step0']:.2f} / "
-                  f"{b['lag_cm_step_last']:.2f}", flush=True)
+                  f"{b['lag_cm_step_last']:.2f}" + (f"; the executed-path labels off the plan by "
+                                                    f"{b['path_cm_step0']:.2f} / {b['path_cm_step_last']:.2f}"
+                                                    if "path_cm_step0" in b else ""), flush=True)
             r["state_baselines"] = b
         results.append({k: v for k, v in r.items() if k != "per_sample"})
     if a.json is not None:

@@ -253,3 +253,4 @@ def test_state_only_baselines_match_an_independent_computation(plan_demos):
     assert b["hold_cm_step_last"] == pytest.approx(100 * np.mean(hold), rel=1e-9)
     assert b["repeat_cm_step_last"] == pytest.approx(100 * np.mean(rep), rel=1e-9)
     assert b["lag_cm_step0"] < b["hold_cm_step0"]  # the lag says something about where the expert goes next
+    assert b["path_cm_step0"] < 1e-4 < b["path_cm_step_last"]  # the executed path: step 0 is the label, later not
