@@ -126,13 +126,12 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
     policy sees; fingers stay absolute)."""
     a = data.arrays
     if cfg.chunk_labels == "plan":
-        out = data.plan[idx]  # fancy indexing: a copy
+        out = data.plan[idx]
     else:
         if rows is None:
             rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
         out = data.actions[rows]
-    if cfg.wrist_targets in ("relative", "measured"):
-        out = out.copy() if cfg.chunk_labels == "path" else out
+    if cfg.wrist_targets in ("relative", "measured"):  # out is a copy (integer-array indexing): edit in place
         origin = a["wrist_target"][idx] if cfg.wrist_targets == "relative" else a["proprio"][idx, :6]
         out[..., :6] -= origin[:, None, :].astype(np.float32)
     return out
