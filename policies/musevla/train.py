@@ -125,6 +125,7 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
     the wrist part minus the commanded pose at planning time (``wrist_target`` at the sample, the state the
     policy sees; fingers stay absolute)."""
     a = data.arrays
+    idx = np.asarray(idx, dtype=np.int64)  # integer rows: the indexing below copies, never views
     if cfg.chunk_labels == "plan":
         out = data.plan[idx]
     else:
