@@ -23,8 +23,10 @@ from dataclasses import dataclass
 
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
-WRIST_TARGETS = ("absolute", "relative")
+WRIST_TARGETS = ("absolute", "relative", "measured")
+STATE_INPUTS = ("full", "no_velocity", "positions")
 ACTION_NORMS = ("dim", "step")
+CHUNK_LABELS = ("path", "plan")
 SENSORS = ("thermal", "acoustic", "mmwave")
 
 # The named variants the benchmark reports (registry name -> switches).
@@ -68,9 +70,26 @@ class MuseVLAConfig:
     """Steps of each chunk executed before the policy observes and plans again."""
     wrist_targets: str = "absolute"
     """The frame of the chunk's wrist targets: "absolute" (the commanded wrist pose in the world / joint
-    frame) or "relative" (offsets from the commanded pose at planning time, which the policy adds back).
-    Finger targets are absolute in both. A hyperparameter of the recipe, the same for every row.
-    Checkpoints written before this switch (no key in config.json) are "absolute": the dataclass default."""
+    frame), "relative" (offsets from the commanded pose at planning time, which the policy adds back) or
+    "measured" (offsets from the measured wrist pose at planning time, proprio[:6]: with
+    ``state_input="positions"`` the model never needs the commanded pose). Finger targets are absolute in
+    all. A hyperparameter of the recipe, the same for every row. Checkpoints written before this switch
+    (no key in config.json) are "absolute": the dataclass default."""
+    state_input: str = "full"
+    """What of the robot's state the model sees (42 numbers either way, ``state_vector``): "full" (the 18
+    joint positions, their 18 velocities, the commanded wrist pose), "no_velocity" (velocities zeroed) or
+    "positions" (the joint positions only: velocities zeroed, the commanded wrist pose replaced by the
+    measured one). The velocities and the servo
+    lag (commanded minus measured) tell the last action, which an expert holds for 10-16 steps: a model can
+    fit its labels by repeating it without looking at the scene (issue 28 item 3). Checkpoints without the
+    key are "full"."""
+    chunk_labels: str = "path"
+    """What chunk step k > 0 is labelled with: "path" (``wrist_target[t + k]`` plus the clean delta at t + k:
+    the commanded path as executed, which carries the DART noise in demos and the policy's own motion in
+    DAgger files) or "plan" (the expert's clean plan from the state at t, ``expert_plan``: what the expert
+    would command over the next steps from that state; needs a file collected with ``--plan-chunk`` >=
+    ``chunk``). Step 0 is the same in both. Checkpoints without the key are "path" (the dataclass default;
+    the shipped suite)."""
     action_norm: str = "dim"
     """How the chunk's targets are scaled to [-1, 1]: "dim" (one min-max range per action dimension over
     every chunk step, ``act_lo``/``act_hi`` of shape (18,)) or "step" (one range per chunk step and
@@ -121,7 +140,15 @@ class MuseVLAConfig:
     warmup_steps: int = 200
     shift_px: int = 4
     """Random-shift augmentation of all images of a sample (pixels, replicate padding)."""
+    shift_copies: int = 1
+    """With a frozen encoder (its tokens cached once): how many versions of each sample's images are cached,
+    the first unshifted, each other shifted by its own draw within ``shift_px``; a batch takes one at random
+    per sample, which restores the shift augmentation a per-batch encoder gets (1: the unshifted tokens
+    only, as before; memory grows with it: 16 tokens x 128 floats = 8 KB per image and version)."""
     checkpoint_every: int = 500
+    snapshot_every: int = 0
+    """Keep a copy of the policy checkpoint every this many steps in ``<out>.snapshots/step_N/`` (0: none):
+    the points of one schedule's closed-loop learning curve. How a run is executed, like ``threads``."""
     seed: int = 0
     threads: int = 2
     """torch intra-op threads for training (the machine has 2 cores)."""
@@ -142,6 +169,10 @@ class MuseVLAConfig:
             raise ValueError(f"exec_steps must be in 1..chunk={self.chunk}, got {self.exec_steps}")
         if self.wrist_targets not in WRIST_TARGETS:
             raise ValueError(f"wrist_targets must be one of {WRIST_TARGETS}, got {self.wrist_targets!r}")
+        if self.state_input not in STATE_INPUTS:
+            raise ValueError(f"state_input must be one of {STATE_INPUTS}, got {self.state_input!r}")
+        if self.chunk_labels not in CHUNK_LABELS:
+            raise ValueError(f"chunk_labels must be one of {CHUNK_LABELS}, got {self.chunk_labels!r}")
         if self.action_norm not in ACTION_NORMS:
             raise ValueError(f"action_norm must be one of {ACTION_NORMS}, got {self.action_norm!r}")
         if self.dit_prediction not in ("epsilon", "sample"):
@@ -149,6 +180,8 @@ class MuseVLAConfig:
         if self.freeze_encoder and not self.encoder_init:
             raise ValueError("freeze_encoder needs a pretrained encoder (encoder_init): a frozen random encoder "
                              "would be a handicap, not a recipe")
+        if self.shift_copies < 1:
+            raise ValueError(f"shift_copies must be >= 1 (1: the unshifted tokens only), got {self.shift_copies}")
         if self.ki_steps > self.chunk:
             raise ValueError(f"ki_steps {self.ki_steps} exceeds chunk {self.chunk}")
 

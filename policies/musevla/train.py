@@ -38,11 +38,11 @@ import torch
 from tqdm import tqdm
 
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
-from muse_envs.episodes.demos import DemoDataset, chunk_index, data_hash
+from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data_hash
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
-from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images
+from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP, TextTokenizer
 
 TOKEN_SENSOR_OF = [TOKEN_SENSOR[t] for t in SENSOR_TOKENS]  # token index -> sensor name (None for <None>)
@@ -66,8 +66,10 @@ class TrainData:
     sensor_imgs: np.ndarray | None = None  # (N, S, H, W, 3) uint8, precomputed in prepare (cache_images)
     sensor_types: np.ndarray | None = None  # (N, S) int64
     synth_idx: np.ndarray | None = None  # training rows from a synthetic file (empty without one)
-    rgb_tokens: np.ndarray | None = None  # (N, T, d) float32: a frozen encoder's tokens (cache_tokens)
-    sensor_tokens: np.ndarray | None = None  # (N, S, T, d) float32
+    rgb_tokens: np.ndarray | None = None  # (K, N, T, d) float32: a frozen encoder's tokens (cache_tokens)
+    sensor_tokens: np.ndarray | None = None  # (K, N, S, T, d) float32
+    token_shifts: np.ndarray | None = None  # (K, N, 2) int64 (dx, dy) of each cached version (copy 0: none)
+    plan: np.ndarray | None = None  # (N, chunk, 18) float32: the expert's clean plan (chunk_labels="plan")
 
 
 @dataclass(frozen=True)
@@ -117,17 +119,31 @@ def absolute_targets(wrist_target: np.ndarray, expert_action: np.ndarray, lo: np
 
 def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: np.ndarray | None = None
                   ) -> np.ndarray:
-    """(B, chunk, 18) float32 training labels of the samples ``idx`` in the config's frame: the absolute
-    targets of the chunk's rows, with ``wrist_targets="relative"`` the wrist part minus the commanded pose at
-    planning time (``wrist_target`` at the sample, the state the policy sees; fingers stay absolute)."""
+    """(B, chunk, 18) float32 training labels of the samples ``idx`` in the config's frame: with
+    ``chunk_labels="plan"`` the expert's clean plan from each sample's state (``data.plan``), with "path" the
+    absolute targets of the chunk's rows (the commanded path as executed); with ``wrist_targets="relative"``
+    the wrist part minus the commanded pose at planning time (``wrist_target`` at the sample, the state the
+    policy sees; fingers stay absolute)."""
     a = data.arrays
-    if rows is None:
-        rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
-    out = data.actions[rows]
-    if cfg.wrist_targets == "relative":
-        out = out.copy()
-        out[..., :6] -= a["wrist_target"][idx][:, None, :].astype(np.float32)
+    idx = np.asarray(idx, dtype=np.int64)  # integer rows: the indexing below copies, never views
+    if cfg.chunk_labels == "plan":
+        out = data.plan[idx]
+    else:
+        if rows is None:
+            rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
+        out = data.actions[rows]
+    if cfg.wrist_targets in ("relative", "measured"):  # out is a copy (integer-array indexing): edit in place
+        origin = a["wrist_target"][idx] if cfg.wrist_targets == "relative" else a["proprio"][idx, :6]
+        out[..., :6] -= origin[:, None, :].astype(np.float32)
     return out
+
+
+def _check_plans(path: Path, ds: DemoDataset, cfg: MuseVLAConfig) -> None:
+    """chunk_labels="plan" needs the file's expert plans, at least ``chunk`` steps of them."""
+    if cfg.chunk_labels == "plan" and ds.plan_chunk < cfg.chunk:
+        have = f"plans of {ds.plan_chunk} steps" if ds.plan_chunk else "no expert plans"
+        raise ValueError(f"{path}: has {have}; chunk_labels='plan' needs {cfg.chunk} (collect with "
+                         f"--plan-chunk {cfg.chunk}, or train with chunk_labels='path')")
 
 
 def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
@@ -157,7 +173,12 @@ def _load_synthetic(path: Path, cfg: MuseVLAConfig) -> tuple[dict[str, np.ndarra
                          f"{cfg.sensor_input!r} does not take (its rows read raw heatmaps)")
     keys = ["rgb", "proprio", "instruction", "token", "description", "target_px", "wrist_target", "expert_action",
             SENSOR_IMAGE]
+    _check_plans(path, ds, cfg)
+    if cfg.chunk_labels == "plan":
+        keys.append(EXPERT_PLAN)
     a = ds.load_all(keys)
+    if EXPERT_PLAN in a:
+        a[EXPERT_PLAN] = a[EXPERT_PLAN][:, :cfg.chunk]
     N, H = len(a["token"]), cfg.image_size
     if cfg.sensor_input == "none":
         a["sensor_imgs"], a["sensor_types"] = np.zeros((N, 0, H, H, 3), np.uint8), np.zeros((N, 0), np.int64)
@@ -208,9 +229,14 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         raise ValueError(f"{path}: no episodes of {ids}")
     keys = ["rgb", "proprio", "instruction", "token", "description", "mask", "target_px", "wrist_target",
             "expert_action"]
+    _check_plans(path, ds, cfg)
+    if cfg.chunk_labels == "plan":
+        keys.append(EXPERT_PLAN)
     if cfg.sensor_input != "none":
         keys += list(SENSORS)
     a = ds.load_all(keys, episodes=eps)
+    if EXPERT_PLAN in a:  # a file's plans may run longer than the chunk
+        a[EXPERT_PLAN] = a[EXPERT_PLAN][:, :cfg.chunk]
     syn = None
     if synth_path is not None:
         syn, sds = _load_synthetic(Path(synth_path), cfg)
@@ -245,7 +271,7 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         gen, glen = [[SEP] for _ in tok_ids], 1
     lo, hi = wrist_ranges()
     actions = absolute_targets(a["wrist_target"], a["expert_action"], lo, hi)
-    state = np.concatenate([a["proprio"], a["wrist_target"]], 1).astype(np.float32)
+    state = state_vector(cfg, a["proprio"], a["wrist_target"])
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(eps))
     n_val = max(1, int(round(val_fraction * len(eps)))) if len(eps) > 1 else 0
@@ -254,6 +280,8 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     is_syn = np.arange(len(a["token"])) >= n_real
     data = TrainData(a, actions, state, instr, _pad(gen, glen), np.flatnonzero(~is_val), np.flatnonzero(is_val),
                      lo.astype(np.float32), hi.astype(np.float32))
+    if cfg.chunk_labels == "plan":
+        data.plan = np.ascontiguousarray(a.pop(EXPERT_PLAN), dtype=np.float32)
     data.synth_idx = np.flatnonzero(is_syn & ~is_val)
     data.train_idx = np.flatnonzero(~is_syn & ~is_val)
     if syn is not None:
@@ -287,7 +315,7 @@ def set_normalisation(model, data: TrainData) -> None:
     rows = data.train_idx if data.synth_idx is None else np.concatenate([data.train_idx, data.synth_idx])
     if model.cfg.action_norm == "step":  # one range per chunk step and dimension: (chunk, 18)
         acts = chunk_targets(model.cfg, data, rows)
-    elif model.cfg.wrist_targets == "relative":
+    elif model.cfg.wrist_targets in ("relative", "measured"):
         acts = chunk_targets(model.cfg, data, rows).reshape(-1, data.actions.shape[1])
     else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
         acts = data.actions[rows]
@@ -320,7 +348,11 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         gen = gen[:, :max(1, int((gen != PAD).sum(1).max()))]
     txy = a["target_px"][idx].astype(np.float32)
     H = cfg.image_size
-    tokens = data.rgb_tokens is not None  # a frozen encoder's cached tokens: of the unshifted images
+    tokens = data.rgb_tokens is not None  # a frozen encoder's cached tokens (cache_tokens)
+    version = np.zeros(len(idx), np.int64)
+    if tokens and augment and len(data.rgb_tokens) > 1:  # one cached version per sample, its shift with it
+        version = rng.integers(0, len(data.rgb_tokens), len(idx))
+        txy = txy + data.token_shifts[version, idx].astype(np.float32)
     if augment and cfg.shift_px > 0 and not tokens:
         # one random shift per sample, the same for all of its images (replicate padding)
         s = cfg.shift_px
@@ -337,32 +369,50 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         "gen_ids": torch.from_numpy(gen), "gen_valid": torch.from_numpy(gen != PAD),
         "state": torch.from_numpy(data.state[idx]), "actions": torch.from_numpy(chunk_targets(cfg, data, idx, rows)),
         "target_xy": torch.from_numpy(txy), "target_valid": torch.from_numpy(valid),
-    } | ({"rgb_tokens": torch.from_numpy(data.rgb_tokens[idx]),
-          "sensor_tokens": torch.from_numpy(data.sensor_tokens[idx])} if tokens else {})
+    } | ({"rgb_tokens": torch.from_numpy(data.rgb_tokens[version, idx]),
+          "sensor_tokens": torch.from_numpy(data.sensor_tokens[version, idx])} if tokens else {})
 
 
 @torch.no_grad()
-def cache_tokens(encoder, data: TrainData, chunk: int = 256, progress: bool = False) -> None:
+def cache_tokens(encoder, data: TrainData, chunk: int = 256, progress: bool = False, copies: int = 1,
+                 shift_px: int = 0, seed: int = 0) -> None:
     """A frozen encoder's tokens of every RGB frame and cached sensor image, computed once (``freeze_encoder``):
     :func:`make_batch` then hands them to the model, which skips its encoder; equal to running it per batch
-    on unshifted images (tests/policies/test_pretrain.py)."""
+    on the same images (tests/policies/test_pretrain.py). ``copies`` versions of each sample (config
+    ``shift_copies``): version 0 unshifted, each other one with all of the sample's images shifted by one
+    draw of (dx, dy) within ``shift_px`` (seeded by ``seed``), as :func:`make_batch` shifts them per batch."""
     if data.sensor_imgs is None:
         raise ValueError("freeze_encoder needs the cached sensor images (SpeedLevers.cache_images)")
     rgb = data.arrays["rgb"]
     N, S = len(rgb), data.sensor_imgs.shape[1]
+    rng = np.random.default_rng([int(seed), 11])
+    shifts = np.zeros((copies, N, 2), np.int64)
+    if copies > 1:
+        shifts[1:] = rng.integers(-shift_px, shift_px + 1, (copies - 1, N, 2))
     was = encoder.training
     encoder.eval()
-    parts, sparts = [], []
-    for k in tqdm(range(0, N, chunk), desc="cache encoder tokens", disable=not progress, dynamic_ncols=True):
-        parts.append(encoder(torch.from_numpy(rgb[k:k + chunk])).numpy())
-        if S:
-            im = data.sensor_imgs[k:k + chunk]
-            sparts.append(encoder(torch.from_numpy(im.reshape(-1, *im.shape[2:]))).numpy()
-                          .reshape(len(im), S, -1, parts[-1].shape[-1]))
+    rgb_tok, sens_tok = None, None
+    for c in range(copies):
+        desc = "cache encoder tokens" + (f" ({c + 1}/{copies})" if copies > 1 else "")
+        for k in tqdm(range(0, N, chunk), desc=desc, disable=not progress, dynamic_ncols=True):
+            sl = slice(k, k + chunk)
+            x = rgb[sl]
+            im = data.sensor_imgs[sl]
+            if c:
+                dx, dy = shifts[c, sl, 0], shifts[c, sl, 1]
+                x = _shift(x, dx, dy, shift_px)
+                if S:
+                    im = np.stack([_shift(im[:, j], dx, dy, shift_px) for j in range(S)], 1)
+            t = encoder(torch.from_numpy(np.ascontiguousarray(x))).numpy()
+            if rgb_tok is None:
+                rgb_tok = np.empty((copies, N, *t.shape[1:]), np.float32)
+                sens_tok = np.empty((copies, N, S, *t.shape[1:]), np.float32)
+            rgb_tok[c, sl] = t
+            if S:
+                sens_tok[c, sl] = encoder(torch.from_numpy(np.ascontiguousarray(im.reshape(-1, *im.shape[2:]))))\
+                    .numpy().reshape(len(im), S, *t.shape[1:])
     encoder.train(was)
-    data.rgb_tokens = np.concatenate(parts)
-    T, d = data.rgb_tokens.shape[1:]
-    data.sensor_tokens = np.concatenate(sparts) if S else np.zeros((N, 0, T, d), np.float32)
+    data.rgb_tokens, data.sensor_tokens, data.token_shifts = rgb_tok, sens_tok, shifts
 
 
 def _shift(x: np.ndarray, dx: np.ndarray, dy: np.ndarray, s: int) -> np.ndarray:
@@ -533,7 +583,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         resume_ckpt = read_checkpoint(out)
         # how the run is executed (threads, checkpoint cadence) may change on resume; what it trains may not.
         # Keys the checkpoint predates take their defaults (wrist_targets: "absolute", what it trained with).
-        runtime = ("threads", "checkpoint_every")
+        runtime = ("threads", "checkpoint_every", "snapshot_every")
         saved = config_from_dict(MuseVLAConfig, resume_ckpt.config, out / "config.json").to_dict()
         same = {k: v for k, v in saved.items() if k not in runtime}
         if same != {k: v for k, v in cfg.to_dict().items() if k not in runtime}:
@@ -563,7 +613,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     if cfg.freeze_encoder:
         for prm in model.encoder.parameters():
             prm.requires_grad_(False)
-        cache_tokens(model.encoder, data, progress=progress)
+        cache_tokens(model.encoder, data, progress=progress, copies=cfg.shift_copies, shift_px=cfg.shift_px,
+                     seed=cfg.seed)
     set_normalisation(model, data)
     model.train()
     ema = make_ema(model)
@@ -598,7 +649,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         bar.update(1)
         if step % 50 == 0:
             bar.set_postfix({k: f"{np.mean(v[-50:]):.3f}" for k, v in run_logs.items() if k in ("loss", "action", "aux", "sensor")})
-        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps or (cfg.snapshot_every and
+                                                                      step % cfg.snapshot_every == 0):
             rec = {"step": step, "lr": lr_at(step - 1, cfg), "wall_s": round(time.time() - t0, 1)}
             rec |= {k: float(np.mean(v)) for k, v in run_logs.items()}
             rec |= evaluate(ema, cfg, data, trim_text=levers.trim_text)
@@ -607,6 +659,9 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
             _save_train_state(state_root / f"step_{step:07d}", step, model, opt, np_rng, {"variant": variant})
             policy.model = ema
             policy.save(out, train_log=log, data_hash=dhash)
+            if cfg.snapshot_every and step % cfg.snapshot_every == 0:
+                policy.save(out.parent / f"{out.name}.snapshots" / f"step_{step:07d}", train_log=log,
+                            data_hash=dhash)
             policy.model = model
             for old in sorted(state_root.glob("step_*"))[:-2]:
                 shutil.rmtree(old)
@@ -615,6 +670,21 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     ds.close()
     policy.model = ema.eval()
     return policy
+
+
+def _config_override(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` for ``--set``: KEY a MuseVLAConfig field, VALUE JSON (a bare word is a string)."""
+    import dataclasses
+
+    key, eq, raw = text.partition("=")
+    fields = {f.name for f in dataclasses.fields(MuseVLAConfig)}
+    if not eq or key not in fields:
+        raise argparse.ArgumentTypeError(f"--set {text!r}: expected KEY=VALUE with KEY one of {sorted(fields)}")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return key, value
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -634,6 +704,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--synth-fraction", type=float, default=0.5,
                    help="share of every batch drawn from --synth (default 0.5)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    p.add_argument("--snapshot-every", type=int, default=None,
+                   help="also keep the checkpoint every N steps in OUT.snapshots/step_N (a learning curve)")
     p.add_argument("--seed", type=int, default=None,
                    help="training seed (default: the preset's, 0): the episode split, the initial weights and "
                         "the batch order; a second seed measures how much one training of a recipe varies")
@@ -643,24 +715,33 @@ def main(argv: list[str] | None = None) -> None:
                    help="a pretrained encoder.safetensors (python -m policies.musevla.pretrain fit) to start from")
     p.add_argument("--freeze-encoder", action="store_true",
                    help="keep the --encoder fixed and cache its tokens (no encoder cost per step, no shift augmentation)")
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", type=_config_override,
+                   help="override preset fields (a recipe lever), e.g. --set chunk_labels=plan batch_size=32; the "
+                        "value is JSON (strings may be bare); recorded in the checkpoint's config")
     a = p.parse_args(argv)
     if a.freeze_encoder and a.encoder is None:
         p.error("--freeze-encoder needs --encoder")
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file; collect one with `muse-bench collect`")
-    for name in ("steps", "threads"):
+    for name in ("steps", "threads", "snapshot_every"):
         v = getattr(a, name)
         if v is not None and v < 1:
-            p.error(f"--{name} must be >= 1, got {v}")
+            p.error(f"--{name.replace('_', '-')} must be >= 1, got {v}")
     if a.synth is not None and not a.synth.is_file():
         p.error(f"--synth {a.synth}: no such synthetic demo file; write one with `python -m muse_envs.synthesis`")
     if a.out.exists() and not a.out.is_dir():
         p.error(f"--out {a.out}: is a file, expected a checkpoint folder")
     if a.seed is not None and a.seed < 0:
         p.error(f"--seed must be >= 0, got {a.seed}")
-    over = {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed)) if v is not None}
+    over = dict(kv for kv in a.set)
+    over |= {k: v for k, v in (("steps", a.steps), ("threads", a.threads), ("seed", a.seed),
+                               ("snapshot_every", a.snapshot_every)) if v is not None}
     if a.encoder is not None:
         over |= {"encoder_init": str(a.encoder), "freeze_encoder": a.freeze_encoder}
+    try:  # a --set value of the wrong kind is a usage error, before any data loads
+        make_config(a.config, **(VARIANTS[a.policy] | over))
+    except (ValueError, TypeError) as e:
+        p.error(f"config: {e}")
     try:
         train(a.policy, a.data, a.out, a.config, a.ids, synth_path=a.synth, synth_fraction=a.synth_fraction, **over)
     except (ValueError, OSError) as e:  # DemoDataError / CheckpointError are ValueErrors; a missing file
