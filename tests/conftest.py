@@ -6,11 +6,37 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: see muse_envs/__init__.py
 
 import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import muse_envs  # noqa: E402,F401
+from policies.base import Policy  # noqa: E402
 
 ENV_IDS = list(muse_envs.ENV_IDS)
+
+
+class HoldStill(Policy):
+    """Never moves the wrist; fingers at the middle of their range."""
+
+    name = "hold-still"
+
+    def reset(self, instruction, tools=None):
+        pass
+
+    def act(self, obs):
+        return np.zeros(18, dtype=np.float32)
+
+
+def module_env(env_id: str, **kwargs):
+    """A module-scoped ``env`` fixture of one env (``env = module_env(ID, ...)`` in a test module)."""
+
+    @pytest.fixture(scope="module")
+    def env():
+        e = gym.make(env_id, **kwargs)
+        yield e
+        e.close()
+
+    return env
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,6 @@ policy visits, and recording stops where its label stops being valid."""
 
 from __future__ import annotations
 
-import gymnasium as gym
 import h5py
 import numpy as np
 import pytest
@@ -12,28 +11,12 @@ import muse_envs  # noqa: F401
 import policies
 from benchmarks import cli
 from benchmarks.collect import label_invalid, record_episode, _upright
-from policies.base import Policy
+from tests.conftest import HoldStill, module_env
 
 ENV = "MuseEnvs/PickPlace-v0"
 
 
-class HoldStill(Policy):
-    """Never moves the wrist; fingers at the middle of their range."""
-
-    name = "hold-still"
-
-    def reset(self, instruction, tools=None):
-        pass
-
-    def act(self, obs):
-        return np.zeros(18, dtype=np.float32)
-
-
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make(ENV, sensors="all", image_size=32)
-    yield e
-    e.close()
+env = module_env(ENV, sensors="all", image_size=32)
 
 
 def test_the_expert_as_policy_labels_its_own_actions(env):

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-import pytest
 
 import muse_envs  # noqa: F401
 from benchmarks.collect import record_episode
 from muse_envs.episodes.demos import EXPERT_PLAN
 from muse_envs.experts.scripted import CLOSED, OPEN, RELAXED, ScriptedExpert
 from policies.base import Policy
+from tests.conftest import HoldStill, module_env
 from policies.musevla.train import absolute_targets
 
 ENV = "MuseEnvs/PickPlace-v0"
@@ -26,28 +26,12 @@ SEED = 100_011
 CHUNK = 8
 
 
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make(ENV, sensors="all", image_size=32)
-    yield e
-    e.close()
+env = module_env(ENV, sensors="all", image_size=32)
 
 
 def _ranges(env):
     r = env.unwrapped.hand.ranges[:6]
     return r[:, 0], r[:, 1]
-
-
-class HoldStill(Policy):
-    """Never moves the wrist; fingers at the middle of their range."""
-
-    name = "hold-still"
-
-    def reset(self, instruction, tools=None):
-        pass
-
-    def act(self, obs):
-        return np.zeros(18, dtype=np.float32)
 
 
 class Drift(Policy):

@@ -5,6 +5,7 @@ selection seeds (below the demo seeds, never a reported seed): a learning curve 
     python -m benchmarks.studies.levers --data data/pp_plan.h5 --out runs/levers --variant musevla-rgb \\
         --ids MuseEnvs/PickPlace-v0 --recipes path plan plan+positions --seeds 0 1 --steps 6000 \\
         --snapshot-every 2000 --trials 40 --seed-start 50000
+    python -m benchmarks.studies.levers ... --no-train      # roll out only the snapshots already written
     python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl    # the table from the lines
 
 Every recipe is the ``small`` preset (the shipped suite's, from the frozen pretrained encoder unless
@@ -144,6 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed-start", type=int, default=50000, help="first selection seed (never a reported one)")
     p.add_argument("--lanes", type=int, default=2, help="trainings at a time (one thread each)")
     p.add_argument("--workers", type=int, default=2, help="rollout processes")
+    p.add_argument("--no-train", action="store_true",
+                   help="train nothing: roll out the snapshots already there (a study cut short, resumed later)")
     p.add_argument("--encoder", default="assets/encoder/encoder.safetensors",
                    help="the frozen pretrained encoder every recipe starts from ('' to train from scratch)")
     a = p.parse_args(argv)
@@ -159,7 +162,8 @@ def main(argv: list[str] | None = None) -> None:
     if a.encoder and not Path(a.encoder).is_file():
         p.error(f"--encoder {a.encoder}: no such file")
     jobs = [(r, s) for s in a.seeds for r in a.recipes]  # seed-major: every recipe's first seed comes first
-    train_all(jobs, a)
+    if not a.no_train:
+        train_all(jobs, a)
     from benchmarks.harness import evaluate, parse_policy, plan_trials
 
     specs = [parse_policy(f"{r}/s{s}@{st}={path}") for r, s in jobs for st, path in snapshots(a.out, r, s)]

@@ -84,6 +84,9 @@ STILL_LIN = 0.01  # m/s: the wrist has stopped (half a millimetre per control st
 STILL_ANG = 0.05  # rad/s
 FINGER_STILL = 0.2  # rad/s: the fingers have stopped (closed on the object, or at their targets)
 FINGER_TOL = 0.15  # rad: fingers at their targets
+# rad/s: under action noise, the fingers' mean velocity towards their targets below which they have closed
+# (measured on PickPlace seed 100005: 2.3-2.5 while closing, -0.2 to 0.2 once blocked, at noise 0.1 and 0.2)
+FINGER_PROGRESS = 0.5
 # The plan is re-made from the scene as it is when the target moved this far since it was planned, while the
 # hand is still on its way to it (a bumped object: the grasp pose follows it) ...
 REPLAN_MOVE = 0.02  # m
@@ -627,6 +630,11 @@ class ScriptedExpert:
         blocked = target_there and np.linalg.norm(v[:3]) < STILL_LIN and np.abs(v[3:6]).max() < STILL_ANG
         qf = env.hand.finger_qpos(env.data)
         fingers_done = np.abs(qf - wp.fingers).max() < FINGER_TOL or np.abs(v[6:]).max() < FINGER_STILL
+        if not fingers_done and self.noise > 0:
+            # Under action noise the fingers never fall still (a hand at noise 0.1 closed on a bottle, short of
+            # its targets by the bottle, jitters at 1-3 rad/s): they have closed when they no longer move
+            # towards their targets on average. Without noise closed fingers stop, and this never decides.
+            fingers_done = float(np.mean(v[6:] * np.sign(wp.fingers - qf))) < FINGER_PROGRESS
         if self._step_in_wp >= wp.steps and (reached or blocked) and fingers_done:
             if len(self.queue) > 1:
                 self.queue.pop(0)
