@@ -125,7 +125,9 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
     the wrist part minus the commanded pose at planning time (``wrist_target`` at the sample, the state the
     policy sees; fingers stay absolute)."""
     a = data.arrays
-    idx = np.asarray(idx, dtype=np.int64)  # integer rows: the indexing below copies, never views
+    idx = np.asarray(idx)
+    if idx.dtype.kind not in "iu":  # a cast would turn a boolean mask into rows 0 and 1 without a word
+        raise TypeError(f"chunk_targets takes integer sample rows (the indexing below copies), got {idx.dtype}")
     if cfg.chunk_labels == "plan":
         out = data.plan[idx]
     else:
