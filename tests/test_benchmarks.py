@@ -103,3 +103,22 @@ def test_levers_table_pools_training_seeds_per_budget_and_tests_against_the_firs
     assert cmd[cmd.index("--set") + 1:] == [f"{k}={v}" for k, v in RECIPES["plan+positions"].items()]
     assert "--freeze-encoder" in cmd and cmd[cmd.index("--out") + 1] == str(Path("runs/x/plan+positions/s1"))
     assert "--set" not in train_command(Path("d.h5"), Path("o"), "musevla-rgb", "path", 0, 10, 5, "")
+
+
+def test_levers_table_splits_several_tasks_and_draws_the_curve(tmp_path):
+    from benchmarks.studies.levers import plot, table
+
+    def rec(label, env, ok):
+        return {"policy": label, "env_id": f"MuseEnvs/{env}-v0", "task_success": ok}
+
+    recs = [rec("plan/s0@2000", "AcousticSearch", i < 3) for i in range(4)]
+    recs += [rec("plan/s1@2000", "AcousticSearch", i < 1) for i in range(4)]
+    recs += [rec("plan/s0@2000", "ThermalPickPlace", False) for _ in range(4)]
+    recs += [rec("plan/s1@4000", "ThermalPickPlace", True) for _ in range(2)]
+    lines = table(recs).splitlines()
+    assert lines[0].split(" | ")[5:7] == ["AcousticSearch", "ThermalPickPlace"]
+    row = next(x for x in lines if x.startswith("| plan | 2000"))
+    assert "4/12 (33%)" in row and "s0 3/8, s1 1/4" in row and "| 4/8 | 0/4 |" in row
+    assert "| 0/0 | 2/2 |" in next(x for x in lines if x.startswith("| plan | 4000"))
+    png = plot(recs, tmp_path / "curve.png", "t")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000

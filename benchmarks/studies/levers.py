@@ -7,6 +7,7 @@ selection seeds (below the demo seeds, never a reported seed): a learning curve 
         --snapshot-every 2000 --trials 40 --seed-start 50000
     python -m benchmarks.studies.levers ... --no-train      # roll out only the snapshots already written
     python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl    # the table from the lines
+    python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl --plot results/curve.png
 
 Every recipe is the ``small`` preset (the shipped suite's, from the frozen pretrained encoder unless
 ``--encoder`` is empty) plus its overrides (``RECIPES``), with the same data, steps, batch and training
@@ -96,43 +97,97 @@ def snapshots(out: Path, recipe: str, seed: int) -> list[tuple[int, Path]]:
     return [(int(p.name.split("_")[1]), p) for p in snaps if (p / "config.json").is_file()]
 
 
-def table(recs: list[dict]) -> str:
-    """The learning-curve table of the episode lines (module docstring)."""
-    cells: dict[tuple[str, int], dict[int, list[int]]] = {}
+def _cells(recs: list[dict]) -> dict[tuple[str, int], dict[int, dict[str, list[int]]]]:
+    """(recipe, step) -> training seed -> env ID -> [successes, trials] of the study's episode lines."""
+    cells: dict[tuple[str, int], dict[int, dict[str, list[int]]]] = {}
     for r in recs:
         m = LABEL.match(r["policy"])
         if not m:
             continue
-        c = cells.setdefault((m["recipe"], int(m["step"])), {}).setdefault(int(m["seed"]), [0, 0])
+        c = cells.setdefault((m["recipe"], int(m["step"])), {}).setdefault(int(m["seed"]), {})
+        c = c.setdefault(r.get("env_id", ""), [0, 0])
         c[0] += bool(r["task_success"])
         c[1] += 1
+    return cells
+
+
+def _pooled(seeds: dict[int, dict[str, list[int]]], env_id: str | None = None) -> tuple[int, int]:
+    ks = [v for per in seeds.values() for e, v in per.items() if env_id in (None, e)]
+    return sum(v[0] for v in ks), sum(v[1] for v in ks)
+
+
+def table(recs: list[dict]) -> str:
+    """The learning-curve table of the episode lines (module docstring); with several env IDs, a column of
+    each ID's successes pooled over the training seeds."""
+    cells = _cells(recs)
     recipes = list(dict.fromkeys(k[0] for k in cells))
     steps = sorted({k[1] for k in cells})
+    ids = sorted({e for seeds in cells.values() for per in seeds.values() for e in per})
+    short = [e.split("/")[-1].removesuffix("-v0") for e in ids] if len(ids) > 1 else []
     base = recipes[0] if recipes else None
-    lines = ["| recipe | steps | task success (pooled) | 95% CI | per training seed | p vs " + f"{base} |",
-             "|---|---:|---|---|---|---:|"]
+    lines = ["| recipe | steps | task success (pooled) | 95% CI | per training seed | "
+             + "".join(f"{n} | " for n in short) + f"p vs {base} |",
+             "|---|---:|---|---|---|" + "---|" * len(short) + "---:|"]
     for rec in recipes:
         for st in steps:
             if (rec, st) not in cells:
                 continue
             seeds = cells[(rec, st)]
-            k, n = sum(v[0] for v in seeds.values()), sum(v[1] for v in seeds.values())
+            k, n = _pooled(seeds)
             lo, hi = wilson_interval(k, n)
-            per = ", ".join(f"s{s} {v[0]}/{v[1]}" for s, v in sorted(seeds.items()))
+            per = ", ".join(f"s{s} {sum(v[0] for v in e.values())}/{sum(v[1] for v in e.values())}"
+                            for s, e in sorted(seeds.items()))
+            by_id = "".join("{}/{} | ".format(*_pooled(seeds, e)) for e in ids) if short else ""
             p = ""
             if rec != base and (base, st) in cells:
-                bk = sum(v[0] for v in cells[(base, st)].values())
-                bn = sum(v[1] for v in cells[(base, st)].values())
+                bk, bn = _pooled(cells[(base, st)])
                 p = f"{fisher_exact(k, n - k, bk, bn - bk):.3g}"
             lines.append(f"| {rec} | {st} | {k}/{n} ({100 * k / max(n, 1):.0f}%) | {100 * lo:.0f}-{100 * hi:.0f}% | "
-                         f"{per} | {p} |")
+                         f"{per} | {by_id}{p} |")
     return "\n".join(lines)
+
+
+def plot(recs: list[dict], path: Path, title: str = "") -> Path:
+    """The learning curve as a PNG: per recipe, task success pooled over its training seeds against the
+    training step with the Wilson 95 % interval, and each seed's own rate as small markers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cells = _cells(recs)
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for i, rec in enumerate(dict.fromkeys(k[0] for k in cells)):
+        steps = sorted(st for r, st in cells if r == rec)
+        pooled = [_pooled(cells[(rec, st)]) for st in steps]
+        rate = [100 * k / n for k, n in pooled]
+        ci = [wilson_interval(k, n) for k, n in pooled]
+        err = [[r - 100 * lo for r, (lo, _) in zip(rate, ci)], [100 * hi - r for r, (_, hi) in zip(rate, ci)]]
+        line = ax.errorbar(steps, rate, yerr=err, marker="o", capsize=3, label=f"{rec} (pooled, 95% CI)")
+        for seed in sorted({s for st in steps for s in cells[(rec, st)]}):
+            pts = [(st, _pooled({seed: cells[(rec, st)][seed]})) for st in steps if seed in cells[(rec, st)]]
+            ax.plot([st for st, _ in pts], [100 * k / n for _, (k, n) in pts], linestyle=":", marker="x",
+                    color=line[0].get_color(), alpha=0.6, label=f"{rec} s{seed}")
+    ax.set_xlabel("training steps (batch 64)")
+    ax.set_ylabel("task success (%)")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.levers", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--table", type=Path, nargs="+", default=None, help="only print the table of these lines")
+    p.add_argument("--plot", type=Path, default=None, help="also draw the learning curve into this PNG")
+    p.add_argument("--title", default="", help="the plot's title")
     p.add_argument("--data", type=Path, help="the demo file every recipe trains on")
     p.add_argument("--out", type=Path, default=Path("runs/levers"))
     p.add_argument("--variant", default="musevla-rgb")
@@ -153,6 +208,8 @@ def main(argv: list[str] | None = None) -> None:
     if a.table:
         recs = [r for f in a.table for r in load_records(f, resume=False)]
         print(table(recs))
+        if a.plot:
+            print(f"plot: {plot(recs, a.plot, a.title)}")
         return
     if a.data is None or not a.data.is_file():
         p.error(f"--data {a.data}: no such demo file")
@@ -173,6 +230,8 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as e:
         p.error(str(e))
     print(table(recs))
+    if a.plot:
+        print(f"plot: {plot(recs, a.plot, a.title)}")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 item 5, ``train.SpeedLevers``), side by side.
 
     python -m benchmarks.studies.train_speed --data data/pp_train.h5 --variant musevla --steps 30 --rounds 3
+    python -m benchmarks.studies.train_speed --data data/demos_v5.h5 --variant musevla --encoder \
+        assets/encoder/encoder.safetensors --each --lever outputs_only   # the suite's frozen-encoder path
 
 Both settings are built once (data in memory, model, EMA copy, optimizer), then timed in alternating
 blocks (old, new, old, new, ...) of ``--steps`` training steps after ``--warmup`` untimed ones, so a change
@@ -26,6 +28,9 @@ from policies.musevla.config import PRESETS, VARIANTS
 
 
 def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overrides: dict):
+    """Data, model, EMA and optimizer as ``train()`` builds them; with ``encoder_init`` and ``freeze_encoder``
+    in ``overrides`` (``--encoder``: the shipped suite's recipe) the pretrained encoder is loaded, frozen and
+    its tokens cached, so a step is the cached path's."""
     import torch
 
     from policies.musevla.config import VARIANTS, make_config
@@ -37,6 +42,14 @@ def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overri
     ds.close()
     torch.manual_seed(cfg.seed)
     model = MuseVLAModel(cfg).train()
+    if cfg.freeze_encoder:
+        from policies.musevla.pretrain import load_encoder
+        from policies.musevla.train import cache_tokens
+
+        load_encoder(cfg.encoder_init, model.encoder)
+        for prm in model.encoder.parameters():
+            prm.requires_grad_(False)
+        cache_tokens(model.encoder, data, copies=cfg.shift_copies, shift_px=cfg.shift_px, seed=cfg.seed)
     set_normalisation(model, data)
     ema = make_ema(model)
     opt = make_optimizer(model, cfg, fused=levers.fused_adamw)
@@ -56,7 +69,7 @@ def _steps(s: dict, n: int) -> tuple[float, float]:
         batch = make_batch(cfg, data, idx, s["rng"], augment=True, trim_text=lv.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(s["step"], cfg)
-        optimizer_step(model, opt, s["ema"], batch, s["step"], lv.foreach_ema)
+        optimizer_step(model, opt, s["ema"], batch, s["step"], lv.foreach_ema, lv.outputs_only)
         s["step"] += 1
         n_img = batch["sensor_imgs"].shape[1] + 1
         seq.append(n_img * cfg.tokens_per_image + batch["instr_ids"].shape[1] + batch["gen_ids"].shape[1] + 1)
@@ -74,8 +87,17 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--rounds", type=int, default=3, help="old/new block pairs (default 3)")
     p.add_argument("--batch-size", type=int, default=None, help="default: the preset's")
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--each", action="store_true", help="also time each lever alone against the old loop")
+    p.add_argument("--each", action="store_true", help="also time each lever alone against the old loop, and the "
+                   "new loop without each lever")
+    p.add_argument("--lever", nargs="+", default=None, metavar="NAME",
+                   help="with --each: only these levers (SpeedLevers field names)")
+    p.add_argument("--encoder", type=Path, default=None,
+                   help="a pretrained encoder (encoder.safetensors), kept frozen with its tokens cached as the "
+                   "shipped suite trains (the old loop then caches the sensor images too: the frozen path needs "
+                   "them)")
     a = p.parse_args(argv)
+    if a.encoder is not None and not a.encoder.is_file():
+        p.error(f"--encoder {a.encoder}: no such file")
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file")
     for name in ("steps", "rounds", "threads"):
@@ -87,12 +109,22 @@ def main(argv: list[str] | None = None) -> None:
 
     from policies.musevla.train import SLOW, SpeedLevers
 
+    names = [f.name for f in dataclasses.fields(SpeedLevers)]
+    if a.lever is not None and (not a.each or set(a.lever) - set(names)):
+        p.error(f"--lever needs --each and names from {names}, got {a.lever}")
     torch.set_num_threads(a.threads)
     over = {} if a.batch_size is None else {"batch_size": a.batch_size}
-    settings = {"old": SLOW, "new": SpeedLevers()}
+    old = SLOW
+    if a.encoder is not None:
+        over |= {"encoder_init": str(a.encoder), "freeze_encoder": True}
+        old = dataclasses.replace(SLOW, cache_images=True)
+    settings = {"old": old, "new": SpeedLevers()}
     if a.each:
         for f in dataclasses.fields(SpeedLevers):
-            settings[f"old+{f.name}"] = dataclasses.replace(SLOW, **{f.name: True})
+            if getattr(old, f.name) or (a.lever is not None and f.name not in a.lever):
+                continue
+            settings[f"old+{f.name}"] = dataclasses.replace(old, **{f.name: True})
+            settings[f"new-{f.name}"] = dataclasses.replace(SpeedLevers(), **{f.name: False})
     t0 = time.perf_counter()
     built, tok = {}, None
     for name, lv in settings.items():

@@ -92,14 +92,19 @@ class Block(nn.Module):
         self.ln2 = nn.LayerNorm(d)
         self.mlp = nn.Sequential(nn.Linear(d, ratio * d), nn.GELU(), nn.Linear(ratio * d, d))
 
-    def forward(self, x, mask, past=None):
+    def forward(self, x, mask, past=None, keep=None):
+        """``keep`` (a LongTensor of positions, training only): every position is a key and a value, but only
+        these are queries, so the block returns (B, len(keep), d): the outputs a loss reads, without the
+        attention output, projection and MLP of the rest (the same numbers up to float32 summation order)."""
         B, L, d = x.shape
         q, k, v = self.qkv(self.ln1(x)).view(B, L, 3, self.heads, d // self.heads).permute(2, 0, 3, 1, 4)
         if past is not None:
             k = torch.cat([past[0], k], 2)
             v = torch.cat([past[1], v], 2)
+        if keep is not None:
+            q, x, mask = q[:, :, keep], x[:, keep], mask[:, :, keep]
         y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
-        x = x + self.proj(y.transpose(1, 2).reshape(B, L, d))
+        x = x + self.proj(y.transpose(1, 2).reshape(B, x.shape[1], d))
         return x + self.mlp(self.ln2(x)), (k, v)
 
 
@@ -258,18 +263,25 @@ class MuseVLAModel(nn.Module):
         tok = tok + self.img_type(types)[:, :, None]
         return tok.flatten(1, 2)
 
-    def _run(self, x, seg, valid, cache=None):
+    def _run(self, x, seg, valid, cache=None, keep=None):
+        """``keep``: the positions the last block computes outputs for (:meth:`Block.forward`); None: all."""
         mask = attention_mask(seg, valid)
         new = []
+        last = len(self.blocks) - 1
         for i, b in enumerate(self.blocks):
-            x, kv = b(x, mask, None if cache is None else cache[i])
+            x, kv = b(x, mask, None if cache is None else cache[i], keep if i == last else None)
             new.append(kv)
         return x, new
 
     # --- training -----------------------------------------------------------------------------------
-    def forward_sequence(self, batch: dict) -> tuple[torch.Tensor, int, torch.Tensor]:
+    def forward_sequence(self, batch: dict, outputs_only: bool = False) -> tuple[torch.Tensor, int, torch.Tensor]:
         """The whole training sequence in one pass (teacher forcing): the final hidden states (B, L, d), the
-        prefix length and the normalised state. The cognition token's output is ``h[:, -1]``."""
+        prefix length and the normalised state. The cognition token's output is ``h[:, -1]``.
+
+        ``outputs_only``: the last block computes only the outputs a loss reads (the generated positions that
+        predict a next token, when the variant generates, and the cognition token): h is then (B, Lg - 1 + 1,
+        d) or (B, 1, d) and the returned prefix length 0, so ``h[:, g0:g0 + Lg - 1]`` and ``h[:, -1]`` index
+        the same outputs either way (``SpeedLevers.outputs_only``)."""
         state_n = self.norm_state(batch["state"])
         pre, pre_valid = self._prefix(batch["rgb"], batch["instr_ids"], batch["instr_valid"], state_n,
                                       batch.get("rgb_tokens"))
@@ -284,17 +296,23 @@ class MuseVLAModel(nn.Module):
                          torch.full((B, sens.shape[1]), SEG_SENSOR, device=dev),
                          torch.full((B, 1), SEG_COG, device=dev)], 1)
         valid = torch.cat([pre_valid, gen_valid, torch.ones(B, sens.shape[1] + 1, dtype=torch.bool, device=dev)], 1)
-        h, _ = self._run(x, seg, valid)
-        return self.ln_f(h), pre.shape[1], state_n
+        if not outputs_only:
+            h, _ = self._run(x, seg, valid)
+            return self.ln_f(h), pre.shape[1], state_n
+        g0, lg = pre.shape[1], gen.shape[1]
+        gen_out = range(g0, g0 + lg - 1) if self.cfg.generates_token else range(0)
+        keep = torch.tensor([*gen_out, x.shape[1] - 1], device=dev)
+        h, _ = self._run(x, seg, valid, keep=keep)
+        return self.ln_f(h), 0, state_n
 
-    def loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, batch: dict, outputs_only: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
         <sep>, sensor_imgs (B,S,H,W,3) u8, sensor_types (B,S), state (B,42), actions (B,K,18) targets (wrist in the config's frame),
         target_xy (B,2) in [-1,1] with target_valid (B,).
 
         L = L_sensor + L_target + aux_weight * L_aux + lambda_diffusion * L_action (+ L_ki for flow_ki), summed in
         that order from :meth:`loss_terms`."""
-        terms = self.loss_terms(batch)
+        terms = self.loss_terms(batch, outputs_only)
         total = next(iter(terms.values()))[1].new_zeros(())
         logs: dict[str, float] = {}
         for name, (w, t) in terms.items():
@@ -303,13 +321,13 @@ class MuseVLAModel(nn.Module):
         logs["loss"] = total.item()
         return total, logs
 
-    def loss_terms(self, batch: dict) -> dict[str, tuple[float, torch.Tensor]]:
+    def loss_terms(self, batch: dict, outputs_only: bool = False) -> dict[str, tuple[float, torch.Tensor]]:
         """Each loss term unweighted with its weight in L, in summation order: ``sensor``, ``target`` (the
         text losses, weight 1, variants that generate), ``aux`` (``aux_weight``), ``action``
         (``lambda_diffusion``), ``ki_tokens`` (flow_ki, weight 1). :meth:`loss` sums them;
         ``benchmarks.studies.loss_mix`` takes each term's gradient on the shared weights separately."""
         cfg = self.cfg
-        h, prefix_len, state_n = self.forward_sequence(batch)
+        h, prefix_len, state_n = self.forward_sequence(batch, outputs_only)
         gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
         B, dev = h.shape[0], h.device
         terms: dict[str, tuple[float, torch.Tensor]] = {}

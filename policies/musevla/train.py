@@ -86,15 +86,20 @@ class SpeedLevers:
     - ``fused_adamw``: ``torch.optim.AdamW(fused=True)`` where this torch build has it (else the default
       foreach one): the same update up to float32 rounding.
     - ``foreach_ema``: the EMA update as one ``torch._foreach_lerp_`` over all parameters: identical.
+    - ``outputs_only``: the last transformer block computes only the outputs a loss reads (the generated
+      positions and the cognition token; :meth:`MuseVLAModel.forward_sequence`), not those of the image and
+      instruction tokens, which only the earlier blocks' keys and values need: the same loss and gradients
+      up to float32 summation order (issue 28 item 4: the step's cost is its matrix products).
     """
 
     trim_text: bool = True
     cache_images: bool = True
     fused_adamw: bool = True
     foreach_ema: bool = True
+    outputs_only: bool = True
 
 
-SLOW = SpeedLevers(False, False, False, False)
+SLOW = SpeedLevers(False, False, False, False, False)
 """The loop as it was before issue 18 item 5 (benchmarks/studies/train_speed.py's baseline)."""
 
 
@@ -542,10 +547,11 @@ def ema_update(ema, model, step: int, foreach: bool = True) -> None:
         be.copy_(bm)
 
 
-def optimizer_step(model, opt, ema, batch: dict, step: int, foreach_ema: bool = True) -> tuple[torch.Tensor, dict]:
+def optimizer_step(model, opt, ema, batch: dict, step: int, foreach_ema: bool = True, outputs_only: bool = True
+                   ) -> tuple[torch.Tensor, dict]:
     """One training step on ``batch`` (the learning rate already set): loss, backward, clip at 1.0, AdamW,
     EMA; returns the loss and its logged terms. The training loop and the speed-lever tests share it."""
-    loss, logs = model.loss(batch)
+    loss, logs = model.loss(batch, outputs_only)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -644,7 +650,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         batch = make_batch(cfg, data, idx, np_rng, augment=True, trim_text=levers.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(step, cfg)
-        loss, logs = optimizer_step(model, opt, ema, batch, step, levers.foreach_ema)
+        loss, logs = optimizer_step(model, opt, ema, batch, step, levers.foreach_ema, levers.outputs_only)
         step += 1
         for k, v in logs.items():
             run_logs.setdefault(k, []).append(v)

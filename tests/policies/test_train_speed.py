@@ -45,7 +45,7 @@ def _run(demos, variant: str, levers: SpeedLevers, tokenizer=None):
         idx = rng.choice(data.train_idx, size=cfg.batch_size)
         batch = make_batch(cfg, data, idx, rng, augment=True, trim_text=levers.trim_text)
         width = batch["instr_ids"].shape[1] + batch["gen_ids"].shape[1]
-        loss, _ = optimizer_step(model, opt, ema, batch, step, levers.foreach_ema)
+        loss, _ = optimizer_step(model, opt, ema, batch, step, levers.foreach_ema, levers.outputs_only)
         losses.append(loss.item())
     return losses, ema.state_dict(), model.state_dict(), width, tok
 
@@ -91,6 +91,39 @@ def test_fused_adamw_gives_the_same_loss(demos, slow):
         torch.testing.assert_close(got[2][k], ref[2][k], rtol=1e-3, atol=3e-4)
     cfg = make_config("tiny")
     assert make_optimizer(MuseVLAModel(cfg), cfg, fused=True).defaults["fused"] is True  # this build has it
+
+
+@pytest.mark.parametrize("variant", ["musevla", "musevla-rgb", "pi05-raw"])
+def test_last_block_on_the_read_outputs_only_gives_the_same_loss(demos, slow, variant):
+    """Only the generated positions and the cognition token's outputs reach a loss; the other positions are
+    keys and values of the last block's attention but not its queries. Skipping their queries, projection
+    and MLP leaves every loss term and gradient the same to float32 rounding: one step's loss terms and
+    the gradient on every weight, with and without, on three variants (one that generates, one that does
+    not, the pi0.5 head that reads the cognition token twice)."""
+    torch.set_num_threads(1)
+    cfg = make_config("tiny", **VARIANTS[variant])
+    data, _, ds = prepare(demos, cfg, None)
+    ds.close()
+    torch.manual_seed(0)
+    model = MuseVLAModel(cfg)
+    set_normalisation(model, data)
+    batch = make_batch(cfg, data, np.random.default_rng(0).choice(data.train_idx, size=cfg.batch_size),
+                       np.random.default_rng(1), augment=False)
+    grads, terms = [], []
+    for only in (False, True):
+        torch.manual_seed(5)  # the diffusion noise and step draws
+        t = model.loss_terms(batch, only)
+        loss = sum(w * v for w, v in t.values())
+        model.zero_grad()
+        loss.backward()
+        terms.append({k: v.item() for k, (_, v) in t.items()})
+        grads.append({n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None})
+    assert terms[0].keys() == terms[1].keys() and len(terms[0]) >= 2
+    for k in terms[0]:
+        assert terms[1][k] == pytest.approx(terms[0][k], rel=1e-5, abs=1e-7), k
+    assert grads[0].keys() == grads[1].keys()
+    for n in grads[0]:
+        torch.testing.assert_close(grads[1][n], grads[0][n], rtol=1e-4, atol=1e-6)
 
 
 def test_train_with_and_without_the_levers(demos, tmp_path):
