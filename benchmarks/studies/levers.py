@@ -135,8 +135,7 @@ def table(recs: list[dict]) -> str:
             seeds = cells[(rec, st)]
             k, n = _pooled(seeds)
             lo, hi = wilson_interval(k, n)
-            per = ", ".join(f"s{s} {sum(v[0] for v in e.values())}/{sum(v[1] for v in e.values())}"
-                            for s, e in sorted(seeds.items()))
+            per = ", ".join("s{} {}/{}".format(s, *_pooled({s: e})) for s, e in sorted(seeds.items()))
             by_id = "".join("{}/{} | ".format(*_pooled(seeds, e)) for e in ids) if short else ""
             p = ""
             if rec != base and (base, st) in cells:
@@ -157,7 +156,7 @@ def plot(recs: list[dict], path: Path, title: str = "") -> Path:
 
     cells = _cells(recs)
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    for i, rec in enumerate(dict.fromkeys(k[0] for k in cells)):
+    for rec in dict.fromkeys(k[0] for k in cells):
         steps = sorted(st for r, st in cells if r == rec)
         pooled = [_pooled(cells[(rec, st)]) for st in steps]
         rate = [100 * k / n for k, n in pooled]

@@ -35,21 +35,14 @@ def _setup(variant: str, preset: str, data_path: Path, levers, tokenizer, overri
 
     from policies.musevla.config import VARIANTS, make_config
     from policies.musevla.model import MuseVLAModel
-    from policies.musevla.train import make_ema, make_optimizer, prepare, set_normalisation
+    from policies.musevla.train import init_encoder, make_ema, make_optimizer, prepare, set_normalisation
 
     cfg = make_config(preset, **(VARIANTS[variant] | overrides))
     data, tok, ds = prepare(data_path, cfg, tokenizer, cache_images=levers.cache_images)
     ds.close()
     torch.manual_seed(cfg.seed)
     model = MuseVLAModel(cfg).train()
-    if cfg.freeze_encoder:
-        from policies.musevla.pretrain import load_encoder
-        from policies.musevla.train import cache_tokens
-
-        load_encoder(cfg.encoder_init, model.encoder)
-        for prm in model.encoder.parameters():
-            prm.requires_grad_(False)
-        cache_tokens(model.encoder, data, copies=cfg.shift_copies, shift_px=cfg.shift_px, seed=cfg.seed)
+    init_encoder(model, cfg, data)
     set_normalisation(model, data)
     ema = make_ema(model)
     opt = make_optimizer(model, cfg, fused=levers.fused_adamw)

@@ -380,6 +380,21 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
           "sensor_tokens": torch.from_numpy(data.sensor_tokens[version, idx])} if tokens else {})
 
 
+def init_encoder(model, cfg: MuseVLAConfig, data: TrainData, progress: bool = False) -> None:
+    """The encoder as the config asks: the pretrained weights loaded (``encoder_init``: the same for every
+    row, policies.musevla.pretrain) and, with ``freeze_encoder``, kept fixed with every image's tokens cached
+    into ``data`` (:func:`cache_tokens`). ``train()`` and benchmarks.studies.train_speed share it."""
+    if cfg.encoder_init:
+        from policies.musevla.pretrain import load_encoder
+
+        load_encoder(cfg.encoder_init, model.encoder)
+    if cfg.freeze_encoder:
+        for prm in model.encoder.parameters():
+            prm.requires_grad_(False)
+        cache_tokens(model.encoder, data, progress=progress, copies=cfg.shift_copies, shift_px=cfg.shift_px,
+                     seed=cfg.seed)
+
+
 @torch.no_grad()
 def cache_tokens(encoder, data: TrainData, chunk: int = 256, progress: bool = False, copies: int = 1,
                  shift_px: int = 0, seed: int = 0) -> None:
@@ -614,15 +629,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
                          f"{dhash[:16]}...); choose another --out or delete it")
     policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
     model = policy.model
-    if cfg.encoder_init:  # the same pretrained encoder for every row (policies.musevla.pretrain)
-        from policies.musevla.pretrain import load_encoder
-
-        load_encoder(cfg.encoder_init, model.encoder)
-    if cfg.freeze_encoder:
-        for prm in model.encoder.parameters():
-            prm.requires_grad_(False)
-        cache_tokens(model.encoder, data, progress=progress, copies=cfg.shift_copies, shift_px=cfg.shift_px,
-                     seed=cfg.seed)
+    init_encoder(model, cfg, data, progress)
     set_normalisation(model, data)
     model.train()
     ema = make_ema(model)
