@@ -93,12 +93,59 @@ def test_dagger_command_writes_a_demo_file(tmp_path, monkeypatch):
     assert again[ENV]["episodes"] == 1  # only seed 300002 is new
 
 
+def test_dagger_files_carry_the_experts_plan_and_match_the_demos_they_extend(tmp_path, monkeypatch):
+    """``muse-bench dagger`` records the expert's clean plan from every labelled state by default (as
+    ``collect`` does), so a DAgger file trains with chunk_labels="plan": for a policy that holds still the
+    executed path never moves, while the plan labels go where the expert would. A DAgger round appended to
+    demos of another plan length is refused with what to do, before anything is written."""
+    from benchmarks.collect import PLAN_CHUNK
+    from benchmarks.studies import dagger
+    from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataError
+
+    monkeypatch.setattr(policies, "load", lambda folder: HoldStill())
+    out = tmp_path / "dagger.h5"
+    s = dagger.collect_dagger(tmp_path, [ENV], 1, out, max_steps=12, progress=False)
+    assert s[ENV]["steps"] == 12
+    with h5py.File(out) as f:
+        assert int(f.attrs["plan_chunk"]) == PLAN_CHUNK
+        (g,) = f["episodes"].values()
+        plan, cmd = g[EXPERT_PLAN][()], g["wrist_target"][()]
+    assert plan.shape == (12, PLAN_CHUNK, 18)
+    assert np.abs(cmd - cmd[0]).max() == 0.0  # the path labels would all say: stay
+    move = np.linalg.norm(plan[:, 7, :3] - cmd[:, :3], axis=1)
+    assert move.min() > 0.01  # the plan's step 7 is more than a centimetre on, from every visited state
+    with pytest.raises(DemoDataError, match="plan"):
+        dagger.collect_dagger(tmp_path, [ENV], 2, out, max_steps=4, progress=False, plan_chunk=0)
+    with h5py.File(out) as f:
+        assert len(f["episodes"]) == 1
+
+
+def test_dagger_workers_roll_out_a_real_checkpoint(tmp_path):
+    """With two worker processes (each loading the checkpoint itself) every seed is rolled out once and
+    written with its plans by the one writing process."""
+    from policies.musevla.policy import MuseVLAPolicy
+    from benchmarks.studies import dagger
+    from muse_envs.episodes.demos import EXPERT_PLAN
+
+    ckpt = tmp_path / "tiny"
+    MuseVLAPolicy(preset="tiny", variant="musevla").save(ckpt, train_log=[], data_hash="test")
+    out = tmp_path / "d.h5"
+    s = dagger.collect_dagger(ckpt, [ENV], 3, out, max_steps=4, progress=False, workers=2, plan_chunk=4)
+    assert s[ENV]["episodes"] == 3 and s[ENV]["steps"] == 12
+    with h5py.File(out) as f:
+        eps = list(f["episodes"].values())
+        assert sorted(int(g.attrs["seed"]) for g in eps) == [300_000, 300_001, 300_002]
+        assert all(g[EXPERT_PLAN].shape == (4, 4, 18) for g in eps)
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["--ids", ENV, "--out", "x.h5"], "--policy"),
     (["--policy", "/nonexistent", "--ids", ENV, "--out", "x.h5"], "no such checkpoint folder"),
     (["--policy", ".", "--ids", "MuseEnvs/Nope-v0", "--out", "x.h5"], "unknown env IDs"),
     (["--policy", ".", "--ids", ENV, "--out", "x.h5", "--seed-offset", "5"], "training seeds"),
     (["--policy", ".", "--ids", ENV, "--out", "x.h5", "--replan-every", "-1"], "must be >= 0"),
+    (["--policy", ".", "--ids", ENV, "--out", "x.h5", "--plan-chunk", "-1"], "must be >= 0"),
+    (["--policy", ".", "--ids", ENV, "--out", "x.h5", "--workers", "0"], "--workers must be >= 1"),
 ])
 def test_dagger_usage_errors(capsys, argv, needle):
     with pytest.raises(SystemExit) as exc:
