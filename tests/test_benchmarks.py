@@ -103,6 +103,20 @@ def test_levers_table_pools_training_seeds_per_budget_and_tests_against_the_firs
     assert cmd[cmd.index("--set") + 1:] == [f"{k}={v}" for k, v in RECIPES["plan+positions"].items()]
     assert "--freeze-encoder" in cmd and cmd[cmd.index("--out") + 1] == str(Path("runs/x/plan+positions/s1"))
     assert "--set" not in train_command(Path("d.h5"), Path("o"), "musevla-rgb", "path", 0, 10, 5, "")
+    named = train_command(Path("agg.h5"), Path("o"), "musevla", "plan", 0, 10, 5, "", "plan+dagger1")
+    assert named[named.index("--out") + 1] == str(Path("o/plan+dagger1/s0"))  # its own rows and folder
+    assert named[named.index("--set") + 1:] == ["chunk_labels=plan"]  # the recipe's overrides
+
+
+@pytest.mark.parametrize("argv", [["--recipes", "plan", "path", "--name", "x"], ["--recipes", "plan", "--name", "a/b"]])
+def test_levers_name_labels_exactly_one_recipe(argv, tmp_path, capsys):
+    from benchmarks.studies import levers
+
+    data = tmp_path / "d.h5"
+    data.write_bytes(b"")
+    with pytest.raises(SystemExit) as exc:
+        levers.main(["--data", str(data), "--encoder", "", *argv])
+    assert exc.value.code == 2 and "--name" in capsys.readouterr().err.strip().splitlines()[-1]
 
 
 def test_levers_table_splits_several_tasks_and_draws_the_curve(tmp_path):

@@ -6,6 +6,7 @@ selection seeds (below the demo seeds, never a reported seed): a learning curve 
         --ids MuseEnvs/PickPlace-v0 --recipes path plan plan+positions --seeds 0 1 --steps 6000 \\
         --snapshot-every 2000 --trials 40 --seed-start 50000
     python -m benchmarks.studies.levers ... --no-train      # roll out only the snapshots already written
+    python -m benchmarks.studies.levers --data data/agg.h5 --recipes plan --name plan+dagger1 ...  # other data
     python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl    # the table from the lines
     python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl --plot results/curve.png
 
@@ -49,9 +50,11 @@ def run_dir(out: Path, recipe: str, seed: int) -> Path:
 
 
 def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, steps: int, snapshot_every: int,
-                  encoder: str) -> list[str]:
+                  encoder: str, name: str | None = None) -> list[str]:
+    """The training of ``recipe``'s overrides with ``seed``, into the run folder of ``name`` (default: the
+    recipe's own)."""
     cmd = [sys.executable, "-m", "policies.musevla.train", "--policy", variant, "--config", "small", "--data",
-           str(data), "--out", str(run_dir(out, recipe, seed)), "--steps", str(steps), "--seed", str(seed),
+           str(data), "--out", str(run_dir(out, name or recipe, seed)), "--steps", str(steps), "--seed", str(seed),
            "--threads", "1", "--snapshot-every", str(snapshot_every)]
     if encoder:
         cmd += ["--encoder", encoder, "--freeze-encoder"]
@@ -71,15 +74,16 @@ def _finished(folder: Path, steps: int) -> bool:
 
 def train_all(jobs: list[tuple[str, int]], a) -> None:
     """Run the trainings ``lanes`` at a time; each writes its own log beside its run folder."""
-    todo = [j for j in jobs if not _finished(run_dir(a.out, *j), a.steps)]
+    name = a.name or None
+    todo = [j for j in jobs if not _finished(run_dir(a.out, name or j[0], j[1]), a.steps)]
     running: list[tuple[subprocess.Popen, tuple[str, int], object]] = []
     while todo or running:
         while todo and len(running) < a.lanes:
             recipe, seed = todo.pop(0)
-            folder = run_dir(a.out, recipe, seed)
+            folder = run_dir(a.out, name or recipe, seed)
             folder.parent.mkdir(parents=True, exist_ok=True)
             log = open(folder.parent / f"s{seed}.log", "a")
-            cmd = train_command(a.data, a.out, a.variant, recipe, seed, a.steps, a.snapshot_every, a.encoder)
+            cmd = train_command(a.data, a.out, a.variant, recipe, seed, a.steps, a.snapshot_every, a.encoder, name)
             print(f"train {recipe} seed {seed}: {' '.join(cmd[1:])}", flush=True)
             running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (recipe, seed), log))
         time.sleep(5)
@@ -192,6 +196,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--variant", default="musevla-rgb")
     p.add_argument("--ids", nargs="+", default=["MuseEnvs/PickPlace-v0"])
     p.add_argument("--recipes", nargs="+", default=["path", "plan"], choices=list(RECIPES))
+    p.add_argument("--name", default="",
+                   help="the row label and run folder of the one recipe in --recipes (default: the recipe's name): "
+                        "the same overrides on other data, e.g. --recipes plan --name plan+dagger1 --data AGG")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1], help="training seeds")
     p.add_argument("--steps", type=int, default=6000)
     p.add_argument("--snapshot-every", type=int, default=2000)
@@ -217,12 +224,16 @@ def main(argv: list[str] | None = None) -> None:
                 "of --snapshot-every")
     if a.encoder and not Path(a.encoder).is_file():
         p.error(f"--encoder {a.encoder}: no such file")
+    if a.name and (len(a.recipes) != 1 or not re.fullmatch(r"[A-Za-z0-9_.+-]+", a.name)):
+        p.error(f"--name {a.name!r}: names one recipe's rows (give one --recipes), in letters, digits and _.+-")
     jobs = [(r, s) for s in a.seeds for r in a.recipes]  # seed-major: every recipe's first seed comes first
     if not a.no_train:
         train_all(jobs, a)
     from benchmarks.harness import evaluate, parse_policy, plan_trials
 
-    specs = [parse_policy(f"{r}/s{s}@{st}={path}") for r, s in jobs for st, path in snapshots(a.out, r, s)]
+    label = {r: a.name or r for r in a.recipes}
+    specs = [parse_policy(f"{label[r]}/s{s}@{st}={path}") for r, s in jobs
+             for st, path in snapshots(a.out, label[r], s)]
     out = a.out / "episodes.jsonl"
     try:
         recs = evaluate(plan_trials(specs, a.ids, a.trials, a.seed_start), out, workers=a.workers)
