@@ -1,0 +1,44 @@
+"""benchmarks.studies.sensor_choice: the readout that says whether a sensor map alone can tell the target."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import muse_envs  # noqa: F401
+from benchmarks.studies.sensor_choice import pick, readout
+
+
+def test_the_rules_pick_by_the_instruction():
+    means = np.array([14.0, 53.0, 22.5])  # a cold, a hot and a room-temperature drink, degrees C
+    assert pick("thermal", "hot_can", means, 22.0) == 1
+    assert pick("thermal", "cold_bottle", means, 22.0) == 0
+    assert pick("thermal", "room_can", means, 22.0) == 2
+    assert pick("thermal", "room_can", means, 50.0) == 1  # nearest the background, whatever it is
+    assert pick("acoustic", "towel", np.array([68.5, 69.3]), 0.0) == 1
+    assert pick("mmwave", "occupied", np.array([-35.7, -42.4]), 0.0) == 0
+    assert pick("mmwave", "empty", np.array([-35.7, -42.4]), 0.0) == 1
+    assert pick("mmwave", "occupied", np.array([np.nan, -42.4]), 0.0) == 1  # an unseen box is never picked
+
+
+@pytest.mark.parametrize("modality, subtask, means, needle", [
+    ("thermal", "warm_can", [1.0, 2.0], "thermal subtask"),
+    ("rgb", "x", [1.0], "modality"),
+    ("acoustic", "towel", [np.nan, np.nan], "visible candidate"),
+])
+def test_bad_input_is_refused_by_name(modality, subtask, means, needle):
+    with pytest.raises(ValueError, match=needle):
+        pick(modality, subtask, np.array(means), 0.0)
+
+
+def test_a_thermal_scene_shows_its_target():
+    """The thermal camera's map of a real scene: the hot can reads tens of degrees above the cold one and
+    the readout picks it (physics, not a label: the map is the rendered sensor image)."""
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", sensors="all", image_size=64)
+    try:
+        r = readout(env, 50_000)
+    finally:
+        env.close()
+    assert r["subtask"] == "hot_can" and r["candidates"] == 2 and r["right"]
+    assert max(r["means"]) - min(r["means"]) > 20.0
