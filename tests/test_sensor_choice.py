@@ -42,3 +42,29 @@ def test_a_thermal_scene_shows_its_target():
         env.close()
     assert r["subtask"] == "hot_can" and r["candidates"] == 2 and r["right"]
     assert max(r["means"]) - min(r["means"]) > 20.0
+
+
+def test_target_probe_reads_the_aux_head_in_training_pixels():
+    """The probe undoes the training label's normalisation: a head that outputs the normalised label of
+    pixel (40, 12) is read back as (40, 12), and the scene probe names a target by the nearest candidate."""
+    import torch
+
+    from benchmarks.studies.target_probe import aux_pixel, probe
+    from policies.musevla.policy import MuseVLAPolicy
+
+    pol = MuseVLAPolicy(preset="tiny", variant="musevla")
+    size = pol.cfg.image_size
+    want = np.array([40.0, 12.0]) * size / 64
+    last = pol.model.aux[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor((want + 0.5) / size * 2 - 1, dtype=torch.float32))
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", sensors="all", image_size=size)
+    try:
+        obs, _ = env.reset(seed=50_000)
+        pol.reset(obs["instruction"], env.unwrapped.tools)
+        np.testing.assert_allclose(aux_pixel(pol, obs), want, atol=1e-4)
+        r = probe(pol, env, 50_000)
+    finally:
+        env.close()
+    assert r["candidates"] == 2 and isinstance(r["right"], bool) and r["target_px"] >= 0

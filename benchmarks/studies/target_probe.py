@@ -1,0 +1,102 @@
+"""Where does a trained MuseVLA think the target is? Its auxiliary head's target pixel, read at the first
+chunk of fresh scenes, against the candidates' own pixels (issue 28 item 6: does the learner know the target
+and fail to go there, or not know it?).
+
+    python -m benchmarks.studies.target_probe --policy runs/levers_base/plan/s0.snapshots/step_0008000 \\
+        --seeds 24 --seed-start 50000
+
+The checkpoint's ``aux`` head reads the cognition token (the one the action expert is conditioned on) and
+was trained on the stage target's pixel (``target_xy``). For each seed of each ID: reset, run the
+policy's pass 1 (RGB + instruction: sensor token, description) and pass 2's backbone on its grounded
+sensor image, decode the head's pixel, and compare it with the centroids of the stage's candidates (the
+simulator's instance masks). Printed per ID: how often the nearest candidate is a target (right of n),
+the median pixel distance to the target (over the scenes where a target shows a pixel: a covered phone
+does not), and chance (the mean of 1 / candidates). Selection seeds by
+default; a probe, not a benchmark row.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from benchmarks.studies.sensor_choice import BASE_IDS
+
+
+def aux_pixel(policy, obs: dict) -> np.ndarray:
+    """(x, y) pixel the policy's auxiliary head puts the target at, from this observation (the first chunk's
+    inputs: the same passes ``MuseVLAPolicy._plan`` runs, stopped at the cognition token)."""
+    from policies.musevla.policy import state_vector
+
+    m, cfg = policy.model, policy.cfg
+    state = torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None]
+    with torch.inference_mode():
+        cache, _ = m.encode_prefix(torch.from_numpy(obs["rgb"])[None], policy.instr_ids, state)
+        token, desc, cache = policy._grounding(cache)
+        imgs, types = policy._sensor_input(obs["rgb"], token, desc)
+        cog = m.cognition(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None])
+        xy = m.aux_target(cog)[0].numpy().astype(np.float64)
+    return (xy + 1.0) / 2.0 * cfg.image_size - 0.5  # the training label's normalisation, undone
+
+
+def probe(policy, env, seed: int) -> dict:
+    from benchmarks.collect import _centroid
+    from muse_envs.perception import SimSegmenter
+
+    obs, _ = env.reset(seed=seed)
+    u = env.unwrapped
+    policy.reset(obs["instruction"], u.tools)
+    stage = u.episode.stages[0]
+    seg = u.tools.segmenter if isinstance(u.tools.segmenter, SimSegmenter) else SimSegmenter(u)
+    cents = np.array([_centroid(seg.mask_of([c])) for c in stage.candidates], dtype=np.float64)
+    xy = aux_pixel(policy, obs)
+    d = np.linalg.norm(cents - xy, axis=1)
+    k = int(np.nanargmin(d))
+    t = [i for i, c in enumerate(stage.candidates) if c in stage.targets]
+    return {"seed": seed, "subtask": u.episode.subtask, "candidates": len(stage.candidates),
+            "right": stage.candidates[k] in stage.targets,
+            "target_px": float(np.nanmin(d[t])) if np.isfinite(d[t]).any() else float("nan")}
+
+
+def main(argv: list[str] | None = None) -> None:
+    import gymnasium as gym
+
+    import muse_envs
+    import policies
+
+    p = argparse.ArgumentParser(prog="python -m benchmarks.studies.target_probe", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", required=True, type=Path, nargs="+", help="MuseVLA checkpoint folder(s)")
+    p.add_argument("--ids", nargs="+", default=list(BASE_IDS))
+    p.add_argument("--seeds", type=int, default=24)
+    p.add_argument("--seed-start", type=int, default=50_000)
+    a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    torch.set_num_threads(1)
+    print("| policy | ID | aux head's nearest candidate is the target | median px to the target | chance |\n"
+          "|---|---|---|---|---|")
+    for folder in a.policy:
+        try:
+            pol = policies.load(folder)
+        except (ValueError, OSError) as e:
+            p.error(f"--policy {folder}: {e}")
+        if not hasattr(getattr(pol, "model", None), "aux_target"):
+            p.error(f"--policy {folder}: not a MuseVLA checkpoint (no auxiliary target head)")
+        for env_id in a.ids:
+            env = gym.make(env_id, sensors="all", image_size=pol.cfg.image_size)
+            rows = [probe(pol, env, s) for s in tqdm(range(a.seed_start, a.seed_start + a.seeds),
+                                                     desc=f"{folder.name} {env_id}", dynamic_ncols=True)]
+            env.close()
+            chance = np.mean([1.0 / r["candidates"] for r in rows])
+            print(f"| {folder} | {env_id.split('/')[-1]} | {sum(r['right'] for r in rows)}/{len(rows)} | "
+                  f"{np.nanmedian([r['target_px'] for r in rows]):.1f} | {100 * chance:.0f}% |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
