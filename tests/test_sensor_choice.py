@@ -68,3 +68,13 @@ def test_target_probe_reads_the_aux_head_in_training_pixels():
     finally:
         env.close()
     assert r["candidates"] == 2 and isinstance(r["right"], bool) and r["target_px"] >= 0
+
+
+def test_target_probe_refuses_what_it_cannot_read(tmp_path, capsys):
+    from benchmarks.studies import target_probe
+
+    for argv, needle in ((["--policy", str(tmp_path)], "--policy"),
+                         (["--policy", str(tmp_path), "--ids", "MuseEnvs/Nope-v0"], "unknown env IDs")):
+        with pytest.raises(SystemExit) as exc:
+            target_probe.main(argv)
+        assert exc.value.code == 2 and needle in capsys.readouterr().err.strip().splitlines()[-1]

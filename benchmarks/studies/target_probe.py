@@ -74,6 +74,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--ids", nargs="+", default=list(BASE_IDS))
     p.add_argument("--seeds", type=int, default=24)
     p.add_argument("--seed-start", type=int, default=50_000)
+    p.add_argument("--by-subtask", action="store_true",
+                   help="also a row per subtask kind (its first word: hot, cold, room, occupied, ...)")
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if unknown:
@@ -93,9 +95,16 @@ def main(argv: list[str] | None = None) -> None:
             rows = [probe(pol, env, s) for s in tqdm(range(a.seed_start, a.seed_start + a.seeds),
                                                      desc=f"{folder.name} {env_id}", dynamic_ncols=True)]
             env.close()
-            chance = np.mean([1.0 / r["candidates"] for r in rows])
-            print(f"| {folder} | {env_id.split('/')[-1]} | {sum(r['right'] for r in rows)}/{len(rows)} | "
-                  f"{np.nanmedian([r['target_px'] for r in rows]):.1f} | {100 * chance:.0f}% |", flush=True)
+            groups = [(env_id.split("/")[-1], rows)]
+            if a.by_subtask:
+                kinds = sorted({r["subtask"].split("_")[0] for r in rows})
+                groups += [(f"{env_id.split('/')[-1]} {k}", [r for r in rows if r["subtask"].split("_")[0] == k])
+                           for k in kinds]
+            for name, rs in groups:
+                chance = np.mean([1.0 / r["candidates"] for r in rs])
+                px = [r["target_px"] for r in rs if np.isfinite(r["target_px"])]
+                print(f"| {folder} | {name} | {sum(r['right'] for r in rs)}/{len(rs)} | "
+                      f"{np.median(px) if px else float('nan'):.1f} | {100 * chance:.0f}% |", flush=True)
 
 
 if __name__ == "__main__":
