@@ -106,6 +106,9 @@ def test_levers_table_pools_training_seeds_per_budget_and_tests_against_the_firs
     named = train_command(Path("agg.h5"), Path("o"), "musevla", "plan", 0, 10, 5, "", "plan+dagger1")
     assert named[named.index("--out") + 1] == str(Path("o/plan+dagger1/s0"))  # its own rows and folder
     assert named[named.index("--set") + 1:] == ["chunk_labels=plan"]  # the recipe's overrides
+    tuned = train_command(Path("d.h5"), Path("o"), "musevla", "plan+finetune", 0, 10, 5, "enc.st")
+    assert "--freeze-encoder" not in tuned and tuned[tuned.index("--encoder") + 1] == "enc.st"
+    assert tuned[tuned.index("--set") + 1:] == ["chunk_labels=plan"]  # fine-tuned from the same encoder
 
 
 @pytest.mark.parametrize("argv", [["--recipes", "plan", "path", "--name", "x"], ["--recipes", "plan", "--name", "a/b"]])

@@ -11,8 +11,8 @@ selection seeds (below the demo seeds, never a reported seed): a learning curve 
     python -m benchmarks.studies.levers --table runs/levers/episodes.jsonl --plot results/curve.png
 
 Every recipe is the ``small`` preset (the shipped suite's, from the frozen pretrained encoder unless
-``--encoder`` is empty) plus its overrides (``RECIPES``), with the same data, steps, batch and training
-seeds; only the lever differs. Trainings run ``--lanes`` at a time (one torch thread each), each resumable
+``--encoder`` is empty; ``plan+finetune`` fine-tunes that encoder instead) plus its overrides (``RECIPES``),
+with the same data, steps, batch and training seeds; only the lever differs. Trainings run ``--lanes`` at a time (one torch thread each), each resumable
 (``muse-bench train`` into ``OUT/<recipe>/s<seed>``, its snapshots in ``...s<seed>.snapshots/step_N``);
 the rollouts go through the harness (``OUT/episodes.jsonl``, resumable, one line per episode, row label
 ``<recipe>/s<seed>@<step>``). The table: per recipe and budget, successes pooled over the training seeds
@@ -41,6 +41,9 @@ RECIPES: dict[str, dict[str, object]] = {
     "plan+shift": {"chunk_labels": "plan", "shift_copies": 4},
     "plan+positions+shift": {"chunk_labels": "plan", "state_input": "positions", "wrist_targets": "measured",
                              "shift_copies": 4},
+    # The pretrained encoder fine-tuned with the rest instead of frozen (its shift augmentation on, about
+    # twice the cost per step): does the thermal target reach the cognition token (target_probe)?
+    "plan+finetune": {"chunk_labels": "plan", "freeze_encoder": False},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 
@@ -56,9 +59,11 @@ def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, s
     cmd = [sys.executable, "-m", "policies.musevla.train", "--policy", variant, "--config", "small", "--data",
            str(data), "--out", str(run_dir(out, name or recipe, seed)), "--steps", str(steps), "--seed", str(seed),
            "--threads", "1", "--snapshot-every", str(snapshot_every)]
+    over = dict(RECIPES[recipe])
+    frozen = bool(over.pop("freeze_encoder", True))  # a train flag, not a --set: --encoder decides it there
     if encoder:
-        cmd += ["--encoder", encoder, "--freeze-encoder"]
-    sets = [f"{k}={v}" for k, v in RECIPES[recipe].items()]
+        cmd += ["--encoder", encoder] + (["--freeze-encoder"] if frozen else [])
+    sets = [f"{k}={v}" for k, v in over.items()]
     return cmd + (["--set", *sets] if sets else [])
 
 
