@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 import muse_envs
 from muse_envs.experts.scripted import ScriptedExpert
-from muse_envs.perception import SimSegmenter
+from muse_envs.perception import instance_segmenter
 from muse_envs.robot.hand import MAX_DPOS
 from muse_envs.episodes.demos import (EXPERT_PLAN, HEATMAP_QUANTUM, SENSORS, DemoDataError, DemoWriter,
                                       file_size_report)
@@ -115,7 +115,7 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
     ep = u.episode
     labels = [stage_labels(ep, k) for k in range(len(ep.stages))]
     segmenter = u.tools.segmenter
-    instance_masks = segmenter if isinstance(segmenter, SimSegmenter) else SimSegmenter(u)
+    instance_masks = instance_segmenter(u)
     limit = max_steps or (env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 400)
     rec: dict[str, list] = {k: [] for k in ("rgb", "proprio", "action", "expert_action", "wrist_target", "stage",
                                             "token", "description", "mask", "target_px", *SENSORS)}

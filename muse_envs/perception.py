@@ -177,6 +177,13 @@ def _called(spec) -> str:
     return spec.synonyms[0] if spec.category == "variant" else spec.name
 
 
+def instance_segmenter(env) -> "SimSegmenter":
+    """A :class:`SimSegmenter` over the unwrapped ``env`` whose ``mask_of`` gives noise-free instance masks:
+    the env's own segmenter when it is one (its render cache shared), else a fresh one."""
+    seg = env.tools.segmenter
+    return seg if isinstance(seg, SimSegmenter) else SimSegmenter(env)
+
+
 class SimSegmenter:
     """The simulator's text-prompted segmenter over ``env``'s head camera.
 

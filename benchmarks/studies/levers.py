@@ -12,9 +12,9 @@ selection seeds (below the demo seeds, never a reported seed): a learning curve 
 
 Every recipe is the ``small`` preset (the shipped suite's, from the frozen pretrained encoder unless
 ``--encoder`` is empty; ``plan+finetune`` fine-tunes that encoder instead) plus its overrides (``RECIPES``),
-with the same data, steps, batch and training seeds; only the lever differs. Trainings run ``--lanes`` at a time (one torch thread each), each resumable
-(``muse-bench train`` into ``OUT/<recipe>/s<seed>``, its snapshots in ``...s<seed>.snapshots/step_N``);
-the rollouts go through the harness (``OUT/episodes.jsonl``, resumable, one line per episode, row label
+with the same data, steps, batch and training seeds; only the lever differs. Trainings run ``--lanes`` at a
+time (one torch thread each), each resumable (``muse-bench train`` into ``OUT/<recipe>/s<seed>``, its snapshots
+in ``...s<seed>.snapshots/step_N``); the rollouts go through the harness (``OUT/episodes.jsonl``, resumable, one line per episode, row label
 ``<recipe>/s<seed>@<step>``). The table: per recipe and budget, successes pooled over the training seeds
 with the Wilson 95 % interval, each seed's count, and Fisher's exact p against the first recipe at the
 same budget.
@@ -52,6 +52,11 @@ def run_dir(out: Path, recipe: str, seed: int) -> Path:
     return out / recipe / f"s{seed}"
 
 
+def row_name(a, recipe: str) -> str:
+    """The rows' label and run folder of ``recipe`` in this study: ``--name`` if given, else the recipe."""
+    return a.name or recipe
+
+
 def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, steps: int, snapshot_every: int,
                   encoder: str, name: str | None = None) -> list[str]:
     """The training of ``recipe``'s overrides with ``seed``, into the run folder of ``name`` (default: the
@@ -79,16 +84,16 @@ def _finished(folder: Path, steps: int) -> bool:
 
 def train_all(jobs: list[tuple[str, int]], a) -> None:
     """Run the trainings ``lanes`` at a time; each writes its own log beside its run folder."""
-    name = a.name or None
-    todo = [j for j in jobs if not _finished(run_dir(a.out, name or j[0], j[1]), a.steps)]
+    todo = [j for j in jobs if not _finished(run_dir(a.out, row_name(a, j[0]), j[1]), a.steps)]
     running: list[tuple[subprocess.Popen, tuple[str, int], object]] = []
     while todo or running:
         while todo and len(running) < a.lanes:
             recipe, seed = todo.pop(0)
-            folder = run_dir(a.out, name or recipe, seed)
+            folder = run_dir(a.out, row_name(a, recipe), seed)
             folder.parent.mkdir(parents=True, exist_ok=True)
             log = open(folder.parent / f"s{seed}.log", "a")
-            cmd = train_command(a.data, a.out, a.variant, recipe, seed, a.steps, a.snapshot_every, a.encoder, name)
+            cmd = train_command(a.data, a.out, a.variant, recipe, seed, a.steps, a.snapshot_every, a.encoder,
+                                row_name(a, recipe))
             print(f"train {recipe} seed {seed}: {' '.join(cmd[1:])}", flush=True)
             running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (recipe, seed), log))
         time.sleep(5)
@@ -236,9 +241,8 @@ def main(argv: list[str] | None = None) -> None:
         train_all(jobs, a)
     from benchmarks.harness import evaluate, parse_policy, plan_trials
 
-    label = {r: a.name or r for r in a.recipes}
-    specs = [parse_policy(f"{label[r]}/s{s}@{st}={path}") for r, s in jobs
-             for st, path in snapshots(a.out, label[r], s)]
+    specs = [parse_policy(f"{row_name(a, r)}/s{s}@{st}={path}") for r, s in jobs
+             for st, path in snapshots(a.out, row_name(a, r), s)]
     out = a.out / "episodes.jsonl"
     try:
         recs = evaluate(plan_trials(specs, a.ids, a.trials, a.seed_start), out, workers=a.workers)

@@ -60,16 +60,22 @@ def pick(modality: str, subtask: str, means: np.ndarray, background: float) -> i
     return int(np.nanargmax(np.where(np.isfinite(means), score, np.nan)))
 
 
+def candidate_masks(u) -> list[np.ndarray]:
+    """(H, W) bool visible pixels of each of the first stage's candidates, in its order (noise-free instance
+    masks of the unwrapped env's current state)."""
+    from muse_envs.perception import instance_segmenter
+
+    seg = instance_segmenter(u)
+    return [seg.mask_of([c]) for c in u.episode.stages[0].candidates]
+
+
 def readout(env, seed: int) -> dict:
     """One scene: the first stage's candidates, the map means, the rule's pick and whether it is a target."""
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     stage = u.episode.stages[0]
     m = np.asarray(obs[stage.modality], dtype=np.float64)
-    from muse_envs.perception import SimSegmenter
-
-    seg = u.tools.segmenter if isinstance(u.tools.segmenter, SimSegmenter) else SimSegmenter(u)
-    masks = [seg.mask_of([c]) for c in stage.candidates]
+    masks = candidate_masks(u)
     means = np.array([m[k].mean() if k.any() else np.nan for k in masks])
     background = float(np.median(m[~np.any(masks, axis=0)]))
     k = pick(stage.modality, u.episode.subtask, means, background)

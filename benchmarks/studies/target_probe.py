@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from benchmarks.studies.sensor_choice import BASE_IDS
+from benchmarks.studies.sensor_choice import BASE_IDS, candidate_masks
 
 
 def aux_pixel(policy, obs: dict) -> np.ndarray:
@@ -45,14 +45,12 @@ def aux_pixel(policy, obs: dict) -> np.ndarray:
 
 def probe(policy, env, seed: int) -> dict:
     from benchmarks.collect import _centroid
-    from muse_envs.perception import SimSegmenter
 
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     policy.reset(obs["instruction"], u.tools)
     stage = u.episode.stages[0]
-    seg = u.tools.segmenter if isinstance(u.tools.segmenter, SimSegmenter) else SimSegmenter(u)
-    cents = np.array([_centroid(seg.mask_of([c])) for c in stage.candidates], dtype=np.float64)
+    cents = np.array([_centroid(k) for k in candidate_masks(u)], dtype=np.float64)
     xy = aux_pixel(policy, obs)
     d = np.linalg.norm(cents - xy, axis=1)
     k = int(np.nanargmin(d))
