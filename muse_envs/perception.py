@@ -177,7 +177,7 @@ def _called(spec) -> str:
     return spec.synonyms[0] if spec.category == "variant" else spec.name
 
 
-def instance_segmenter(env) -> "SimSegmenter":
+def instance_segmenter(env) -> SimSegmenter:
     """A :class:`SimSegmenter` over the unwrapped ``env`` whose ``mask_of`` gives noise-free instance masks:
     the env's own segmenter when it is one (its render cache shared), else a fresh one."""
     seg = env.tools.segmenter
