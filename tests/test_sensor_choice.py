@@ -70,6 +70,38 @@ def test_target_probe_reads_the_aux_head_in_training_pixels():
     assert r["candidates"] == 2 and isinstance(r["right"], bool) and r["target_px"] >= 0
 
 
+def test_target_probe_can_withhold_the_sensor_image():
+    """--sensor-image rgb: the backbone's sensor slot gets the RGB frame, typed as RGB, not the grounded
+    thermal image; anything else is refused by name."""
+    import torch
+
+    from benchmarks.studies.target_probe import aux_pixel
+    from policies.musevla.policy import IMAGE_TYPES, MuseVLAPolicy
+
+    pol = MuseVLAPolicy(preset="tiny", variant="musevla")
+    seen = []
+    real = pol.model.cognition
+
+    def spy(cache, imgs, types):
+        seen.append((imgs[0].numpy().copy(), types[0].numpy().copy()))
+        return real(cache, imgs, types)
+
+    pol.model.cognition = spy
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", sensors="all", image_size=pol.cfg.image_size)
+    try:
+        obs, _ = env.reset(seed=50_000)
+        pol.reset(obs["instruction"], env.unwrapped.tools)
+        torch.manual_seed(0)
+        aux_pixel(pol, obs, "rgb")
+        with pytest.raises(ValueError, match="sensor_image"):
+            aux_pixel(pol, obs, "blank")
+    finally:
+        env.close()
+    (imgs, types), = seen
+    np.testing.assert_array_equal(imgs[0], obs["rgb"])
+    assert types.tolist() == [IMAGE_TYPES["rgb"]]
+
+
 def test_target_probe_refuses_what_it_cannot_read(tmp_path, capsys):
     from benchmarks.studies import target_probe
 

@@ -13,6 +13,11 @@ simulator's instance masks). Printed per ID: how often the nearest candidate is 
 the median pixel distance to the target (over the scenes where a target shows a pixel: a covered phone
 does not), and chance (the mean of 1 / candidates). Selection seeds by
 default; a probe, not a benchmark row.
+
+Memorised or read? ``--seed-start 100000`` probes the demo seeds, the scenes the policy trained on; a policy
+right there and at chance on new seeds has learnt its scenes, not the rule. ``--sensor-image rgb`` puts the
+RGB frame in the sensor image's place: on demo seeds, what it still gets right comes from the scene
+remembered, not from the sensor.
 """
 
 from __future__ import annotations
@@ -27,10 +32,18 @@ from tqdm import tqdm
 from benchmarks.studies.sensor_choice import BASE_IDS, candidate_masks
 
 
-def aux_pixel(policy, obs: dict) -> np.ndarray:
+SENSOR_IMAGES = ("grounded", "rgb")
+
+
+def aux_pixel(policy, obs: dict, sensor_image: str = "grounded") -> np.ndarray:
     """(x, y) pixel the policy's auxiliary head puts the target at, from this observation (the first chunk's
-    inputs: the same passes ``MuseVLAPolicy._plan`` runs, stopped at the cognition token)."""
-    from policies.musevla.policy import state_vector
+    inputs: the same passes ``MuseVLAPolicy._plan`` runs, stopped at the cognition token). ``sensor_image``
+    "rgb" puts the RGB frame where the sensor image goes (the policy's own input when a description grounds
+    nothing): what the policy knows of the target without the sensor."""
+    from policies.musevla.policy import IMAGE_TYPES, state_vector
+
+    if sensor_image not in SENSOR_IMAGES:
+        raise ValueError(f"aux_pixel: sensor_image must be one of {SENSOR_IMAGES}, got {sensor_image!r}")
 
     m, cfg = policy.model, policy.cfg
     state = torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None]
@@ -38,12 +51,14 @@ def aux_pixel(policy, obs: dict) -> np.ndarray:
         cache, _ = m.encode_prefix(torch.from_numpy(obs["rgb"])[None], policy.instr_ids, state)
         token, desc, cache = policy._grounding(cache)
         imgs, types = policy._sensor_input(obs["rgb"], token, desc)
+        if sensor_image == "rgb":
+            imgs, types = obs["rgb"][None].copy(), np.array([IMAGE_TYPES["rgb"]])
         cog = m.cognition(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None])
         xy = m.aux_target(cog)[0].numpy().astype(np.float64)
     return (xy + 1.0) / 2.0 * cfg.image_size - 0.5  # the training label's normalisation, undone
 
 
-def probe(policy, env, seed: int) -> dict:
+def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     from benchmarks.collect import _centroid
 
     obs, _ = env.reset(seed=seed)
@@ -51,7 +66,7 @@ def probe(policy, env, seed: int) -> dict:
     policy.reset(obs["instruction"], u.tools)
     stage = u.episode.stages[0]
     cents = np.array([_centroid(k) for k in candidate_masks(u)], dtype=np.float64)
-    xy = aux_pixel(policy, obs)
+    xy = aux_pixel(policy, obs, sensor_image)
     d = np.linalg.norm(cents - xy, axis=1)
     k = int(np.nanargmin(d))
     t = [i for i, c in enumerate(stage.candidates) if c in stage.targets]
@@ -74,6 +89,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed-start", type=int, default=50_000)
     p.add_argument("--by-subtask", action="store_true",
                    help="also a row per subtask kind (its first word: hot, cold, room, occupied, ...)")
+    p.add_argument("--sensor-image", choices=SENSOR_IMAGES, default="grounded",
+                   help="rgb: the RGB frame where the sensor image goes (what the policy knows of the target "
+                        "without the sensor; on demo seeds, how much of the choice is the scene remembered)")
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if unknown:
@@ -90,7 +108,7 @@ def main(argv: list[str] | None = None) -> None:
             p.error(f"--policy {folder}: not a MuseVLA checkpoint (no auxiliary target head)")
         for env_id in a.ids:
             env = gym.make(env_id, sensors="all", image_size=pol.cfg.image_size)
-            rows = [probe(pol, env, s) for s in tqdm(range(a.seed_start, a.seed_start + a.seeds),
+            rows = [probe(pol, env, s, a.sensor_image) for s in tqdm(range(a.seed_start, a.seed_start + a.seeds),
                                                      desc=f"{folder.name} {env_id}", dynamic_ncols=True)]
             env.close()
             groups = [(env_id.split("/")[-1], rows)]
