@@ -73,8 +73,6 @@ def test_target_probe_reads_the_aux_head_in_training_pixels():
 def test_target_probe_can_withhold_the_sensor_image():
     """--sensor-image rgb: the backbone's sensor slot gets the RGB frame, typed as RGB, not the grounded
     thermal image; anything else is refused by name."""
-    import torch
-
     from benchmarks.studies.target_probe import aux_pixel
     from policies.musevla.policy import IMAGE_TYPES, MuseVLAPolicy
 
@@ -91,7 +89,6 @@ def test_target_probe_can_withhold_the_sensor_image():
     try:
         obs, _ = env.reset(seed=50_000)
         pol.reset(obs["instruction"], env.unwrapped.tools)
-        torch.manual_seed(0)
         aux_pixel(pol, obs, "rgb")
         with pytest.raises(ValueError, match="sensor_image"):
             aux_pixel(pol, obs, "blank")

@@ -13,9 +13,9 @@ selection seeds (below the demo seeds, never a reported seed): a learning curve 
 Every recipe is the ``small`` preset (the shipped suite's, from the frozen pretrained encoder unless
 ``--encoder`` is empty; ``plan+finetune`` fine-tunes that encoder instead) plus its overrides (``RECIPES``),
 with the same data, steps, batch and training seeds; only the lever differs. Trainings run ``--lanes`` at a
-time (one torch thread each), each resumable (``muse-bench train`` into ``OUT/<recipe>/s<seed>``, its snapshots
-in ``...s<seed>.snapshots/step_N``); the rollouts go through the harness (``OUT/episodes.jsonl``, resumable, one line per episode, row label
-``<recipe>/s<seed>@<step>``). The table: per recipe and budget, successes pooled over the training seeds
+time (one torch thread each), each resumable (``muse-bench train`` into ``OUT/<recipe>/s<seed>``, its
+snapshots in ``...s<seed>.snapshots/step_N``); the rollouts go through the harness (``OUT/episodes.jsonl``,
+resumable, one line per episode, row label ``<recipe>/s<seed>@<step>``). The table: per recipe and budget, successes pooled over the training seeds
 with the Wilson 95 % interval, each seed's count, and Fisher's exact p against the first recipe at the
 same budget.
 """

@@ -50,9 +50,10 @@ def aux_pixel(policy, obs: dict, sensor_image: str = "grounded") -> np.ndarray:
     with torch.inference_mode():
         cache, _ = m.encode_prefix(torch.from_numpy(obs["rgb"])[None], policy.instr_ids, state)
         token, desc, cache = policy._grounding(cache)
-        imgs, types = policy._sensor_input(obs["rgb"], token, desc)
-        if sensor_image == "rgb":
+        if sensor_image == "rgb":  # no sensor read, no grounding: the RGB frame in the sensor slot
             imgs, types = obs["rgb"][None].copy(), np.array([IMAGE_TYPES["rgb"]])
+        else:
+            imgs, types = policy._sensor_input(obs["rgb"], token, desc)
         cog = m.cognition(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None])
         xy = m.aux_target(cog)[0].numpy().astype(np.float64)
     return (xy + 1.0) / 2.0 * cfg.image_size - 0.5  # the training label's normalisation, undone
@@ -108,8 +109,9 @@ def main(argv: list[str] | None = None) -> None:
             p.error(f"--policy {folder}: not a MuseVLA checkpoint (no auxiliary target head)")
         for env_id in a.ids:
             env = gym.make(env_id, sensors="all", image_size=pol.cfg.image_size)
-            rows = [probe(pol, env, s, a.sensor_image) for s in tqdm(range(a.seed_start, a.seed_start + a.seeds),
-                                                     desc=f"{folder.name} {env_id}", dynamic_ncols=True)]
+            seeds = tqdm(range(a.seed_start, a.seed_start + a.seeds), desc=f"{folder.name} {env_id}",
+                         dynamic_ncols=True)
+            rows = [probe(pol, env, s, a.sensor_image) for s in seeds]
             env.close()
             groups = [(env_id.split("/")[-1], rows)]
             if a.by_subtask:
