@@ -20,6 +20,17 @@ K + k * SET_SEED_STRIDE + i (i < --episodes), so the seed tells the set and (env
 each episode records ``env_kwargs`` (JSON: {"variant_set": k}) to remake its env.
 
     muse-bench collect --ids MuseEnvs/PickPlaceVariety-v0 --variant-sets all --episodes 3 --out data/variety.h5
+
+Scene prefixes (issue 28): ``--prefix-steps P`` records only the first P steps of every seed and keeps
+them all (``prefix_steps`` = P in the episode's attrs; ``task_success`` says only that the episode was cut,
+False). With ``--plan-chunk`` every recorded step still carries the expert's clean plan from that state, so
+a prefix is as well labelled as a full demo's first P steps, at a fraction of its cost: many more scenes
+(the instruction, the sensor images and the target's pixel) for the choice the first chunk makes, where a
+few hundred full demos are learnt by heart (RESULTS.md, "scenes learnt by heart"). Prefix episodes go to a
+file of their own or are appended to a demo file of the same layout, on seeds no demo or evaluation uses.
+
+    muse-bench collect --ids MuseEnvs/ThermalPickPlace-v0 --episodes 1000 --prefix-steps 8 --noise 0.2 \
+        --plan-chunk 16 --seed-offset 600000 --out data/demos_prefix.h5
 """
 
 from __future__ import annotations
@@ -214,15 +225,17 @@ _WORKER_ENVS: dict[tuple[str, int, str], gym.Env] = {}
 def _record_job(job: tuple) -> tuple[int, dict, dict, float]:
     """One episode in a worker process (its envs cached per ID and kwargs; of one ID's variant sets only the
     latest): (seed, steps, attrs, seconds)."""
-    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, env_kwargs, plan_chunk = job
+    env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, env_kwargs, plan_chunk, prefix = job
     key = (env_id, image_size, json.dumps(env_kwargs, sort_keys=True))
     if key not in _WORKER_ENVS:
         for old in [k for k in _WORKER_ENVS if k[:2] == key[:2] and env_kwargs]:
             _WORKER_ENVS.pop(old).close()
         _WORKER_ENVS[key] = gym.make(env_id, sensors="all", image_size=image_size, **env_kwargs)
     t0 = time.perf_counter()
-    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, max_steps, noise_on, start_jitter,
+    steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, prefix or max_steps, noise_on, start_jitter,
                                   plan_chunk=plan_chunk)
+    if prefix:  # cut on purpose: the task cannot have been done in P steps, and is not what is kept for
+        attrs["prefix_steps"] = int(prefix)
     if env_kwargs:
         attrs["env_kwargs"] = key[2]
     return seed, steps, attrs, time.perf_counter() - t0
@@ -251,7 +264,7 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
             heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM, compression: str = "gzip",
             compression_level: int = 6, max_steps: int | None = None, noise_on: str = "wrist",
             start_jitter: float = 0.0, workers: int = 1, progress: bool = True,
-            variant_sets=None, plan_chunk: int = 0) -> dict[str, dict]:
+            variant_sets=None, plan_chunk: int = 0, prefix_steps: int = 0) -> dict[str, dict]:
     """Collect seeds ``seed_offset .. seed_offset + episodes - 1`` of each ID into ``out`` (resumable);
     returns per ID: tried, kept, failed (this run), kept_total / failed_total (in the file), the seconds
     one episode took (``s_per_episode``, in the process that ran it) and the wall time.
@@ -261,9 +274,16 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
     ``variant_sets`` (set indices, e.g. ``range(132)``): IDs that take ``variant_set`` run ``episodes`` seeds
     in each of those sets (module docstring); other IDs are unaffected. ``plan_chunk``: the expert's clean
     plan of that many steps from every recorded state (``expert_plan``; :func:`record_episode`).
+    ``prefix_steps`` P > 0: only the first P steps of every seed, each kept (module docstring, "Scene
+    prefixes"); it needs ``plan_chunk`` >= 1 (a prefix has no future rows to label its chunks with).
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if prefix_steps < 0:
+        raise ValueError(f"prefix_steps must be >= 0, got {prefix_steps}")
+    if prefix_steps and plan_chunk < 1:
+        raise ValueError("prefix_steps needs plan_chunk >= 1: a prefix's chunk labels are the expert's plans "
+                         "(its rows stop before the chunks they would label)")
     summary: dict[str, dict] = {}
     pool = None
     try:
@@ -280,8 +300,8 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
                 s_fail = sum(not w.attempted[(env_id, s)] for s in wanted if (env_id, s) in w.attempted)
                 run = {"tried": 0, "kept": 0, "failed": 0, "seconds": 0.0, "steps": 0, "wall_s": 0.0}
                 if seeds:
-                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, kw, plan_chunk)
-                            for seed, kw in todo]
+                    jobs = [(env_id, image_size, seed, noise, max_steps, noise_on, start_jitter, kw, plan_chunk,
+                             prefix_steps) for seed, kw in todo]
                     if workers > 1 and len(jobs) > 1:
                         if pool is None:
                             import multiprocessing as mp
@@ -297,7 +317,7 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
                     bar.set_postfix(ok=s_ok, failed=s_fail)
                     t_wall = time.perf_counter()
                     for seed, steps, attrs, seconds in results:
-                        ok = attrs["task_success"]
+                        ok = attrs["task_success"] or bool(prefix_steps)
                         if ok:
                             w.write_episode(steps, attrs)
                         w.record_attempt(env_id, seed, ok, attrs["steps"])
@@ -394,6 +414,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--plan-chunk", type=int, default=PLAN_CHUNK,
                    help="steps of the expert's clean plan recorded from every state (expert_plan: the chunk "
                         f"labels); default {PLAN_CHUNK}, the small preset's chunk; 0: none (a new file only)")
+    p.add_argument("--prefix-steps", type=int, default=0,
+                   help="record only the first P steps of every seed and keep them all (scene prefixes for the "
+                        "first chunk's choice; needs --plan-chunk >= 1); default 0: whole episodes, successes kept")
     a = p.parse_args(argv)
     unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
     if unknown:
@@ -401,7 +424,7 @@ def main(argv: list[str] | None = None) -> None:
     if a.episodes < 0:
         p.error(f"--episodes must be >= 0, got {a.episodes}")
     for name, v, lo in (("workers", a.workers, 1), ("image-size", a.image_size, 8), ("max-steps", a.max_steps, 1),
-                        ("plan-chunk", a.plan_chunk, 0)):
+                        ("plan-chunk", a.plan_chunk, 0), ("prefix-steps", a.prefix_steps, 0)):
         if v is not None and v < lo:
             p.error(f"--{name} must be >= {lo}, got {v}")
     if a.noise < 0 or a.start_jitter < 0:
@@ -412,12 +435,15 @@ def main(argv: list[str] | None = None) -> None:
         p.error("--variant-sets: none of --ids takes variant_set (MuseEnvs/PickPlaceVariety-v0 does)")
     if a.variant_sets is not None and a.episodes > SET_SEED_STRIDE:
         p.error(f"--variant-sets: --episodes is per set, at most {SET_SEED_STRIDE}, got {a.episodes}")
+    if a.prefix_steps and a.plan_chunk < 1:
+        p.error("--prefix-steps needs --plan-chunk >= 1: a prefix's chunk labels are the expert's plans")
     if a.out.is_dir():
         p.error(f"--out {a.out}: is a directory, expected a demo file (e.g. {a.out / 'demos.h5'})")
     try:
         summary = collect(a.ids, a.episodes, a.out, a.noise, a.seed_offset, a.image_size, a.heatmap_quantum,
                           a.compression, a.compression_level, a.max_steps, a.noise_on, a.start_jitter,
-                          a.workers, variant_sets=a.variant_sets, plan_chunk=a.plan_chunk)
+                          a.workers, variant_sets=a.variant_sets, plan_chunk=a.plan_chunk,
+                          prefix_steps=a.prefix_steps)
     except (DemoDataError, OSError) as e:  # an existing --out that is corrupt, locked or of another layout
         p.error(str(e))
     print(f"{'env id':34s} {'tried':>6s} {'kept':>5s} {'failed':>6s} {'steps/ep':>8s} {'s/ep':>6s} {'wall s':>7s} "

@@ -29,7 +29,8 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
       attrs: env_id, seed, subtask, instruction, task_success, sensing_success, manipulation_success, steps,
              noise, noise_on, start_jitter, start_offset (3,), stage_results (JSON), complete=True (written
              last: a group without it is a crash mid-write; the collector deletes and redoes it, the reader
-             refuses it)
+             refuses it); a scene prefix (``collect --prefix-steps P``) also prefix_steps = P: the seed's
+             first P steps only, kept whatever the outcome, labelled by expert_plan
     /attempts              (n,) compound [env_id |S64, seed int64, success bool, steps int32]: every seed
                            tried, successful or not, so a resumed collection neither repeats nor retries one
 
@@ -343,6 +344,7 @@ class EpisodeMeta:
     manipulation_success: bool
     stage_results: list = field(default_factory=list)
     start: int = 0
+    prefix_steps: int = 0  # > 0: a scene prefix, the seed's first steps only (``muse-bench collect --prefix-steps``)
 
 
 def _raise_if_locked(path: Path, e: OSError) -> None:
@@ -458,7 +460,8 @@ class DemoDataset:
                 instruction=_s(ga["instruction"]), steps=T, noise=float(ga["noise"]),
                 task_success=bool(ga["task_success"]), sensing_success=bool(ga["sensing_success"]),
                 manipulation_success=bool(ga["manipulation_success"]),
-                stage_results=json.loads(_s(ga["stage_results"])), start=start))
+                stage_results=json.loads(_s(ga["stage_results"])), start=start,
+                prefix_steps=int(ga.get("prefix_steps", 0))))
             start += T
         self.n_steps = start
         self.episode_start = np.array([e.start for e in self.episodes], dtype=np.int64)

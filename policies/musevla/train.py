@@ -146,7 +146,12 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
 
 
 def _check_plans(path: Path, ds: DemoDataset, cfg: MuseVLAConfig) -> None:
-    """chunk_labels="plan" needs the file's expert plans, at least ``chunk`` steps of them."""
+    """chunk_labels="plan" needs the file's expert plans, at least ``chunk`` steps of them; "path" labels
+    refuse scene prefixes (``collect --prefix-steps``): their rows end before the chunks they would label."""
+    prefixes = sum(e.prefix_steps > 0 for e in ds.episodes)
+    if cfg.chunk_labels != "plan" and prefixes:
+        raise ValueError(f"{path}: holds {prefixes} scene prefixes (collect --prefix-steps), whose chunks run past "
+                         "their last row; train them with chunk_labels='plan'")
     if cfg.chunk_labels == "plan" and ds.plan_chunk < cfg.chunk:
         have = f"plans of {ds.plan_chunk} steps" if ds.plan_chunk else "no expert plans"
         raise ValueError(f"{path}: has {have}; chunk_labels='plan' needs {cfg.chunk} (collect with "
