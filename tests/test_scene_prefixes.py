@@ -63,3 +63,60 @@ def test_a_resumed_prefix_collection_adds_nothing_and_bad_settings_are_refused(f
               str(tmp_path / "y.h5")])
     assert e.value.code == 2 and "--prefix-steps needs --plan-chunk >= 1" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists() and not (tmp_path / "y.h5").exists()
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory):
+    """One full demo and two scene prefixes of other seeds in one file."""
+    path = tmp_path_factory.mktemp("mixed") / "mixed.h5"
+    collect([ENV], 1, path, image_size=32, noise=0.3, progress=False, plan_chunk=4)
+    collect([ENV], 2, path, image_size=32, noise=0.3, progress=False, plan_chunk=4, prefix_steps=3,
+            seed_offset=600000)
+    return path
+
+
+def test_choice_rows_draw_prefixes_on_top_of_the_demo_rows_and_train_no_action_on_them(mixed):
+    import torch
+
+    from policies.musevla.policy import MuseVLAPolicy
+    from policies.musevla.train import batch_rows, make_batch, set_normalisation
+
+    plain = make_config("tiny", **VARIANTS["musevla"], chunk_labels="plan")
+    d0, _, ds = prepare(mixed, plain, None, val_fraction=0.0)
+    ds.close()
+    everything = np.arange(len(d0.actions))
+    # choice_rows 0: prefixes are ordinary rows (one episode always goes to validation)
+    np.testing.assert_array_equal(np.sort(np.concatenate([d0.train_idx, d0.val_idx])), everything)
+    assert d0.choice_idx is None and len(d0.val_idx) == 3  # seed 0 puts a prefix there, the demo trains
+    cfg = make_config("tiny", **VARIANTS["musevla"], chunk_labels="plan", choice_rows=3)
+    data, tok, ds = prepare(mixed, cfg, None, val_fraction=0.0)
+    with DemoDataset(mixed) as d:
+        n_full = d.episodes[0].steps
+        assert [e.prefix_steps for e in d.episodes] == [0, 3, 3]
+    ds.close()
+    np.testing.assert_array_equal(data.train_idx, np.arange(n_full))
+    np.testing.assert_array_equal(data.choice_idx, np.setdiff1d(np.arange(n_full, n_full + 6), data.val_idx))
+    assert len(data.choice_idx) == 3 and data.choice_only.sum() == 6  # the validation prefix trains no action
+    rows = batch_rows(data, 8, np.random.default_rng(0), 0.5, cfg.choice_rows)
+    assert len(rows) == 11 and np.all(rows[:8] < n_full) and np.all(rows[8:] >= n_full)
+    policy = MuseVLAPolicy(cfg, tokenizer=tok)
+    set_normalisation(policy.model, data)
+    batch = make_batch(cfg, data, rows, np.random.default_rng(1), augment=False)
+    np.testing.assert_array_equal(batch["action_valid"].numpy(), rows < n_full)
+    bad = dict(batch, actions=batch["actions"].clone())
+    bad["actions"][8:] = 1e3  # labels the action loss must never see
+
+    def terms(b):
+        torch.manual_seed(0)
+        return {k: float(t.detach()) for k, (_, t) in policy.model.loss_terms(b).items()}
+
+    good, worse = terms(batch), terms(bad)
+    assert good["action"] == worse["action"] and good["aux"] == worse["aux"]
+    no_choice = terms(dict(batch, action_valid=torch.ones(11, dtype=torch.bool)))
+    assert no_choice["action"] != good["action"]  # the mask is what keeps them out
+    with pytest.raises(ValueError, match="choice_rows=3 needs scene prefixes"):
+        full_only = mixed.parent / "full_only.h5"
+        collect([ENV], 1, full_only, image_size=32, noise=0.3, progress=False, plan_chunk=4)
+        prepare(full_only, cfg, None)
+    with pytest.raises(ValueError, match="choice_rows must be >= 0"):
+        make_config("tiny", choice_rows=-1)

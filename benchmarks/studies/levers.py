@@ -44,6 +44,8 @@ RECIPES: dict[str, dict[str, object]] = {
     # The pretrained encoder fine-tuned with the rest instead of frozen (its shift augmentation on, about
     # twice the cost per step): does the thermal target reach the cognition token (target_probe)?
     "plan+finetune": {"chunk_labels": "plan", "freeze_encoder": False},
+    # scene prefixes (collect --prefix-steps) as 16 choice-only rows on top of every batch of 64 demo rows
+    "plan+choice": {"chunk_labels": "plan", "choice_rows": 16},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 

@@ -145,6 +145,12 @@ class MuseVLAConfig:
     the first unshifted, each other shifted by its own draw within ``shift_px``; a batch takes one at random
     per sample, which restores the shift augmentation a per-batch encoder gets (1: the unshifted tokens
     only, as before; memory grows with it: 16 tokens x 128 floats = 8 KB per image and version)."""
+    choice_rows: int = 0
+    """Scene prefixes (``muse-bench collect --prefix-steps``) as choice-only samples (issue 28): with N > 0
+    every batch holds ``batch_size`` rows of the full demos, as a file without prefixes gives, plus N prefix
+    rows that train the text and aux losses only (the action loss skips them), so many scenes can teach the
+    choice of target without taking the demos' share of the action loss (mixed in as ordinary rows they
+    cost AcousticSearch its manipulation, RESULTS.md). 0: prefix rows are ordinary rows."""
     checkpoint_every: int = 500
     snapshot_every: int = 0
     """Keep a copy of the policy checkpoint every this many steps in ``<out>.snapshots/step_N/`` (0: none):
@@ -180,6 +186,8 @@ class MuseVLAConfig:
         if self.freeze_encoder and not self.encoder_init:
             raise ValueError("freeze_encoder needs a pretrained encoder (encoder_init): a frozen random encoder "
                              "would be a handicap, not a recipe")
+        if self.choice_rows < 0:
+            raise ValueError(f"choice_rows must be >= 0 (0: prefixes are ordinary rows), got {self.choice_rows}")
         if self.shift_copies < 1:
             raise ValueError(f"shift_copies must be >= 1 (1: the unshifted tokens only), got {self.shift_copies}")
         if self.ki_steps > self.chunk:

@@ -329,7 +329,7 @@ class MuseVLAModel(nn.Module):
         cfg = self.cfg
         h, prefix_len, state_n = self.forward_sequence(batch, outputs_only)
         gen_ids, gen_valid = batch["gen_ids"], batch["gen_valid"]
-        B, dev = h.shape[0], h.device
+        dev = h.device
         terms: dict[str, tuple[float, torch.Tensor]] = {}
         # sensor token and description: output at generated position j predicts token j+1
         if cfg.generates_token:
@@ -348,12 +348,19 @@ class MuseVLAModel(nn.Module):
         if cfg.aux_weight > 0 and bool(tv.any()):
             terms["aux"] = (cfg.aux_weight, F.smooth_l1_loss(self.aux(cog)[tv], batch["target_xy"][tv], beta=0.05))
         a0 = self.norm_actions(batch["actions"])
-        terms["action"] = (cfg.lambda_diffusion,
-                           self._action_loss(a0, cog.detach() if cfg.action_head == "flow_ki" else cog, state_n))
-        if cfg.action_head == "flow_ki":
+        cog_a, state_a = cog, state_n
+        av = batch.get("action_valid")  # choice-only rows (config choice_rows) train no action term
+        if av is not None and not bool(av.all()):
+            a0, cog_a, state_a = a0[av], cog[av], state_n[av]
+        if a0.shape[0] == 0:
+            terms["action"] = (cfg.lambda_diffusion, cog.sum() * 0.0)
+        else:
+            terms["action"] = (cfg.lambda_diffusion, self._action_loss(
+                a0, cog_a.detach() if cfg.action_head == "flow_ki" else cog_a, state_a))
+        if cfg.action_head == "flow_ki" and a0.shape[0]:
             bins = cfg.ki_bins
             q = ((a0[:, :cfg.ki_steps].clamp(-1, 1) + 1) / 2 * (bins - 1)).round().long()
-            logits = self.ki_head(cog).view(B, cfg.ki_steps, ACTION_DIM, bins)
+            logits = self.ki_head(cog_a).view(a0.shape[0], cfg.ki_steps, ACTION_DIM, bins)
             terms["ki_tokens"] = (1.0, F.cross_entropy(logits.reshape(-1, bins), q.reshape(-1)))
         return terms
 

@@ -70,6 +70,8 @@ class TrainData:
     sensor_tokens: np.ndarray | None = None  # (K, N, S, T, d) float32
     token_shifts: np.ndarray | None = None  # (K, N, 2) int64 (dx, dy) of each cached version (copy 0: none)
     plan: np.ndarray | None = None  # (N, chunk, 18) float32: the expert's clean plan (chunk_labels="plan")
+    choice_idx: np.ndarray | None = None  # choice-only training rows (scene prefixes with choice_rows > 0)
+    choice_only: np.ndarray | None = None  # (N,) bool: rows that train no action term (choice_rows > 0)
 
 
 @dataclass(frozen=True)
@@ -296,6 +298,16 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         data.plan = np.ascontiguousarray(a.pop(EXPERT_PLAN), dtype=np.float32)
     data.synth_idx = np.flatnonzero(is_syn & ~is_val)
     data.train_idx = np.flatnonzero(~is_syn & ~is_val)
+    if cfg.choice_rows > 0:  # scene prefixes become choice-only rows drawn on top of every batch
+        chosen = set(eps)
+        prefix_eps = [e.index for e in ds.episodes if e.prefix_steps > 0 and e.index in chosen]
+        if not prefix_eps:
+            raise ValueError(f"{path}: choice_rows={cfg.choice_rows} needs scene prefixes (muse-bench collect "
+                             "--prefix-steps), and the file holds none of the chosen IDs")
+        is_pre = np.isin(a["episode"], prefix_eps) & ~is_syn
+        data.choice_only = is_pre
+        data.choice_idx = np.flatnonzero(is_pre & ~is_val)
+        data.train_idx = np.flatnonzero(~is_syn & ~is_val & ~is_pre)
     if syn is not None:
         data.sensor_imgs, data.sensor_types = a.pop("sensor_imgs"), a.pop("sensor_types")
     elif cache_images:
@@ -375,7 +387,8 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         txy = txy + np.stack([dx, dy], 1)
     valid = np.isfinite(txy).all(1)
     txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
-    return {
+    extra = {} if data.choice_only is None else {"action_valid": torch.from_numpy(~data.choice_only[idx])}
+    return extra | {
         "rgb": torch.from_numpy(rgb), "sensor_imgs": torch.from_numpy(imgs), "sensor_types": torch.from_numpy(types),
         "instr_ids": torch.from_numpy(instr), "instr_valid": torch.from_numpy(instr != PAD),
         "gen_ids": torch.from_numpy(gen), "gen_valid": torch.from_numpy(gen != PAD),
@@ -580,13 +593,21 @@ def optimizer_step(model, opt, ema, batch: dict, step: int, foreach_ema: bool = 
     return loss, logs
 
 
-def batch_rows(data: TrainData, batch_size: int, rng: np.random.Generator, synth_fraction: float) -> np.ndarray:
+def batch_rows(data: TrainData, batch_size: int, rng: np.random.Generator, synth_fraction: float,
+               choice_rows: int = 0) -> np.ndarray:
     """A batch's training rows: ``round(synth_fraction * batch_size)`` from the synthetic file's rows, the rest
-    from the collected ones (all collected without a synthetic file: the draw is then what it always was)."""
+    from the collected ones (all collected without a synthetic file: the draw is then what it always was);
+    with ``choice_rows`` N > 0 and choice-only rows in ``data`` (config ``choice_rows``), N of them after
+    those, on top of ``batch_size``."""
     if data.synth_idx is None or len(data.synth_idx) == 0:
-        return rng.choice(data.train_idx, size=batch_size)
-    n_syn = int(round(synth_fraction * batch_size))
-    return np.concatenate([rng.choice(data.train_idx, size=batch_size - n_syn), rng.choice(data.synth_idx, size=n_syn)])
+        rows = rng.choice(data.train_idx, size=batch_size)
+    else:
+        n_syn = int(round(synth_fraction * batch_size))
+        rows = np.concatenate([rng.choice(data.train_idx, size=batch_size - n_syn),
+                               rng.choice(data.synth_idx, size=n_syn)])
+    if choice_rows and data.choice_idx is not None and len(data.choice_idx):
+        rows = np.concatenate([rows, rng.choice(data.choice_idx, size=choice_rows)])
+    return rows
 
 
 def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
@@ -658,7 +679,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     run_logs: dict[str, list[float]] = {}
     t0 = time.time() - (log[-1]["wall_s"] if log else 0.0)  # wall_s counts the training time of every session
     while step < cfg.steps:
-        idx = batch_rows(data, cfg.batch_size, np_rng, synth_fraction)
+        idx = batch_rows(data, cfg.batch_size, np_rng, synth_fraction, cfg.choice_rows)
         batch = make_batch(cfg, data, idx, np_rng, augment=True, trim_text=levers.trim_text)
         for g in opt.param_groups:
             g["lr"] = lr_at(step, cfg)
