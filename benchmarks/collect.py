@@ -234,7 +234,7 @@ def _record_job(job: tuple) -> tuple[int, dict, dict, float]:
     t0 = time.perf_counter()
     steps, attrs = record_episode(_WORKER_ENVS[key], seed, noise, prefix or max_steps, noise_on, start_jitter,
                                   plan_chunk=plan_chunk)
-    if prefix:  # cut on purpose: the task cannot have been done in P steps, and is not what is kept for
+    if prefix:  # cut on purpose after P steps: kept for its scene and labels, whatever task_success says
         attrs["prefix_steps"] = int(prefix)
     if env_kwargs:
         attrs["env_kwargs"] = key[2]

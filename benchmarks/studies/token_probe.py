@@ -56,15 +56,15 @@ def scenes(path: Path, cfg, env_id: str = THERMAL_ID, limit: int | None = None) 
             if cls not in CLASSES:
                 raise ValueError(f"{path}: episode {e.key} has subtask {e.subtask!r}, not one of a temperature "
                                  f"class {CLASSES}")
-            a = {k: v[:1] for k, v in ds.read_episode(e.index, ["rgb", "token", "mask", "target_px", "thermal",
-                                                                  "acoustic", "mmwave"]).items()}
-            if not np.all(np.isfinite(a["target_px"][0])):
+            a = ds.sample(e.start, chunk=1, keys=["rgb", "token", "mask", "target_px", "thermal", "acoustic",
+                                                  "mmwave"])  # step 0 alone, not the whole episode
+            if not np.all(np.isfinite(a["target_px"])):
                 continue
-            heat = {s: a[s][0].astype(np.float32) for s in ("thermal", "acoustic", "mmwave")}
-            im, _ = sensor_images(cfg, a["rgb"][0], SENSOR_TOKENS[int(a["token"][0])], heat, a["mask"][0])
-            out["rgb"].append(a["rgb"][0])
+            heat = {s: a[s].astype(np.float32) for s in ("thermal", "acoustic", "mmwave")}
+            im, _ = sensor_images(cfg, a["rgb"], SENSOR_TOKENS[int(a["token"])], heat, a["mask"])
+            out["rgb"].append(a["rgb"])
             out["sensor"].append(im[0])
-            out["target_px"].append(a["target_px"][0])
+            out["target_px"].append(a["target_px"])
             out["label"].append(CLASSES.index(cls))
             out["seed"].append(e.seed)
     return {k: np.stack(v) for k, v in out.items()}
