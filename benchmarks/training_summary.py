@@ -20,7 +20,7 @@ from typing import Any
 from benchmarks.harness import shipped_checkpoints
 from policies.checkpoint import CONFIG_FILE, read_checkpoint
 
-LOSSES = ("sensor", "target", "action", "aux", "ki_tokens")
+LOSSES = ("sensor", "target", "action", "aux", "pointer", "ki_tokens")
 
 
 def summarise(folder: Path) -> dict[str, Any]:

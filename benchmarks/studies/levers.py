@@ -46,6 +46,9 @@ RECIPES: dict[str, dict[str, object]] = {
     "plan+finetune": {"chunk_labels": "plan", "freeze_encoder": False},
     # scene prefixes (collect --prefix-steps) as 16 choice-only rows on top of every batch of 64 demo rows
     "plan+choice": {"chunk_labels": "plan", "choice_rows": 16},
+    # the cognition token points at the target's cell (config pointer_weight): one cell, not a mean pixel
+    "plan+pointer": {"chunk_labels": "plan", "pointer_weight": 0.1},
+    "plan+choice+pointer": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 

@@ -124,6 +124,14 @@ class MuseVLAConfig:
     aux_weight: float = 0.1
     """Weight of the auxiliary loss on the current target's pixel position (training-only label, same for
     every variant): the from-scratch encoder must learn where objects are (DESIGN.md, the BC probe)."""
+    pointer_weight: float = 0.0
+    """Weight of the pointer loss (issue 28, the thermal choice; 0: off, the shipped recipes): the cognition
+    token's query against the backbone's outputs at every cell of the sensor slot's image(s) (the RGB tokens
+    when a variant has no sensor slot), a softmax over the cells (an image's cells pooled by logsumexp over
+    the slot's images), cross-entropy to the cell holding the current target's pixel (the aux label). The aux
+    regression can settle between two candidates when unsure (the hand then drifts between them); this asks
+    for one cell, and trains the sensor tokens, which see the generated description, to mark it. Same label
+    and head for every variant; 0.1, the aux weight, when on (not tuned)."""
     # --- encoder pretraining (issue 18 item 7, policies.musevla.pretrain) --------------------------------
     encoder_init: str = ""
     """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
@@ -169,6 +177,8 @@ class MuseVLAConfig:
             raise ValueError(f"image_size {self.image_size} must be divisible by 2**{len(self.enc_channels)}")
         if self.grid % self.token_merge:
             raise ValueError(f"token_merge {self.token_merge} must divide the encoder grid {self.grid}")
+        if not self.pointer_weight >= 0:
+            raise ValueError(f"pointer_weight must be >= 0, got {self.pointer_weight}")
         if self.d_model % self.n_heads:
             raise ValueError(f"d_model {self.d_model} must be divisible by n_heads {self.n_heads}")
         if not 1 <= self.exec_steps <= self.chunk:

@@ -209,6 +209,8 @@ class MuseVLAModel(nn.Module):
         self.blocks = nn.ModuleList(Block(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.n_layers))
         self.ln_f = nn.LayerNorm(d)
         self.aux = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, 2))
+        if cfg.pointer_weight > 0:  # only then: checkpoints without the pointer keep their state dict
+            self.pointer_q, self.pointer_k = nn.Linear(d, d), nn.Linear(d, d)
         self.expert = ActionExpert(cfg)
         if cfg.action_head == "flow_ki":
             self.state_bins = nn.Embedding(STATE_DIM * cfg.ki_bins, d)  # discretised state in the prompt
@@ -301,9 +303,33 @@ class MuseVLAModel(nn.Module):
             return self.ln_f(h), pre.shape[1], state_n
         g0, lg = pre.shape[1], gen.shape[1]
         gen_out = range(g0, g0 + lg - 1) if self.cfg.generates_token else range(0)
-        keep = torch.tensor([*gen_out, x.shape[1] - 1], device=dev)
+        keep = torch.tensor([*gen_out, *self._pointer_positions(g0, lg, sens.shape[1]), x.shape[1] - 1],
+                            device=dev)
         h, _ = self._run(x, seg, valid, keep=keep)
         return self.ln_f(h), 0, state_n
+
+    def _pointer_positions(self, prefix_len: int, gen_len: int, n_sensor: int) -> range:
+        """Positions in the training sequence of the tokens the pointer loss scores (config
+        ``pointer_weight``): the sensor slot's image tokens, else the RGB tokens (the prefix's first); none
+        when the pointer is off."""
+        if self.cfg.pointer_weight <= 0:
+            return range(0)
+        if n_sensor:
+            return range(prefix_len + gen_len, prefix_len + gen_len + n_sensor)
+        return range(self.cfg.tokens_per_image)
+
+    def _pointer_loss(self, cog: torch.Tensor, vis: torch.Tensor, target_xy: torch.Tensor) -> torch.Tensor:
+        """Cross-entropy of the cognition token's pointer over the image cells. cog (B, d); vis (B, S*T, d) the
+        backbone's outputs at the scored tokens (S images of T cells each, row-major); target_xy (B, 2) in
+        [-1, 1] (the aux label, rows with a target only)."""
+        B, d = cog.shape
+        T = self.cfg.tokens_per_image
+        q = self.pointer_q(cog)[:, None]  # (B, 1, d)
+        k = self.pointer_k(vis).view(B, -1, T, d)  # (B, S, T, d)
+        logits = torch.logsumexp((k * q[:, None]).sum(-1) / math.sqrt(d), 1)  # (B, T): a cell's score, all images
+        n = math.isqrt(T)
+        cx, cy = (((target_xy + 1) / 2 * n).floor().long().clamp(0, n - 1)).unbind(1)
+        return F.cross_entropy(logits, cy * n + cx)
 
     def loss(self, batch: dict, outputs_only: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
@@ -323,7 +349,8 @@ class MuseVLAModel(nn.Module):
 
     def loss_terms(self, batch: dict, outputs_only: bool = False) -> dict[str, tuple[float, torch.Tensor]]:
         """Each loss term unweighted with its weight in L, in summation order: ``sensor``, ``target`` (the
-        text losses, weight 1, variants that generate), ``aux`` (``aux_weight``), ``action``
+        text losses, weight 1, variants that generate), ``aux`` (``aux_weight``), ``pointer``
+        (``pointer_weight``, when on), ``action``
         (``lambda_diffusion``), ``ki_tokens`` (flow_ki, weight 1). :meth:`loss` sums them;
         ``benchmarks.studies.loss_mix`` takes each term's gradient on the shared weights separately."""
         cfg = self.cfg
@@ -347,6 +374,15 @@ class MuseVLAModel(nn.Module):
         tv = batch["target_valid"]
         if cfg.aux_weight > 0 and bool(tv.any()):
             terms["aux"] = (cfg.aux_weight, F.smooth_l1_loss(self.aux(cog)[tv], batch["target_xy"][tv], beta=0.05))
+        if cfg.pointer_weight > 0:
+            S = batch["sensor_types"].shape[1]
+            pos = self._pointer_positions(prefix_len, gen_ids.shape[1], S * cfg.tokens_per_image)
+            if prefix_len == 0:  # outputs_only: h holds the generated outputs, then these, then the cognition token
+                n_gen = gen_ids.shape[1] - 1 if cfg.generates_token else 0
+                pos = range(n_gen, n_gen + len(pos))
+            vis = h[:, pos.start:pos.stop]
+            terms["pointer"] = (cfg.pointer_weight, self._pointer_loss(cog[tv], vis[tv], batch["target_xy"][tv])
+                                if bool(tv.any()) else cog.sum() * 0.0)
         a0 = self.norm_actions(batch["actions"])
         cog_a, state_a = cog, state_n
         av = batch.get("action_valid")  # choice-only rows (config choice_rows) train no action term

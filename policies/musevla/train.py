@@ -689,7 +689,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
             run_logs.setdefault(k, []).append(v)
         bar.update(1)
         if step % 50 == 0:
-            bar.set_postfix({k: f"{np.mean(v[-50:]):.3f}" for k, v in run_logs.items() if k in ("loss", "action", "aux", "sensor")})
+            bar.set_postfix({k: f"{np.mean(v[-50:]):.3f}" for k, v in run_logs.items() if k in ("loss", "action", "aux", "pointer", "sensor")})
         if step % cfg.checkpoint_every == 0 or step == cfg.steps or (cfg.snapshot_every and
                                                                       step % cfg.snapshot_every == 0):
             rec = {"step": step, "lr": lr_at(step - 1, cfg), "wall_s": round(time.time() - t0, 1)}

@@ -93,15 +93,17 @@ def test_fused_adamw_gives_the_same_loss(demos, slow):
     assert make_optimizer(MuseVLAModel(cfg), cfg, fused=True).defaults["fused"] is True  # this build has it
 
 
-@pytest.mark.parametrize("variant", ["musevla", "musevla-rgb", "pi05-raw"])
-def test_last_block_on_the_read_outputs_only_gives_the_same_loss(demos, slow, variant):
-    """Only the generated positions and the cognition token's outputs reach a loss; the other positions are
-    keys and values of the last block's attention but not its queries. Skipping their queries, projection
-    and MLP leaves every loss term and gradient the same to float32 rounding: one step's loss terms and
-    the gradient on every weight, with and without, on three variants (one that generates, one that does
-    not, the pi0.5 head that reads the cognition token twice)."""
+@pytest.mark.parametrize("variant,pointer", [("musevla", 0.0), ("musevla-rgb", 0.0), ("pi05-raw", 0.0),
+                                             ("musevla", 0.1), ("musevla-rgb", 0.1)])
+def test_last_block_on_the_read_outputs_only_gives_the_same_loss(demos, slow, variant, pointer):
+    """Only the generated positions and the cognition token's outputs reach a loss (and, with the pointer
+    on, the image tokens it scores); the other positions are keys and values of the last block's attention
+    but not its queries. Skipping their queries, projection and MLP leaves every loss term and gradient the
+    same to float32 rounding: one step's loss terms and the gradient on every weight, with and without, on
+    three variants (one that generates, one that does not, the pi0.5 head that reads the cognition token
+    twice) and the pointer over the sensor slot (musevla) and over the RGB tokens (musevla-rgb)."""
     torch.set_num_threads(1)
-    cfg = make_config("tiny", **VARIANTS[variant])
+    cfg = make_config("tiny", **VARIANTS[variant], pointer_weight=pointer)
     data, _, ds = prepare(demos, cfg, None)
     ds.close()
     torch.manual_seed(0)
@@ -119,6 +121,7 @@ def test_last_block_on_the_read_outputs_only_gives_the_same_loss(demos, slow, va
         terms.append({k: v.item() for k, (_, v) in t.items()})
         grads.append({n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None})
     assert terms[0].keys() == terms[1].keys() and len(terms[0]) >= 2
+    assert ("pointer" in terms[0]) == (pointer > 0)
     for k in terms[0]:
         assert terms[1][k] == pytest.approx(terms[0][k], rel=1e-5, abs=1e-7), k
     assert grads[0].keys() == grads[1].keys()

@@ -1,0 +1,103 @@
+"""The pointer loss (config ``pointer_weight``, issue 28): the cognition token names one cell of the image
+as the target's, by cross-entropy over the cells; its label is the aux label's pixel."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from policies.musevla.config import make_config
+from policies.musevla.model import MuseVLAModel
+
+
+def _model(**over) -> MuseVLAModel:
+    torch.manual_seed(0)
+    return MuseVLAModel(make_config("small", pointer_weight=0.1, **over))
+
+
+def _identity(m: MuseVLAModel) -> None:
+    with torch.no_grad():
+        for lin in (m.pointer_q, m.pointer_k):
+            lin.weight.copy_(torch.eye(lin.weight.shape[0]))
+            lin.bias.zero_()
+
+
+def _norm(px: float, size: int) -> float:
+    return (px + 0.5) / size * 2 - 1  # the aux label's normalisation (train.make_batch)
+
+
+def test_the_label_is_the_cell_holding_the_target_pixel_row_major():
+    """On the small preset's 64 px image and 4 x 4 cells of 16 px: the cell whose token (row-major, as the
+    encoder flattens its grid) matches the query gives a near-zero loss, every other cell a large one."""
+    m = _model()
+    _identity(m)
+    T, d, H = m.cfg.tokens_per_image, m.cfg.d_model, m.cfg.image_size
+    assert (T, H) == (16, 64)
+    cog = torch.zeros(1, d)
+    cog[0, 0] = 40.0
+    xy = torch.tensor([[_norm(50, H), _norm(20, H)]])  # x 50 -> column 3, y 20 -> row 1: cell 7
+    losses = []
+    for cell in range(T):
+        vis = torch.zeros(1, T, d)
+        vis[0, cell, 0] = 40.0
+        losses.append(m._pointer_loss(cog, vis, xy).item())
+    assert int(np.argmin(losses)) == 7 and losses[7] < 1e-3
+    assert min(v for i, v in enumerate(losses) if i != 7) > 50
+    # no cell preferred: the uniform softmax's log(16)
+    assert m._pointer_loss(cog, torch.zeros(1, T, d), xy).item() == pytest.approx(math.log(T), rel=1e-5)
+
+
+def test_a_cell_scores_from_all_the_slots_images():
+    """With two images in the slot (raw_all gives three), a cell is the target if any image's token there
+    matches: the same near-zero loss whichever image holds the match."""
+    m = _model()
+    _identity(m)
+    T, d, H = m.cfg.tokens_per_image, m.cfg.d_model, m.cfg.image_size
+    cog = torch.zeros(1, d)
+    cog[0, 3] = 40.0
+    xy = torch.tensor([[_norm(5, H), _norm(60, H)]])  # column 0, row 3: cell 12
+    for image in (0, 1):
+        vis = torch.zeros(1, 2, T, d)
+        vis[0, image, 12, 3] = 40.0
+        assert m._pointer_loss(cog, vis.flatten(1, 2), xy).item() < 1e-3
+
+
+def test_edge_pixels_clamp_into_the_grid_and_off_means_no_head():
+    m = _model()
+    _identity(m)
+    T, d = m.cfg.tokens_per_image, m.cfg.d_model
+    cog = torch.zeros(1, d)
+    cog[0, 0] = 40.0
+    vis = torch.zeros(1, T, d)
+    vis[0, T - 1, 0] = 40.0  # the last cell
+    assert m._pointer_loss(cog, vis, torch.tensor([[1.0, 1.0]])).item() < 1e-3  # the far corner's edge
+    off = MuseVLAModel(make_config("small"))
+    assert not hasattr(off, "pointer_q")
+    assert not any(k.startswith("pointer") for k in off.state_dict())  # old checkpoints keep their keys
+    with pytest.raises(ValueError, match="pointer_weight"):
+        make_config("small", pointer_weight=-0.1)
+
+
+def test_training_logs_the_pointer_and_the_checkpoint_keeps_its_head(tmp_path):
+    """A short training with the pointer on logs its term (train and validation) and the checkpoint loads
+    back with the head (training-only, like the aux head: acting never reads it)."""
+    import json
+
+    import policies
+    from benchmarks.collect import collect
+    from policies.musevla.train import train
+
+    torch.set_num_threads(1)
+    demos = tmp_path / "demos.h5"
+    collect(["MuseEnvs/ThermalPickPlace-v0"], 2, demos, image_size=32, noise=0.2, progress=False)
+    out = tmp_path / "run"
+    train("musevla", demos, out, "tiny", progress=False, steps=4, checkpoint_every=2, pointer_weight=0.1)
+    log = [json.loads(x) for x in (out / "train_log.jsonl").read_text().splitlines()]
+    assert all(np.isfinite(r["pointer"]) and r["pointer"] > 0 for r in log)
+    assert "val_pointer" in log[-1]
+    pol = policies.load(out)
+    assert pol.cfg.pointer_weight == 0.1
+    assert {"pointer_q.weight", "pointer_k.weight"} <= set(pol.model.state_dict())
