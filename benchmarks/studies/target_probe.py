@@ -11,8 +11,9 @@ policy's pass 1 (RGB + instruction: sensor token, description) and pass 2's back
 sensor image, decode the head's pixel, and compare it with the centroids of the stage's candidates (the
 simulator's instance masks). Printed per ID: how often the nearest candidate is a target (right of n),
 the median pixel distance to the target (over the scenes where a target shows a pixel: a covered phone
-does not), and chance (the mean of 1 / candidates). Selection seeds by
-default; a probe, not a benchmark row.
+does not), for a checkpoint trained with the pointer (config ``pointer_weight``) how often the candidate
+nearest the centre of the cell it names is a target, and chance (the mean of 1 / candidates). Selection
+seeds by default; a probe, not a benchmark row.
 
 Memorised or read? ``--seed-start 100000`` probes the demo seeds, the scenes the policy trained on; a policy
 right there and at chance on new seeds has learnt its scenes, not the rule. ``--sensor-image rgb`` puts the
@@ -35,28 +36,45 @@ from benchmarks.studies.sensor_choice import BASE_IDS, candidate_masks
 SENSOR_IMAGES = ("grounded", "rgb")
 
 
+def _pass2(policy, obs: dict, sensor_image: str):
+    """The first chunk's pass-2 inputs: the prefix cache after pass 1 (sensor token, description) and the
+    sensor slot's images and types, as ``MuseVLAPolicy._plan`` builds them."""
+    from policies.musevla.policy import IMAGE_TYPES, state_vector
+
+    if sensor_image not in SENSOR_IMAGES:
+        raise ValueError(f"aux_pixel: sensor_image must be one of {SENSOR_IMAGES}, got {sensor_image!r}")
+    m, cfg = policy.model, policy.cfg
+    state = torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None]
+    cache, _ = m.encode_prefix(torch.from_numpy(obs["rgb"])[None], policy.instr_ids, state)
+    token, desc, cache = policy._grounding(cache)
+    if sensor_image == "rgb":  # no sensor read, no grounding: the RGB frame in the sensor slot
+        imgs, types = obs["rgb"][None].copy(), np.array([IMAGE_TYPES["rgb"]])
+    else:
+        imgs, types = policy._sensor_input(obs["rgb"], token, desc)
+    return cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None]
+
+
 def aux_pixel(policy, obs: dict, sensor_image: str = "grounded") -> np.ndarray:
     """(x, y) pixel the policy's auxiliary head puts the target at, from this observation (the first chunk's
     inputs: the same passes ``MuseVLAPolicy._plan`` runs, stopped at the cognition token). ``sensor_image``
     "rgb" puts the RGB frame where the sensor image goes (the policy's own input when a description grounds
     nothing): what the policy knows of the target without the sensor."""
-    from policies.musevla.policy import IMAGE_TYPES, state_vector
-
-    if sensor_image not in SENSOR_IMAGES:
-        raise ValueError(f"aux_pixel: sensor_image must be one of {SENSOR_IMAGES}, got {sensor_image!r}")
-
     m, cfg = policy.model, policy.cfg
-    state = torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None]
     with torch.inference_mode():
-        cache, _ = m.encode_prefix(torch.from_numpy(obs["rgb"])[None], policy.instr_ids, state)
-        token, desc, cache = policy._grounding(cache)
-        if sensor_image == "rgb":  # no sensor read, no grounding: the RGB frame in the sensor slot
-            imgs, types = obs["rgb"][None].copy(), np.array([IMAGE_TYPES["rgb"]])
-        else:
-            imgs, types = policy._sensor_input(obs["rgb"], token, desc)
-        cog = m.cognition(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None])
+        cog = m.cognition(*_pass2(policy, obs, sensor_image))
         xy = m.aux_target(cog)[0].numpy().astype(np.float64)
     return (xy + 1.0) / 2.0 * cfg.image_size - 0.5  # the training label's normalisation, undone
+
+
+def pointer_pixel(policy, obs: dict, sensor_image: str = "grounded") -> np.ndarray:
+    """The centre pixel (x, y) of the cell the pointer head names (a checkpoint trained with
+    ``pointer_weight``), from the same inputs as :func:`aux_pixel`."""
+    m, cfg = policy.model, policy.cfg
+    with torch.inference_mode():
+        cell = m.pointer_cell(*_pass2(policy, obs, sensor_image))
+    n = int(round(np.sqrt(cfg.tokens_per_image)))
+    side = cfg.image_size / n
+    return np.array([(cell % n + 0.5) * side - 0.5, (cell // n + 0.5) * side - 0.5])
 
 
 def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
@@ -71,9 +89,13 @@ def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     d = np.linalg.norm(cents - xy, axis=1)
     k = int(np.nanargmin(d))
     t = [i for i, c in enumerate(stage.candidates) if c in stage.targets]
-    return {"seed": seed, "subtask": u.episode.subtask, "candidates": len(stage.candidates),
-            "right": stage.candidates[k] in stage.targets,
-            "target_px": float(np.nanmin(d[t])) if np.isfinite(d[t]).any() else float("nan")}
+    row = {"seed": seed, "subtask": u.episode.subtask, "candidates": len(stage.candidates),
+           "right": stage.candidates[k] in stage.targets,
+           "target_px": float(np.nanmin(d[t])) if np.isfinite(d[t]).any() else float("nan")}
+    if hasattr(policy.model, "pointer_q"):  # also the pointer's cell: its centre's nearest candidate
+        kp = int(np.nanargmin(np.linalg.norm(cents - pointer_pixel(policy, obs, sensor_image), axis=1)))
+        row["pointer_right"] = stage.candidates[kp] in stage.targets
+    return row
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -98,8 +120,8 @@ def main(argv: list[str] | None = None) -> None:
     if unknown:
         p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
     torch.set_num_threads(1)
-    print("| policy | ID | aux head's nearest candidate is the target | median px to the target | chance |\n"
-          "|---|---|---|---|---|")
+    print("| policy | ID | aux head's nearest candidate is the target | median px to the target | "
+          "pointer's cell nearest the target | chance |\n|---|---|---|---|---|---|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)
@@ -121,8 +143,10 @@ def main(argv: list[str] | None = None) -> None:
             for name, rs in groups:
                 chance = np.mean([1.0 / r["candidates"] for r in rs])
                 px = [r["target_px"] for r in rs if np.isfinite(r["target_px"])]
+                ptr = (f"{sum(r['pointer_right'] for r in rs)}/{len(rs)}" if rs and "pointer_right" in rs[0]
+                       else "-")
                 print(f"| {folder} | {name} | {sum(r['right'] for r in rs)}/{len(rs)} | "
-                      f"{np.median(px) if px else float('nan'):.1f} | {100 * chance:.0f}% |", flush=True)
+                      f"{np.median(px) if px else float('nan'):.1f} | {ptr} | {100 * chance:.0f}% |", flush=True)
 
 
 if __name__ == "__main__":

@@ -322,14 +322,16 @@ class MuseVLAModel(nn.Module):
         """Cross-entropy of the cognition token's pointer over the image cells. cog (B, d); vis (B, S*T, d) the
         backbone's outputs at the scored tokens (S images of T cells each, row-major); target_xy (B, 2) in
         [-1, 1] (the aux label, rows with a target only)."""
-        B, d = cog.shape
-        T = self.cfg.tokens_per_image
-        q = self.pointer_q(cog)[:, None]  # (B, 1, d)
-        k = self.pointer_k(vis).view(B, -1, T, d)  # (B, S, T, d)
-        logits = torch.logsumexp((k * q[:, None]).sum(-1) / math.sqrt(d), 1)  # (B, T): a cell's score, all images
-        n = math.isqrt(T)
+        n = math.isqrt(self.cfg.tokens_per_image)
         cx, cy = (((target_xy + 1) / 2 * n).floor().long().clamp(0, n - 1)).unbind(1)
-        return F.cross_entropy(logits, cy * n + cx)
+        return F.cross_entropy(self._pointer_logits(cog, vis), cy * n + cx)
+
+    def _pointer_logits(self, cog: torch.Tensor, vis: torch.Tensor) -> torch.Tensor:
+        """(B, T) each cell's score: the query's dot product with its token's key, pooled over the images."""
+        B, d = cog.shape
+        q = self.pointer_q(cog)[:, None, None]  # (B, 1, 1, d)
+        k = self.pointer_k(vis).view(B, -1, self.cfg.tokens_per_image, d)  # (B, S, T, d)
+        return torch.logsumexp((k * q).sum(-1) / math.sqrt(d), 1)
 
     def loss(self, batch: dict, outputs_only: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: rgb (B,H,W,3) u8, instr_ids/instr_valid (B,Li), gen_ids/gen_valid (B,Lg) starting with
@@ -489,6 +491,20 @@ class MuseVLAModel(nn.Module):
             _, cache = self._step(sens, cache)
         h, _ = self._step(self.cog, cache)
         return h[:, -1]
+
+    @torch.no_grad()
+    def pointer_cell(self, cache, sensor_imgs, sensor_types) -> int:
+        """The cell (row-major over the image's tokens) the pointer head names from pass 2's inputs, as
+        :meth:`cognition` runs them: what a checkpoint trained with ``pointer_weight`` thinks holds the
+        target (a probe; acting never reads it). Needs the head and a sensor slot."""
+        if not hasattr(self, "pointer_q"):
+            raise ValueError("pointer_cell: this checkpoint has no pointer head (trained with pointer_weight 0)")
+        sens = self._sensor_tokens(sensor_imgs, sensor_types)
+        if not sens.shape[1]:
+            raise ValueError("pointer_cell: this variant has no sensor slot (its pointer scores the RGB tokens)")
+        h_s, cache = self._step(sens, cache)
+        h_c, _ = self._step(self.cog, cache)
+        return int(self._pointer_logits(h_c[:, -1], h_s).argmax(1)[0])
 
     @torch.no_grad()
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:

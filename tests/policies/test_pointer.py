@@ -101,3 +101,50 @@ def test_training_logs_the_pointer_and_the_checkpoint_keeps_its_head(tmp_path):
     pol = policies.load(out)
     assert pol.cfg.pointer_weight == 0.1
     assert {"pointer_q.weight", "pointer_k.weight"} <= set(pol.model.state_dict())
+
+
+@pytest.mark.parametrize("variant", ["musevla", "musevla-raw"])
+def test_the_probe_reads_the_cell_training_scores(variant):
+    """pointer_cell (pass 1 + pass 2 with the KV cache, what target_probe reads) names the cell whose
+    logit is highest in the one-pass training sequence, over one image or three; the cell's centre pixel
+    is what the probe compares with the candidates."""
+    from policies.musevla.config import VARIANTS
+    from tests.policies.test_musevla import _random_batch
+
+    cfg = make_config("tiny", **VARIANTS[variant], pointer_weight=0.1)
+    for seed in range(4):
+        torch.manual_seed(seed)
+        m = MuseVLAModel(cfg).eval()
+        b = _random_batch(cfg, seed=seed)
+        with torch.no_grad():
+            h, p, _ = m.forward_sequence(b)
+            pos = m._pointer_positions(p, b["gen_ids"].shape[1], b["sensor_types"].shape[1] * cfg.tokens_per_image)
+            want = m._pointer_logits(h[:, -1], h[:, pos.start:pos.stop])[0]
+            cache, _ = m.encode_prefix(b["rgb"], b["instr_ids"], b["state"])
+            cache = m.teacher_force(cache, b["gen_ids"][0].tolist())
+            got = m.pointer_cell(cache, b["sensor_imgs"], b["sensor_types"])
+        assert got == int(want.argmax()), seed
+
+
+def test_pointer_pixel_is_the_named_cells_centre(monkeypatch):
+    import gymnasium as gym
+
+    import muse_envs  # noqa: F401
+    from benchmarks.studies.target_probe import pointer_pixel, probe
+    from policies.musevla.policy import MuseVLAPolicy
+
+    pol = MuseVLAPolicy(preset="tiny", variant="musevla", pointer_weight=0.1)
+    n = math.isqrt(pol.cfg.tokens_per_image)
+    side = pol.cfg.image_size / n
+    monkeypatch.setattr(pol.model, "pointer_cell", lambda *a: n + 2)  # row 1, column 2
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", sensors="all", image_size=pol.cfg.image_size)
+    try:
+        obs, _ = env.reset(seed=50_000)
+        pol.reset(obs["instruction"], env.unwrapped.tools)
+        np.testing.assert_allclose(pointer_pixel(pol, obs), [2.5 * side - 0.5, 1.5 * side - 0.5])
+        assert isinstance(probe(pol, env, 50_000)["pointer_right"], bool)
+    finally:
+        env.close()
+    plain = MuseVLAPolicy(preset="tiny", variant="musevla")
+    with pytest.raises(ValueError, match="no pointer head"):
+        plain.model.pointer_cell(None, None, None)
