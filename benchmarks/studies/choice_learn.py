@@ -1,0 +1,165 @@
+"""Can the backbone learn the choice at all? MuseVLA trained on the choice alone, read on new scenes (issue 28
+item 6: is the thermal choice lost to the action loss's competition, or is it out of this backbone's reach?).
+
+    python -m benchmarks.studies.choice_learn --data data/demos_v5_prefix.h5 \\
+        --ids MuseEnvs/ThermalPickPlace-v0 --steps 4000 --eval-at 500 1000 2000 4000
+    python -m benchmarks.studies.choice_learn --data data/demos_v5_prefix.h5 --set pointer_weight=0.1
+
+The recipe's model (``small``, MuseVLA, the frozen pretrained encoder, ``--set`` overrides as
+``muse-bench train --set``) is trained on the file's rows of ``--ids`` with every row choice-only: the text
+losses (sensor token, description), the aux pixel and, with ``pointer_weight``, the pointer. The action
+loss is off (``action_valid`` false on every row), so nothing competes for the backbone and the cognition
+token but the choice. At each ``--eval-at`` step the raw (not EMA) weights are read by
+:func:`benchmarks.studies.target_probe.probe` on new scenes (selection seeds from ``--seed-start``): how
+often the aux head's pixel, and the pointer's cell, is nearest a target, per subtask. The same probe on
+scenes it trained on (``--train-seed-start``, e.g. 600000 for the prefixes) says whether it learnt the rule
+or the scenes.
+
+What it costs: no action expert, no EMA and no validation passes. Side by side on the 2-core machine (three
+one-thread processes sharing it) a choice-only step took 0.69 s and a full `plan` training step 1.69 s
+(2026-12-24). It trains no policy that acts: a probe, not a benchmark row, and nothing is saved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+DEFAULT_ENCODER = "assets/encoder/encoder.safetensors"
+
+
+def build(data: Path, ids: list[str], overrides: dict[str, object], preset: str = "small", seed: int = 0,
+          encoder: str = DEFAULT_ENCODER, progress: bool = False):
+    """(policy, train data, optimizer) for a choice-only training; the encoder frozen and its tokens cached."""
+    from policies.musevla.config import VARIANTS, make_config
+    from policies.musevla.policy import MuseVLAPolicy
+    from policies.musevla.train import init_encoder, make_optimizer, prepare, set_normalisation
+
+    over = {"chunk_labels": "plan", "freeze_encoder": bool(encoder), "encoder_init": encoder, "seed": seed,
+            "threads": 1} | overrides
+    cfg = make_config(preset, **(VARIANTS["musevla"] | over))
+    d, tokenizer, ds = prepare(data, cfg, None, ids, seed=seed, cache_images=True)
+    ds.close()
+    policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
+    init_encoder(policy.model, cfg, d, progress)
+    set_normalisation(policy.model, d)
+    return policy, d, make_optimizer(policy.model, cfg)
+
+
+def train_steps(policy, data, opt, steps: int, rng: np.random.Generator, start: int = 0) -> list[dict]:
+    """``steps`` choice-only steps (batch_size rows of the training split each, augmented as in training,
+    the recipe's learning-rate schedule); returns the logged terms per step."""
+    from policies.musevla.train import lr_at, make_batch
+
+    model, cfg = policy.model, policy.cfg
+    model.train()
+    logs = []
+    for step in range(start, start + steps):
+        idx = rng.choice(data.train_idx, size=cfg.batch_size)
+        batch = make_batch(cfg, data, idx, rng, augment=True)
+        batch["action_valid"] = torch.zeros(len(idx), dtype=torch.bool)  # every row choice-only
+        for g in opt.param_groups:
+            g["lr"] = lr_at(step, cfg)
+        loss, terms = model.loss(batch, outputs_only=True)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        logs.append(terms)
+    model.eval()
+    return logs
+
+
+def evaluate(policy, env_ids: list[str], seeds: range, by_subtask: bool = True) -> list[dict]:
+    """Probe rows per ID (and per subtask kind): n, aux right, pointer right (None without the head)."""
+    import gymnasium as gym
+
+    import muse_envs  # noqa: F401
+    from benchmarks.studies.target_probe import probe
+
+    out = []
+    for env_id in env_ids:
+        env = gym.make(env_id, sensors="all", image_size=policy.cfg.image_size)
+        try:
+            rows = [probe(policy, env, s) for s in seeds]
+        finally:
+            env.close()
+        groups = [(env_id.split("/")[-1], rows)]
+        if by_subtask:
+            kinds = sorted({r["subtask"].split("_")[0] for r in rows})
+            groups += [(k, [r for r in rows if r["subtask"].split("_")[0] == k]) for k in kinds]
+        for name, rs in groups:
+            out.append({"group": name, "n": len(rs), "aux": sum(r["right"] for r in rs),
+                        "pointer": sum(r["pointer_right"] for r in rs) if rs and "pointer_right" in rs[0] else None,
+                        "chance": float(np.mean([1.0 / r["candidates"] for r in rs]))})
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    import muse_envs
+    from policies.musevla.train import _config_override
+
+    p = argparse.ArgumentParser(prog="python -m benchmarks.studies.choice_learn", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, type=Path)
+    p.add_argument("--ids", nargs="+", default=["MuseEnvs/ThermalPickPlace-v0"],
+                   help="the IDs whose rows train, and the probe's IDs")
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", type=_config_override,
+                   help="config overrides, as muse-bench train --set (e.g. pointer_weight=0.1)")
+    p.add_argument("--steps", type=int, default=4000, help="the schedule's length (the learning rate's cosine)")
+    p.add_argument("--eval-at", nargs="+", type=int, default=[500, 1000, 2000, 4000])
+    p.add_argument("--seeds", type=int, default=48, help="new scenes per probe")
+    p.add_argument("--seed-start", type=int, default=50_000)
+    p.add_argument("--train-seed-start", type=int, default=None,
+                   help="also probe this many trained scenes from here (600000: the prefixes' seeds)")
+    p.add_argument("--encoder", default=DEFAULT_ENCODER, help="pretrained encoder, frozen ('' = from scratch, trained)")
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
+    if unknown:
+        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if not a.data.is_file():
+        p.error(f"--data {a.data}: no such file")
+    if a.encoder and not Path(a.encoder).is_file():
+        p.error(f"--encoder {a.encoder}: no such file")
+    bad = [s for s in a.eval_at if not 0 < s <= a.steps]
+    if bad:
+        p.error(f"--eval-at {bad}: each must be in 1..--steps ({a.steps})")
+    over = dict(a.set) | {"steps": a.steps}  # the schedule the learning rate follows
+    torch.set_num_threads(1)
+    torch.manual_seed(a.seed)
+    try:
+        policy, data, opt = build(a.data, a.ids, over, seed=a.seed, encoder=a.encoder, progress=True)
+    except (ValueError, TypeError) as e:  # a bad --set value, a demo file without these IDs or plans
+        p.error(str(e))
+    rng = np.random.default_rng(a.seed)
+    print(f"choice-only training on {len(data.train_idx)} rows of {a.ids}; overrides {over}")
+    print("| step | minutes | scenes | group | aux head right | pointer right | chance |\n|---|---|---|---|---|---|---|")
+    done, t0 = 0, time.time()
+    bar = tqdm(total=max(a.eval_at), desc="choice-only", dynamic_ncols=True)
+    for stop in sorted(set(a.eval_at)):
+        logs = train_steps(policy, data, opt, stop - done, rng, start=done)
+        bar.update(stop - done)
+        done = stop
+        minutes = (time.time() - t0) / 60
+        probes = [("new", range(a.seed_start, a.seed_start + a.seeds))]
+        if a.train_seed_start is not None:
+            probes.append(("trained", range(a.train_seed_start, a.train_seed_start + a.seeds)))
+        for label, seeds in probes:
+            for r in evaluate(policy, a.ids, seeds):
+                ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
+                bar.write(f"| {stop} | {minutes:.1f} | {label} | {r['group']} | {r['aux']}/{r['n']} | {ptr} | "
+                          f"{100 * r['chance']:.0f}% |")
+        last = {k: float(np.mean([t[k] for t in logs[-50:] if k in t])) for k in logs[-1]}
+        bar.write("  losses over the last 50 steps: " + ", ".join(f"{k} {v:.4f}" for k, v in last.items()))
+        policy.model.train()
+    bar.close()
+
+
+if __name__ == "__main__":
+    main()
