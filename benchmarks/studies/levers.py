@@ -174,7 +174,7 @@ def plot(recs: list[dict], path: Path, title: str = "") -> Path:
     import matplotlib.pyplot as plt
 
     cells = _cells(recs)
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    fig, ax = plt.subplots(figsize=(8.6, 3.8))
     for rec in dict.fromkeys(k[0] for k in cells):
         steps = sorted(st for r, st in cells if r == rec)
         pooled = [_pooled(cells[(rec, st)]) for st in steps]
@@ -185,12 +185,13 @@ def plot(recs: list[dict], path: Path, title: str = "") -> Path:
         for seed in sorted({s for st in steps for s in cells[(rec, st)]}):
             pts = [(st, _pooled({seed: cells[(rec, st)][seed]})) for st in steps if seed in cells[(rec, st)]]
             ax.plot([st for st, _ in pts], [100 * k / n for _, (k, n) in pts], linestyle=":", marker="x",
-                    color=line[0].get_color(), alpha=0.6, label=f"{rec} s{seed}")
+                    color=line[0].get_color(), alpha=0.6)  # one legend entry per recipe, not per seed
     ax.set_xlabel("training steps (batch 64)")
     ax.set_ylabel("task success (%)")
     ax.set_ylim(0, 100)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.plot([], [], linestyle=":", marker="x", color="grey", alpha=0.6, label="each training seed")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)  # beside the axes
     if title:
         ax.set_title(title, fontsize=9)
     fig.tight_layout()
