@@ -381,6 +381,8 @@ def _variant_sets(text: str) -> range:
 
 
 def main(argv: list[str] | None = None) -> None:
+    from benchmarks.harness import check_ids
+
     p = argparse.ArgumentParser(prog="muse-bench collect", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ids", nargs="*", default=default_ids(),
@@ -418,9 +420,7 @@ def main(argv: list[str] | None = None) -> None:
                    help="record only the first P steps of every seed and keep them all (scene prefixes for the "
                         "first chunk's choice; needs --plan-chunk >= 1); default 0: whole episodes, successes kept")
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     if a.episodes < 0:
         p.error(f"--episodes must be >= 0, got {a.episodes}")
     for name, v, lo in (("workers", a.workers, 1), ("image-size", a.image_size, 8), ("max-steps", a.max_steps, 1),

@@ -176,12 +176,9 @@ def plan_trials(specs: list[PolicySpec], ids: Iterable[str], trials: int | None 
                 video_dir: Path | None = None) -> list[Trial]:
     """Every (policy, ID, seed) of the run, in a fixed order; the first trial of each (policy, ID) gets a
     video when ``video_dir`` is set."""
-    import muse_envs
-
     ids = list(ids)
-    unknown = [i for i in ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        raise ValueError(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    if msg := env_ids_error(ids):
+        raise ValueError(msg)
     if trials is not None and (not isinstance(trials, int) or trials < 1):
         raise ValueError(f"trials must be a positive int, got {trials!r}")
     if seed_start < 0:
@@ -462,6 +459,20 @@ def _common_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tables", type=Path, default=None, help="also write the tables (md, csv, json) and the plot here")
 
 
+def env_ids_error(ids: Iterable[str]) -> str:
+    """"" when every ID is registered, else the error naming the unknown ones and the known ones."""
+    import muse_envs
+
+    unknown = [i for i in ids if i not in muse_envs.ENV_IDS]
+    return f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}" if unknown else ""
+
+
+def check_ids(p: argparse.ArgumentParser, ids: Iterable[str]) -> None:
+    """Refuse (a usage error, exit 2) an env ID that is not registered."""
+    if msg := env_ids_error(ids):
+        p.error(msg)
+
+
 def check_out(p: argparse.ArgumentParser, out: Path | None) -> None:
     """Refuse (a usage error) a results file eval cannot append to: a .gz name, or a folder."""
     if out is None:
@@ -492,8 +503,6 @@ def _run(a, specs: list[PolicySpec], ids: list[str], trials: int | None) -> list
 
 def main(argv: list[str] | None = None) -> None:
     """``muse-bench eval``."""
-    import muse_envs
-
     p = argparse.ArgumentParser(prog="muse-bench eval", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", nargs="+", required=True, help="[label=]spec, see above")
@@ -503,9 +512,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, default=Path("runs/results.jsonl"))
     _common_args(p)
     a = p.parse_args(argv)
-    bad = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if bad:
-        p.error(f"unknown env IDs {bad}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     check_out(p, a.out)
     try:
         specs = [parse_policy(s) for s in a.policies]

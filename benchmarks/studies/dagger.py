@@ -36,8 +36,9 @@ from pathlib import Path
 import gymnasium as gym
 from tqdm import tqdm
 
-import muse_envs
+import muse_envs  # noqa: F401  (registers the IDs gym.make builds)
 from benchmarks.collect import PLAN_CHUNK, record_episode
+from benchmarks.harness import check_ids
 from muse_envs.episodes.demos import SENSORS, DemoWriter
 
 DAGGER_SEED_OFFSET = 300_000
@@ -146,9 +147,7 @@ def main(argv: list[str] | None = None) -> None:
                         f"chunk labels of chunk_labels=plan; default {PLAN_CHUNK}, as muse-bench collect; 0: none)")
     p.add_argument("--workers", type=int, default=1, help="rollout processes (default 1)")
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     if not a.policy.is_dir():
         p.error(f"--policy {a.policy}: no such checkpoint folder")
     for name, v in (("episodes", a.episodes), ("max-steps", a.max_steps)):

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 import muse_envs
-from benchmarks.harness import evaluate, load_records, parse_policy, plan_trials
+from benchmarks.harness import check_ids, evaluate, load_records, parse_policy, plan_trials
 
 _load = load_records  # the resumable reader, kept under its old name
 
@@ -46,9 +46,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, default=None, help="episode lines (resumable JSONL); default: not kept")
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     if a.episodes < 1 or a.workers < 1:
         p.error(f"--episodes and --workers must be >= 1, got {a.episodes} and {a.workers}")
     check_out(p, a.out)

@@ -46,6 +46,8 @@ import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from benchmarks.harness import check_ids  # noqa: E402
+
 import muse_envs  # noqa: E402
 
 
@@ -201,9 +203,7 @@ def measure_vector(env_id: str, steps: int, seed: int = 0, workers: int = 2) -> 
 
 def check_ids_and_steps(p: argparse.ArgumentParser, ids: list[str], steps: int, min_steps: int) -> None:
     """Usage error (exit 2, one line) for an unknown env ID or too few ``--steps``."""
-    unknown = [i for i in ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, ids)
     if steps < min_steps:
         p.error(f"--steps must be >= {min_steps}, got {steps}")
 

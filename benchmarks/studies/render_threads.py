@@ -70,7 +70,8 @@ def run_child(setting: str, steps: int, ids: list[str]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    import muse_envs
+    import muse_envs  # noqa: F401  (registers the IDs gym.make builds)
+    from benchmarks.harness import check_ids
 
     p = argparse.ArgumentParser(prog="muse-bench render-threads", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -85,9 +86,7 @@ def main(argv: list[str] | None = None) -> None:
     bad = [s for s in a.settings if s != "default" and not s.isdigit()]
     if bad:
         p.error(f"--settings: {bad} are not LP_NUM_THREADS values (non-negative ints or 'default')")
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     runs: dict[str, list[dict]] = {s: [] for s in a.settings}
     for _ in tqdm(range(a.rounds), desc="rounds"):
         for s in a.settings:

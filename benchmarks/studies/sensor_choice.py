@@ -87,7 +87,8 @@ def readout(env, seed: int) -> dict:
 def main(argv: list[str] | None = None) -> None:
     import gymnasium as gym
 
-    import muse_envs
+    import muse_envs  # noqa: F401  (registers the IDs gym.make builds)
+    from benchmarks.harness import check_ids
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.sensor_choice", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -95,9 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seeds", type=int, default=24, help="scenes per ID")
     p.add_argument("--seed-start", type=int, default=50_000, help="first seed (default: the selection seeds)")
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     if a.seeds < 1:
         p.error(f"--seeds must be >= 1, got {a.seeds}")
     print("| ID | subtask | map readout right | chance |\n|---|---|---|---|")
