@@ -52,3 +52,14 @@ def env_cache():
     yield get
     for e in envs.values():
         e.close()
+
+
+@pytest.fixture(scope="session")
+def thermal_demos(tmp_path_factory):
+    """Two ThermalPickPlace demos at 32 px with DART noise 0.2 and 4-step expert plans (read-only: shared by
+    every module that trains or batches on a tiny file; the plans leave the observations unchanged)."""
+    from benchmarks.collect import collect
+
+    path = tmp_path_factory.mktemp("thermal_demos") / "demos.h5"
+    collect(["MuseEnvs/ThermalPickPlace-v0"], 2, path, image_size=32, noise=0.2, progress=False, plan_chunk=4)
+    return path

@@ -6,14 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.collect import collect
-
 
 @pytest.fixture(scope="module")
-def demos(tmp_path_factory):
-    path = tmp_path_factory.mktemp("choice") / "demos.h5"
-    collect(["MuseEnvs/ThermalPickPlace-v0"], 2, path, image_size=32, noise=0.2, progress=False, plan_chunk=4)
-    return path
+def demos(thermal_demos):
+    return thermal_demos
 
 
 def test_only_the_choice_trains_and_the_probe_reads_both_heads(demos):

@@ -54,7 +54,7 @@ def build(data: Path, ids: list[str], overrides: dict[str, object], preset: str 
 def train_steps(policy, data, opt, steps: int, rng: np.random.Generator, start: int = 0) -> list[dict]:
     """``steps`` choice-only steps (batch_size rows of the training split each, augmented as in training,
     the recipe's learning-rate schedule); returns the logged terms per step."""
-    from policies.musevla.train import lr_at, make_batch
+    from policies.musevla.train import lr_at, make_batch, optimizer_step
 
     model, cfg = policy.model, policy.cfg
     model.train()
@@ -65,22 +65,17 @@ def train_steps(policy, data, opt, steps: int, rng: np.random.Generator, start: 
         batch["action_valid"] = torch.zeros(len(idx), dtype=torch.bool)  # every row choice-only
         for g in opt.param_groups:
             g["lr"] = lr_at(step, cfg)
-        loss, terms = model.loss(batch, outputs_only=True)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        logs.append(terms)
+        logs.append(optimizer_step(model, opt, None, batch, step)[1])  # no EMA: the raw weights are probed
     model.eval()
     return logs
 
 
 def evaluate(policy, env_ids: list[str], seeds: range, by_subtask: bool = True) -> list[dict]:
-    """Probe rows per ID (and per subtask kind): n, aux right, pointer right (None without the head)."""
+    """:func:`benchmarks.studies.target_probe.summary` per ID (and per subtask kind), each with its ``group``."""
     import gymnasium as gym
 
     import muse_envs  # noqa: F401
-    from benchmarks.studies.target_probe import probe
+    from benchmarks.studies.target_probe import groups, probe, summary
 
     out = []
     for env_id in env_ids:
@@ -89,19 +84,12 @@ def evaluate(policy, env_ids: list[str], seeds: range, by_subtask: bool = True) 
             rows = [probe(policy, env, s) for s in seeds]
         finally:
             env.close()
-        groups = [(env_id.split("/")[-1], rows)]
-        if by_subtask:
-            kinds = sorted({r["subtask"].split("_")[0] for r in rows})
-            groups += [(k, [r for r in rows if r["subtask"].split("_")[0] == k]) for k in kinds]
-        for name, rs in groups:
-            out.append({"group": name, "n": len(rs), "aux": sum(r["right"] for r in rs),
-                        "pointer": sum(r["pointer_right"] for r in rs) if rs and "pointer_right" in rs[0] else None,
-                        "chance": float(np.mean([1.0 / r["candidates"] for r in rs]))})
+        out += [{"group": name} | summary(rs) for name, rs in groups(env_id, rows, by_subtask)]
     return out
 
 
 def main(argv: list[str] | None = None) -> None:
-    import muse_envs
+    from benchmarks.harness import check_ids
     from policies.musevla.train import _config_override
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.choice_learn", description=__doc__,
@@ -120,9 +108,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--encoder", default=DEFAULT_ENCODER, help="pretrained encoder, frozen ('' = from scratch, trained)")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such file")
     if a.encoder and not Path(a.encoder).is_file():

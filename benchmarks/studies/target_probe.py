@@ -24,6 +24,7 @@ remembered, not from the sensor.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,7 @@ def _pass2(policy, obs: dict, sensor_image: str):
     from policies.musevla.policy import IMAGE_TYPES, state_vector
 
     if sensor_image not in SENSOR_IMAGES:
-        raise ValueError(f"aux_pixel: sensor_image must be one of {SENSOR_IMAGES}, got {sensor_image!r}")
+        raise ValueError(f"target_probe: sensor_image must be one of {SENSOR_IMAGES}, got {sensor_image!r}")
     m, cfg = policy.model, policy.cfg
     state = torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None]
     cache, _ = m.encode_prefix(torch.from_numpy(obs["rgb"])[None], policy.instr_ids, state)
@@ -59,21 +60,26 @@ def aux_pixel(policy, obs: dict, sensor_image: str = "grounded") -> np.ndarray:
     inputs: the same passes ``MuseVLAPolicy._plan`` runs, stopped at the cognition token). ``sensor_image``
     "rgb" puts the RGB frame where the sensor image goes (the policy's own input when a description grounds
     nothing): what the policy knows of the target without the sensor."""
-    m, cfg = policy.model, policy.cfg
     with torch.inference_mode():
-        cog = m.cognition(*_pass2(policy, obs, sensor_image))
-        xy = m.aux_target(cog)[0].numpy().astype(np.float64)
-    return (xy + 1.0) / 2.0 * cfg.image_size - 0.5  # the training label's normalisation, undone
+        return _aux_xy(policy, _pass2(policy, obs, sensor_image))
 
 
 def pointer_pixel(policy, obs: dict, sensor_image: str = "grounded") -> np.ndarray:
     """The centre pixel (x, y) of the cell the pointer head names (a checkpoint trained with
     ``pointer_weight``), from the same inputs as :func:`aux_pixel`."""
-    m, cfg = policy.model, policy.cfg
     with torch.inference_mode():
-        cell = m.pointer_cell(*_pass2(policy, obs, sensor_image))
-    n = int(round(np.sqrt(cfg.tokens_per_image)))
-    side = cfg.image_size / n
+        return _pointer_xy(policy, _pass2(policy, obs, sensor_image))
+
+
+def _aux_xy(policy, inputs) -> np.ndarray:
+    xy = policy.model.aux_target(policy.model.cognition(*inputs))[0].numpy().astype(np.float64)
+    return (xy + 1.0) / 2.0 * policy.cfg.image_size - 0.5  # the training label's normalisation, undone
+
+
+def _pointer_xy(policy, inputs) -> np.ndarray:
+    cell = policy.model.pointer_cell(*inputs)
+    n = math.isqrt(policy.cfg.tokens_per_image)
+    side = policy.cfg.image_size / n
     return np.array([(cell % n + 0.5) * side - 0.5, (cell // n + 0.5) * side - 0.5])
 
 
@@ -85,24 +91,48 @@ def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     policy.reset(obs["instruction"], u.tools)
     stage = u.episode.stages[0]
     cents = np.array([_centroid(k) for k in candidate_masks(u)], dtype=np.float64)
-    xy = aux_pixel(policy, obs, sensor_image)
+    with torch.inference_mode():  # pass 1 (the description) once, read by both heads
+        inputs = _pass2(policy, obs, sensor_image)
+        xy = _aux_xy(policy, inputs)
+        pxy = _pointer_xy(policy, inputs) if hasattr(policy.model, "pointer_q") else None
     d = np.linalg.norm(cents - xy, axis=1)
     k = int(np.nanargmin(d))
     t = [i for i, c in enumerate(stage.candidates) if c in stage.targets]
     row = {"seed": seed, "subtask": u.episode.subtask, "candidates": len(stage.candidates),
            "right": stage.candidates[k] in stage.targets,
            "target_px": float(np.nanmin(d[t])) if np.isfinite(d[t]).any() else float("nan")}
-    if hasattr(policy.model, "pointer_q"):  # also the pointer's cell: its centre's nearest candidate
-        kp = int(np.nanargmin(np.linalg.norm(cents - pointer_pixel(policy, obs, sensor_image), axis=1)))
+    if pxy is not None:  # also the pointer's cell: its centre's nearest candidate
+        kp = int(np.nanargmin(np.linalg.norm(cents - pxy, axis=1)))
         row["pointer_right"] = stage.candidates[kp] in stage.targets
     return row
+
+
+def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, list[dict]]]:
+    """An ID's probe rows, then (``by_subtask``) those of each subtask kind (its first word: hot, cold, ...)."""
+    name = env_id.split("/")[-1]
+    out = [(name, rows)]
+    if by_subtask:
+        kinds = sorted({r["subtask"].split("_")[0] for r in rows})
+        out += [(f"{name} {k}", [r for r in rows if r["subtask"].split("_")[0] == k]) for k in kinds]
+    return out
+
+
+def summary(rows: list[dict]) -> dict:
+    """n; how often the aux head and the pointer (None without one) are nearest a target; the median pixel
+    distance to the target (over the scenes where it shows a pixel); chance, the mean of 1 / candidates."""
+    px = [r["target_px"] for r in rows if np.isfinite(r["target_px"])]
+    return {"n": len(rows), "aux": sum(r["right"] for r in rows),
+            "pointer": sum(r["pointer_right"] for r in rows) if rows and "pointer_right" in rows[0] else None,
+            "median_px": float(np.median(px)) if px else float("nan"),
+            "chance": float(np.mean([1.0 / r["candidates"] for r in rows]))}
 
 
 def main(argv: list[str] | None = None) -> None:
     import gymnasium as gym
 
-    import muse_envs
+    import muse_envs  # noqa: F401  (registers the IDs gym.make builds)
     import policies
+    from benchmarks.harness import check_ids
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.target_probe", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -116,9 +146,7 @@ def main(argv: list[str] | None = None) -> None:
                    help="rgb: the RGB frame where the sensor image goes (what the policy knows of the target "
                         "without the sensor; on demo seeds, how much of the choice is the scene remembered)")
     a = p.parse_args(argv)
-    unknown = [i for i in a.ids if i not in muse_envs.ENV_IDS]
-    if unknown:
-        p.error(f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}")
+    check_ids(p, a.ids)
     torch.set_num_threads(1)
     print("| policy | ID | aux head's nearest candidate is the target | median px to the target | "
           "pointer's cell nearest the target | chance |\n|---|---|---|---|---|---|")
@@ -135,18 +163,11 @@ def main(argv: list[str] | None = None) -> None:
                          dynamic_ncols=True)
             rows = [probe(pol, env, s, a.sensor_image) for s in seeds]
             env.close()
-            groups = [(env_id.split("/")[-1], rows)]
-            if a.by_subtask:
-                kinds = sorted({r["subtask"].split("_")[0] for r in rows})
-                groups += [(f"{env_id.split('/')[-1]} {k}", [r for r in rows if r["subtask"].split("_")[0] == k])
-                           for k in kinds]
-            for name, rs in groups:
-                chance = np.mean([1.0 / r["candidates"] for r in rs])
-                px = [r["target_px"] for r in rs if np.isfinite(r["target_px"])]
-                ptr = (f"{sum(r['pointer_right'] for r in rs)}/{len(rs)}" if rs and "pointer_right" in rs[0]
-                       else "-")
-                print(f"| {folder} | {name} | {sum(r['right'] for r in rs)}/{len(rs)} | "
-                      f"{np.median(px) if px else float('nan'):.1f} | {ptr} | {100 * chance:.0f}% |", flush=True)
+            for name, rs in groups(env_id, rows, a.by_subtask):
+                r = summary(rs)
+                ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
+                print(f"| {folder} | {name} | {r['aux']}/{r['n']} | {r['median_px']:.1f} | {ptr} | "
+                      f"{100 * r['chance']:.0f}% |", flush=True)
 
 
 if __name__ == "__main__":

@@ -583,13 +583,15 @@ def ema_update(ema, model, step: int, foreach: bool = True) -> None:
 def optimizer_step(model, opt, ema, batch: dict, step: int, foreach_ema: bool = True, outputs_only: bool = True
                    ) -> tuple[torch.Tensor, dict]:
     """One training step on ``batch`` (the learning rate already set): loss, backward, clip at 1.0, AdamW,
-    EMA; returns the loss and its logged terms. The training loop and the speed-lever tests share it."""
+    EMA (none when ``ema`` is None); returns the loss and its logged terms. The training loop, the speed-lever
+    tests and ``benchmarks.studies.choice_learn`` share it."""
     loss, logs = model.loss(batch, outputs_only)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
     opt.step()
-    ema_update(ema, model, step, foreach=foreach_ema)
+    if ema is not None:
+        ema_update(ema, model, step, foreach=foreach_ema)
     return loss, logs
 
 

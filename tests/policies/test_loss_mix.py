@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.collect import collect
 from benchmarks.studies.loss_mix import SHARED, loss_mix, main, parameter_groups, shares, term_gradients
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.model import MuseVLAModel
@@ -16,10 +15,8 @@ from policies.musevla.train import make_batch, prepare, set_normalisation
 
 
 @pytest.fixture(scope="module")
-def demos(tmp_path_factory):
-    path = tmp_path_factory.mktemp("demos") / "demos.h5"
-    collect(["MuseEnvs/ThermalPickPlace-v0"], 2, path, image_size=32, noise=0.2, progress=False)
-    return path
+def demos(thermal_demos):
+    return thermal_demos
 
 
 def _setup(demos, variant: str, perturb: bool = True, **over):

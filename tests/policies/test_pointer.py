@@ -81,20 +81,17 @@ def test_edge_pixels_clamp_into_the_grid_and_off_means_no_head():
         make_config("small", pointer_weight=-0.1)
 
 
-def test_training_logs_the_pointer_and_the_checkpoint_keeps_its_head(tmp_path):
+def test_training_logs_the_pointer_and_the_checkpoint_keeps_its_head(thermal_demos, tmp_path):
     """A short training with the pointer on logs its term (train and validation) and the checkpoint loads
     back with the head (training-only, like the aux head: acting never reads it)."""
     import json
 
     import policies
-    from benchmarks.collect import collect
     from policies.musevla.train import train
 
     torch.set_num_threads(1)
-    demos = tmp_path / "demos.h5"
-    collect(["MuseEnvs/ThermalPickPlace-v0"], 2, demos, image_size=32, noise=0.2, progress=False)
     out = tmp_path / "run"
-    train("musevla", demos, out, "tiny", progress=False, steps=4, checkpoint_every=2, pointer_weight=0.1)
+    train("musevla", thermal_demos, out, "tiny", progress=False, steps=4, checkpoint_every=2, pointer_weight=0.1)
     log = [json.loads(x) for x in (out / "train_log.jsonl").read_text().splitlines()]
     assert all(np.isfinite(r["pointer"]) and r["pointer"] > 0 for r in log)
     assert "val_pointer" in log[-1]

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.collect import collect
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.model import MuseVLAModel
 from policies.musevla.train import (SLOW, SpeedLevers, make_batch, make_ema, make_optimizer, optimizer_step,
@@ -22,10 +21,8 @@ STEPS = 5
 
 
 @pytest.fixture(scope="module")
-def demos(tmp_path_factory):
-    path = tmp_path_factory.mktemp("demos") / "demos.h5"
-    collect(["MuseEnvs/ThermalPickPlace-v0"], 2, path, image_size=32, noise=0.2, progress=False)
-    return path
+def demos(thermal_demos):
+    return thermal_demos
 
 
 def _run(demos, variant: str, levers: SpeedLevers, tokenizer=None):
