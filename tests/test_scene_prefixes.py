@@ -51,6 +51,23 @@ def test_prefixes_train_on_plan_labels_only(files):
         prepare(pre, make_config("tiny", **VARIANTS["musevla-rgb"]), None)
 
 
+def test_path_labels_refuse_only_the_prefixes_among_the_episodes_that_train(tmp_path):
+    """An --ids selection that leaves a file's prefixes out trains with path labels; one that takes them in
+    is refused, as is the whole file."""
+    from types import SimpleNamespace
+
+    from policies.musevla.train import _check_plans
+
+    ds = SimpleNamespace(episodes=[SimpleNamespace(prefix_steps=0), SimpleNamespace(prefix_steps=3),
+                                   SimpleNamespace(prefix_steps=0)], plan_chunk=4)
+    path_cfg = make_config("tiny", **VARIANTS["musevla-rgb"])
+    _check_plans(tmp_path / "f.h5", ds, path_cfg, [0, 2])  # the demos alone
+    for eps in ([0, 1], None):
+        with pytest.raises(ValueError, match="holds 1 scene prefixes"):
+            _check_plans(tmp_path / "f.h5", ds, path_cfg, eps)
+    _check_plans(tmp_path / "f.h5", ds, make_config("tiny", **VARIANTS["musevla-rgb"], chunk_labels="plan"), None)
+
+
 def test_a_resumed_prefix_collection_adds_nothing_and_bad_settings_are_refused(files, tmp_path, capsys):
     _, pre = files
     collect([ENV], 2, pre, image_size=32, noise=0.3, progress=False, plan_chunk=4, prefix_steps=3)

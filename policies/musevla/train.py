@@ -147,10 +147,12 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
     return out
 
 
-def _check_plans(path: Path, ds: DemoDataset, cfg: MuseVLAConfig) -> None:
+def _check_plans(path: Path, ds: DemoDataset, cfg: MuseVLAConfig, eps: list[int] | None = None) -> None:
     """chunk_labels="plan" needs the file's expert plans, at least ``chunk`` steps of them; "path" labels
-    refuse scene prefixes (``collect --prefix-steps``): their rows end before the chunks they would label."""
-    prefixes = sum(e.prefix_steps > 0 for e in ds.episodes)
+    refuse scene prefixes (``collect --prefix-steps``) among the episodes that train (``eps``, default all):
+    their rows end before the chunks they would label. Prefixes of IDs the selection leaves out are no bar."""
+    chosen = set(range(len(ds.episodes)) if eps is None else eps)
+    prefixes = sum(e.prefix_steps > 0 for i, e in enumerate(ds.episodes) if i in chosen)
     if cfg.chunk_labels != "plan" and prefixes:
         raise ValueError(f"{path}: holds {prefixes} scene prefixes (collect --prefix-steps), whose chunks run past "
                          "their last row; train them with chunk_labels='plan'")
@@ -243,7 +245,7 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         raise ValueError(f"{path}: no episodes of {ids}")
     keys = ["rgb", "proprio", "instruction", "token", "description", "mask", "target_px", "wrist_target",
             "expert_action"]
-    _check_plans(path, ds, cfg)
+    _check_plans(path, ds, cfg, eps)
     if cfg.chunk_labels == "plan":
         keys.append(EXPERT_PLAN)
     if cfg.sensor_input != "none":
