@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> None:
         p.error(str(e))
     rng = np.random.default_rng(a.seed)
     print(f"choice-only training on {len(data.train_idx)} rows of {a.ids}; overrides {over}")
-    print("| step | minutes | scenes | group | aux head right | pointer right | chance |\n|---|---|---|---|---|---|---|")
+    print("| step | minutes | scenes | group | aux head right | pointer right | the label's cell (ceiling) | chance |\n"
+          "|---|---|---|---|---|---|---|---|")
     done, t0 = 0, time.time()
     bar = tqdm(total=max(a.eval_at), desc="choice-only", dynamic_ncols=True)
     for stop in sorted(set(a.eval_at)):
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> None:
             for r in evaluate(policy, a.ids, seeds):
                 ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
                 bar.write(f"| {stop} | {minutes:.1f} | {label} | {r['group']} | {r['aux']}/{r['n']} | {ptr} | "
-                          f"{100 * r['chance']:.0f}% |")
+                          f"{r['label_cell']}/{r['label_cell_n']} | {100 * r['chance']:.0f}% |")
         last = {k: float(np.mean([t[k] for t in logs[-50:] if k in t])) for k in logs[-1]}
         bar.write("  losses over the last 50 steps: " + ", ".join(f"{k} {v:.4f}" for k, v in last.items()))
         policy.model.train()

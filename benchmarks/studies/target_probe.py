@@ -12,8 +12,9 @@ sensor image, decode the head's pixel, and compare it with the centroids of the 
 simulator's instance masks). Printed per ID: how often the nearest candidate is a target (right of n),
 the median pixel distance to the target (over the scenes where a target shows a pixel: a covered phone
 does not), for a checkpoint trained with the pointer (config ``pointer_weight``) how often the candidate
-nearest the centre of the cell it names is a target, and chance (the mean of 1 / candidates). Selection
-seeds by default; a probe, not a benchmark row.
+nearest the centre of the cell it names is a target, the same for the cell the pointer is trained to name
+(the target's own: that readout's ceiling, where two drinks share a 16 px cell), and chance (the mean of
+1 / candidates). Selection seeds by default; a probe, not a benchmark row.
 
 Memorised or read? ``--seed-start 100000`` probes the demo seeds, the scenes the policy trained on; a policy
 right there and at chance on new seeds has learnt its scenes, not the rule. ``--sensor-image rgb`` puts the
@@ -77,10 +78,23 @@ def _aux_xy(policy, inputs) -> np.ndarray:
 
 
 def _pointer_xy(policy, inputs) -> np.ndarray:
-    cell = policy.model.pointer_cell(*inputs)
-    n = math.isqrt(policy.cfg.tokens_per_image)
-    side = policy.cfg.image_size / n
+    return cell_centre(policy.cfg, policy.model.pointer_cell(*inputs))
+
+
+def cell_centre(cfg, cell: int) -> np.ndarray:
+    """The centre pixel (x, y) of image cell ``cell`` (row-major over the tokens_per_image cells)."""
+    n = math.isqrt(cfg.tokens_per_image)
+    side = cfg.image_size / n
     return np.array([(cell % n + 0.5) * side - 0.5, (cell // n + 0.5) * side - 0.5])
+
+
+def label_cell(cfg, target_px: np.ndarray) -> int:
+    """The cell the pointer is trained to name for a target at pixel ``target_px`` (x, y): the training
+    label's normalisation ((px + 0.5) / size * 2 - 1) and the model's cell of it (``_pointer_loss``)."""
+    n = math.isqrt(cfg.tokens_per_image)
+    xy = (np.asarray(target_px, dtype=np.float64) + 0.5) / cfg.image_size * 2 - 1
+    cx, cy = np.clip(np.floor((xy + 1) / 2 * n), 0, n - 1).astype(int)
+    return int(cy * n + cx)
 
 
 def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
@@ -104,6 +118,16 @@ def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     if pxy is not None:  # also the pointer's cell: its centre's nearest candidate
         kp = int(np.nanargmin(np.linalg.norm(cents - pxy, axis=1)))
         row["pointer_right"] = stage.candidates[kp] in stage.targets
+    # The readout's ceiling: a pointer that always names its training label's cell (the first target's
+    # centroid, as collect labels target_px) is right only where that cell's centre is nearest a target;
+    # two drinks in one 16 px cell, or a target whose centroid sits near a cell's edge, cap it. None where
+    # the target shows no pixel (a covered phone).
+    first = stage.candidates.index(stage.targets[0]) if stage.targets[0] in stage.candidates else None
+    row["cell_right"] = None
+    if first is not None and np.isfinite(cents[first]).all():
+        centre = cell_centre(policy.cfg, label_cell(policy.cfg, cents[first]))
+        kc = int(np.nanargmin(np.linalg.norm(cents - centre, axis=1)))
+        row["cell_right"] = stage.candidates[kc] in stage.targets
     return row
 
 
@@ -118,11 +142,15 @@ def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, l
 
 
 def summary(rows: list[dict]) -> dict:
-    """n; how often the aux head and the pointer (None without one) are nearest a target; the median pixel
-    distance to the target (over the scenes where it shows a pixel); chance, the mean of 1 / candidates."""
+    """n; how often the aux head and the pointer (None without one) are nearest a target; how often the
+    label cell's centre is (``label_cell`` of ``label_cell_n`` scenes with a visible target: the pointer
+    readout's ceiling); the median pixel distance to the target (over the scenes where it shows a pixel);
+    chance, the mean of 1 / candidates."""
     px = [r["target_px"] for r in rows if np.isfinite(r["target_px"])]
+    cells = [r["cell_right"] for r in rows if r.get("cell_right") is not None]
     return {"n": len(rows), "aux": sum(r["right"] for r in rows),
             "pointer": sum(r["pointer_right"] for r in rows) if rows and "pointer_right" in rows[0] else None,
+            "label_cell": sum(cells), "label_cell_n": len(cells),
             "median_px": float(np.median(px)) if px else float("nan"),
             "chance": float(np.mean([1.0 / r["candidates"] for r in rows]))}
 
@@ -149,7 +177,7 @@ def main(argv: list[str] | None = None) -> None:
     check_ids(p, a.ids)
     torch.set_num_threads(1)
     print("| policy | ID | aux head's nearest candidate is the target | median px to the target | "
-          "pointer's cell nearest the target | chance |\n|---|---|---|---|---|---|")
+          "pointer's cell nearest the target | the label's cell (ceiling) | chance |\n|---|---|---|---|---|---|---|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)
@@ -167,7 +195,7 @@ def main(argv: list[str] | None = None) -> None:
                 r = summary(rs)
                 ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
                 print(f"| {folder} | {name} | {r['aux']}/{r['n']} | {r['median_px']:.1f} | {ptr} | "
-                      f"{100 * r['chance']:.0f}% |", flush=True)
+                      f"{r['label_cell']}/{r['label_cell_n']} | {100 * r['chance']:.0f}% |", flush=True)
 
 
 if __name__ == "__main__":

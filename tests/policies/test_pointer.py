@@ -145,3 +145,53 @@ def test_pointer_pixel_is_the_named_cells_centre(monkeypatch):
     plain = MuseVLAPolicy(preset="tiny", variant="musevla")
     with pytest.raises(ValueError, match="no pointer head"):
         plain.model.pointer_cell(None, None, None)
+
+
+def test_the_probes_label_cell_is_the_cell_training_scores(monkeypatch):
+    """target_probe.label_cell (the ceiling's cell) is the class _pointer_loss trains for a target pixel: a
+    pointer whose logits peak there has no loss, one cell over has a large one; every cell's centre maps
+    back to that cell."""
+    from benchmarks.studies.target_probe import cell_centre, label_cell
+    from policies.musevla.config import VARIANTS
+
+    cfg = make_config("tiny", **VARIANTS["musevla"], pointer_weight=0.1)
+    m = MuseVLAModel(cfg).eval()
+    size, T = cfg.image_size, cfg.tokens_per_image
+    rng = np.random.default_rng(0)
+    for px in rng.uniform(-0.5, size - 0.5, size=(20, 2)):
+        cell = label_cell(cfg, px)
+        xy = torch.tensor((px + 0.5) / size * 2 - 1, dtype=torch.float32)[None]
+        for named, low in ((cell, True), ((cell + 1) % T, False)):
+            logits = torch.full((1, T), -30.0)
+            logits[0, named] = 30.0
+            monkeypatch.setattr(m, "_pointer_logits", lambda cog, vis, lg=logits: lg)
+            loss = float(m._pointer_loss(None, None, xy))
+            assert (loss < 1e-6) if low else (loss > 10), (px, named)
+    assert [label_cell(cfg, cell_centre(cfg, c)) for c in range(T)] == list(range(T))
+
+
+def test_a_pointer_naming_its_label_cell_scores_the_ceiling(monkeypatch):
+    """The probe's ceiling column is what a pointer that always names the target's label cell scores."""
+    import gymnasium as gym
+
+    import muse_envs  # noqa: F401
+    from benchmarks.collect import _centroid
+    from benchmarks.studies.sensor_choice import candidate_masks
+    from benchmarks.studies.target_probe import label_cell, probe
+    from policies.musevla.policy import MuseVLAPolicy
+
+    pol = MuseVLAPolicy(preset="tiny", variant="musevla", pointer_weight=0.1)
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", sensors="all", image_size=pol.cfg.image_size)
+
+    def oracle(*inputs):  # the first target's centroid, as collect labels target_px, and its cell
+        u = env.unwrapped
+        st = u.episode.stages[0]
+        return label_cell(pol.cfg, _centroid(candidate_masks(u)[st.candidates.index(st.targets[0])]))
+
+    monkeypatch.setattr(pol.model, "pointer_cell", oracle)
+    try:
+        for seed in range(50_000, 50_006):
+            r = probe(pol, env, seed)
+            assert r["cell_right"] is not None and r["pointer_right"] == r["cell_right"], seed
+    finally:
+        env.close()
