@@ -109,6 +109,23 @@ def test_levers_table_pools_training_seeds_per_budget_and_tests_against_the_firs
     tuned = train_command(Path("d.h5"), Path("o"), "musevla", "plan+finetune", 0, 10, 5, "enc.st")
     assert "--freeze-encoder" not in tuned and tuned[tuned.index("--encoder") + 1] == "enc.st"
     assert tuned[tuned.index("--set") + 1:] == ["chunk_labels=plan"]  # fine-tuned from the same encoder
+    two = train_command(Path("d.h5"), Path("o"), "musevla", "plan+pointer", 3, 10, 5, "enc.st", "p2",
+                        "runs/choice_first/s{seed}")
+    assert two[two.index("--set") + 1:] == ["chunk_labels=plan", "pointer_weight=0.1",
+                                            "init_weights=runs/choice_first/s3"]  # each seed its own phase 1
+
+
+@pytest.mark.parametrize("argv,needle", [(["--init", "x/s{seed}"], "--init needs --name"),
+                                          (["--init", "nowhere/s{seed}", "--name", "p2"], "no checkpoint folder"),
+                                          (["--init", "x/{bad}", "--name", "p2"], "folder pattern")])
+def test_levers_init_is_a_named_rows_existing_folders(argv, needle, tmp_path, capsys):
+    from benchmarks.studies import levers
+
+    data = tmp_path / "d.h5"
+    data.write_bytes(b"")
+    with pytest.raises(SystemExit) as exc:
+        levers.main(["--data", str(data), "--encoder", "", "--recipes", "plan", *argv])
+    assert exc.value.code == 2 and needle in capsys.readouterr().err.strip().splitlines()[-1]
 
 
 @pytest.mark.parametrize("argv", [["--recipes", "plan", "path", "--name", "x"], ["--recipes", "plan", "--name", "a/b"]])

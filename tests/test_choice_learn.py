@@ -43,3 +43,34 @@ def test_refusals(demos, capsys):
         with pytest.raises(SystemExit) as exc:
             choice_learn.main(argv)
         assert exc.value.code == 2 and needle in capsys.readouterr().err.strip().splitlines()[-1], argv
+
+
+def test_a_full_training_starts_from_the_saved_choice_weights(demos, tmp_path):
+    """Two phases: the choice-only weights saved, then muse-bench train with init_weights starts from them
+    (at learning rate 0 its weights are the saved ones, not a fresh draw), and refuses a missing folder or
+    another variant's checkpoint by name."""
+    from benchmarks.studies.choice_learn import build, save, train_steps
+    from policies.checkpoint import CheckpointError, read_checkpoint
+    from policies.musevla.train import train
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    policy, data, opt = build(demos, ["MuseEnvs/ThermalPickPlace-v0"], {"pointer_weight": 0.1}, preset="tiny",
+                              encoder="")
+    train_steps(policy, data, opt, 5, np.random.default_rng(0))
+    first = save(policy, tmp_path / "phase1", demos, "", [{"step": 5}])
+    saved = read_checkpoint(first).tensors
+    common = {"preset": "tiny", "progress": False, "steps": 1, "chunk_labels": "plan", "pointer_weight": 0.1,
+              "lr": 0.0, "seed": 3}
+    two = train("musevla", demos, tmp_path / "phase2", init_weights=str(first), **common).model.state_dict()
+    fresh = train("musevla", demos, tmp_path / "fresh", **common).model.state_dict()
+    norm = {"act_lo", "act_hi", "state_mean", "state_std", "wrist_lo", "wrist_hi"}  # this run's data (split)
+    assert set(two) == set(saved) and norm < set(two)
+    for k, v in saved.items():
+        torch.testing.assert_close(two[k].float(), (fresh if k in norm else saved)[k].float(), msg=k)
+    assert not torch.equal(fresh["pointer_q.weight"].float(), saved["pointer_q.weight"].float())
+    assert "+init:" in read_checkpoint(tmp_path / "phase2").data_hash
+    with pytest.raises(CheckpointError, match="init_weights: checkpoint .*nowhere: no such folder"):
+        train("musevla", demos, tmp_path / "x", init_weights=str(tmp_path / "nowhere"), **common)
+    with pytest.raises(CheckpointError, match="is a 'musevla' checkpoint; this run trains 'musevla-rgb'"):
+        train("musevla-rgb", demos, tmp_path / "y", init_weights=str(first), **common)

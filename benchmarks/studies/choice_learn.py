@@ -17,7 +17,12 @@ or the scenes.
 
 What it costs: no action expert, no EMA and no validation passes. Side by side on the 2-core machine (three
 one-thread processes sharing it) a choice-only step took 0.69 s and a full `plan` training step 1.69 s
-(2026-12-24). It trains no policy that acts: a probe, not a benchmark row, and nothing is saved.
+(2026-12-24). It trains no policy that acts: a probe, not a benchmark row. ``--save DIR`` keeps the last
+step's weights as a checkpoint, the first phase of a two-phase recipe: ``muse-bench train ... --set
+init_weights=DIR`` then trains the whole recipe from that backbone (its action expert untrained).
+
+    python -m benchmarks.studies.choice_learn --data data/th_pre2400.h5 --set pointer_weight=0.1 \
+        --steps 2000 --eval-at 2000 --save runs/choice_first/s0
 """
 
 from __future__ import annotations
@@ -88,6 +93,17 @@ def evaluate(policy, env_ids: list[str], seeds: range, by_subtask: bool = True) 
     return out
 
 
+def save(policy, folder: Path, data: Path, encoder: str, log: list[dict]) -> Path:
+    """The choice-only weights as a policy checkpoint (raw weights, no EMA; ``log`` its probe steps' losses),
+    its data_hash naming the demo file and the encoder: what ``init_weights`` starts a full training from."""
+    from muse_envs.episodes.demos import data_hash
+    from policies.musevla.pretrain import encoder_file_sha256
+
+    dhash = data_hash(data) + (f"+encoder:{encoder_file_sha256(encoder)}" if encoder else "")
+    policy.model.eval()
+    return policy.save(folder, train_log=log, data_hash=dhash)
+
+
 def main(argv: list[str] | None = None) -> None:
     from benchmarks.harness import check_ids
     from policies.musevla.train import _config_override
@@ -107,12 +123,17 @@ def main(argv: list[str] | None = None) -> None:
                    help="also probe this many trained scenes from here (600000: the prefixes' seeds)")
     p.add_argument("--encoder", default=DEFAULT_ENCODER, help="pretrained encoder, frozen ('' = from scratch, trained)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--save", type=Path, default=None,
+                   help="write the last step's weights here as a checkpoint (a new folder): the init_weights "
+                        "of a two-phase recipe")
     a = p.parse_args(argv)
     check_ids(p, a.ids)
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such file")
     if a.encoder and not Path(a.encoder).is_file():
         p.error(f"--encoder {a.encoder}: no such file")
+    if a.save is not None and a.save.exists():
+        p.error(f"--save {a.save}: exists; name a new folder")
     bad = [s for s in a.eval_at if not 0 < s <= a.steps]
     if bad:
         p.error(f"--eval-at {bad}: each must be in 1..--steps ({a.steps})")
@@ -125,9 +146,9 @@ def main(argv: list[str] | None = None) -> None:
         p.error(str(e))
     rng = np.random.default_rng(a.seed)
     print(f"choice-only training on {len(data.train_idx)} rows of {a.ids}; overrides {over}")
-    print("| step | minutes | scenes | group | aux head right | pointer right | the label's cell (ceiling) | chance |\n"
+    print("| step | minutes | scenes | group | aux head right | pointer right | pointer on its label cell | chance |\n"
           "|---|---|---|---|---|---|---|---|")
-    done, t0 = 0, time.time()
+    done, t0, log = 0, time.time(), []
     bar = tqdm(total=max(a.eval_at), desc="choice-only", dynamic_ncols=True)
     for stop in sorted(set(a.eval_at)):
         logs = train_steps(policy, data, opt, stop - done, rng, start=done)
@@ -144,8 +165,12 @@ def main(argv: list[str] | None = None) -> None:
                           f"{r['label_cell']}/{r['label_cell_n']} | {100 * r['chance']:.0f}% |")
         last = {k: float(np.mean([t[k] for t in logs[-50:] if k in t])) for k in logs[-1]}
         bar.write("  losses over the last 50 steps: " + ", ".join(f"{k} {v:.4f}" for k, v in last.items()))
+        log.append({"step": stop, "wall_s": round(time.time() - t0, 1), "phase": "choice-only"} | last)
         policy.model.train()
     bar.close()
+    if a.save is not None:
+        save(policy, a.save, a.data, a.encoder, log)
+        print(f"saved the choice-only weights (step {done}) to {a.save}")
 
 
 if __name__ == "__main__":

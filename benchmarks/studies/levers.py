@@ -63,9 +63,10 @@ def row_name(a, recipe: str) -> str:
 
 
 def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, steps: int, snapshot_every: int,
-                  encoder: str, name: str | None = None) -> list[str]:
+                  encoder: str, name: str | None = None, init: str = "") -> list[str]:
     """The training of ``recipe``'s overrides with ``seed``, into the run folder of ``name`` (default: the
-    recipe's own)."""
+    recipe's own); ``init``: a checkpoint folder pattern, ``{seed}`` filled in, whose weights it starts from
+    (config ``init_weights``: a two-phase recipe's second phase)."""
     cmd = [sys.executable, "-m", "policies.musevla.train", "--policy", variant, "--config", "small", "--data",
            str(data), "--out", str(run_dir(out, name or recipe, seed)), "--steps", str(steps), "--seed", str(seed),
            "--threads", "1", "--snapshot-every", str(snapshot_every)]
@@ -73,6 +74,8 @@ def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, s
     frozen = bool(over.pop("freeze_encoder", True))  # a train flag, not a --set: --encoder decides it there
     if encoder:
         cmd += ["--encoder", encoder] + (["--freeze-encoder"] if frozen else [])
+    if init:
+        over["init_weights"] = init.format(seed=seed)
     sets = [f"{k}={v}" for k, v in over.items()]
     return cmd + (["--set", *sets] if sets else [])
 
@@ -98,7 +101,7 @@ def train_all(jobs: list[tuple[str, int]], a) -> None:
             folder.parent.mkdir(parents=True, exist_ok=True)
             log = open(folder.parent / f"s{seed}.log", "a")
             cmd = train_command(a.data, a.out, a.variant, recipe, seed, a.steps, a.snapshot_every, a.encoder,
-                                row_name(a, recipe))
+                                row_name(a, recipe), a.init)
             print(f"train {recipe} seed {seed}: {' '.join(cmd[1:])}", flush=True)
             running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (recipe, seed), log))
         time.sleep(5)
@@ -215,6 +218,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--name", default="",
                    help="the row label and run folder of the one recipe in --recipes (default: the recipe's name): "
                         "the same overrides on other data, e.g. --recipes plan --name plan+dagger1 --data AGG")
+    p.add_argument("--init", default="",
+                   help="start each training from this checkpoint folder ({seed}: the training seed), e.g. "
+                        "choice_learn --save's: the second phase of a two-phase recipe; needs --name")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1], help="training seeds")
     p.add_argument("--steps", type=int, default=6000)
     p.add_argument("--snapshot-every", type=int, default=2000)
@@ -242,6 +248,15 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"--encoder {a.encoder}: no such file")
     if a.name and (len(a.recipes) != 1 or not re.fullmatch(r"[A-Za-z0-9_.+-]+", a.name)):
         p.error(f"--name {a.name!r}: names one recipe's rows (give one --recipes), in letters, digits and _.+-")
+    if a.init and not a.name:
+        p.error("--init needs --name: rows started from other weights are another recipe's rows")
+    if a.init:
+        try:
+            missing = [a.init.format(seed=s) for s in a.seeds if not Path(a.init.format(seed=s)).is_dir()]
+        except (KeyError, IndexError, ValueError) as e:
+            p.error(f"--init {a.init!r}: a folder pattern with at most {{seed}} in it ({e})")
+        if missing:
+            p.error(f"--init: no checkpoint folder {missing[0]}")
     jobs = [(r, s) for s in a.seeds for r in a.recipes]  # seed-major: every recipe's first seed comes first
     if not a.no_train:
         train_all(jobs, a)

@@ -13,7 +13,8 @@ simulator's instance masks). Printed per ID: how often the nearest candidate is 
 the median pixel distance to the target (over the scenes where a target shows a pixel: a covered phone
 does not), for a checkpoint trained with the pointer (config ``pointer_weight``) how often the candidate
 nearest the centre of the cell it names is a target, the same for the cell the pointer is trained to name
-(the target's own: that readout's ceiling, where two drinks share a 16 px cell), and chance (the mean of
+(the target's own: what a perfect pointer scores, short of every scene where two drinks share a 16 px
+cell), and chance (the mean of
 1 / candidates). Selection seeds by default; a probe, not a benchmark row.
 
 Memorised or read? ``--seed-start 100000`` probes the demo seeds, the scenes the policy trained on; a policy
@@ -118,10 +119,10 @@ def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     if pxy is not None:  # also the pointer's cell: its centre's nearest candidate
         kp = int(np.nanargmin(np.linalg.norm(cents - pxy, axis=1)))
         row["pointer_right"] = stage.candidates[kp] in stage.targets
-    # The readout's ceiling: a pointer that always names its training label's cell (the first target's
-    # centroid, as collect labels target_px) is right only where that cell's centre is nearest a target;
-    # two drinks in one 16 px cell, or a target whose centroid sits near a cell's edge, cap it. None where
-    # the target shows no pixel (a covered phone).
+    # What a perfect pointer scores on this readout: one that always names its training label's cell (the
+    # first target's centroid, as collect labels target_px) is right only where that cell's centre is nearest
+    # a target; two drinks in one 16 px cell, or a centroid near a cell's edge, cost it (a neighbouring cell
+    # can then do better, so it is a reference, not a bound). None where the target shows no pixel.
     first = stage.candidates.index(stage.targets[0]) if stage.targets[0] in stage.candidates else None
     row["cell_right"] = None
     if first is not None and np.isfinite(cents[first]).all():
@@ -143,9 +144,9 @@ def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, l
 
 def summary(rows: list[dict]) -> dict:
     """n; how often the aux head and the pointer (None without one) are nearest a target; how often the
-    label cell's centre is (``label_cell`` of ``label_cell_n`` scenes with a visible target: the pointer
-    readout's ceiling); the median pixel distance to the target (over the scenes where it shows a pixel);
-    chance, the mean of 1 / candidates."""
+    label cell's centre is (``label_cell`` of ``label_cell_n`` scenes with a visible target: what a pointer
+    that always names its training label scores); the median pixel distance to the target (over the scenes
+    where it shows a pixel); chance, the mean of 1 / candidates."""
     px = [r["target_px"] for r in rows if np.isfinite(r["target_px"])]
     cells = [r["cell_right"] for r in rows if r.get("cell_right") is not None]
     return {"n": len(rows), "aux": sum(r["right"] for r in rows),
@@ -177,7 +178,7 @@ def main(argv: list[str] | None = None) -> None:
     check_ids(p, a.ids)
     torch.set_num_threads(1)
     print("| policy | ID | aux head's nearest candidate is the target | median px to the target | "
-          "pointer's cell nearest the target | the label's cell (ceiling) | chance |\n|---|---|---|---|---|---|---|")
+          "pointer's cell nearest the target | pointer on its label cell | chance |\n|---|---|---|---|---|---|---|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)

@@ -137,6 +137,13 @@ class MuseVLAConfig:
     """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
     into the vision encoder before training ("" = from scratch). Only training reads it; the trained weights,
     encoder included, are in the checkpoint. Its sha256 joins the checkpoint's data_hash."""
+    init_weights: str = ""
+    """A checkpoint folder of the same variant and architecture (``muse-bench train`` or ``python -m
+    benchmarks.studies.choice_learn --save``) whose weights and tokenizer start this training ("" = none):
+    a two-phase recipe, the choice trained alone first, then the whole recipe from that backbone (issue 28).
+    Only the weights carry over: the optimizer, the schedule and the EMA start afresh, the normalisation is
+    this data's, and ``encoder_init`` (when set) still loads the encoder on top, so a frozen encoder's tokens
+    are every row's. The file's sha256 joins the checkpoint's data_hash."""
     freeze_encoder: bool = False
     """Keep the (pretrained) encoder fixed and cache every training image's tokens once: no encoder forward
     or backward per step. The cached tokens are of the unshifted images, so ``shift_px`` does not apply."""

@@ -162,6 +162,21 @@ def _check_plans(path: Path, ds: DemoDataset, cfg: MuseVLAConfig, eps: list[int]
                          f"--plan-chunk {cfg.chunk}, or train with chunk_labels='path')")
 
 
+def _init_checkpoint(cfg: MuseVLAConfig, variant: str):
+    """The checkpoint ``init_weights`` names, read whole and checked (a missing or corrupt folder, another
+    variant or a checkpoint without a tokenizer is refused with its name) before any data loads."""
+    try:
+        ck = read_checkpoint(cfg.init_weights)
+    except CheckpointError as e:
+        raise CheckpointError(f"init_weights: {e}") from None
+    if ck.policy != variant:
+        raise CheckpointError(f"init_weights {cfg.init_weights}: is a {ck.policy!r} checkpoint; this run trains "
+                              f"{variant!r}")
+    if ck.tokenizer_json is None:
+        raise CheckpointError(f"init_weights {cfg.init_weights}: holds no tokenizer")
+    return ck
+
+
 def _pad(seqs: list[list[int]], length: int) -> np.ndarray:
     out = np.full((len(seqs), length), PAD, dtype=np.int64)
     for i, s in enumerate(seqs):
@@ -646,7 +661,9 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         from policies.musevla.pretrain import encoder_file_sha256
 
         encoder_sha = encoder_file_sha256(cfg.encoder_init)
-    tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else None)
+    init_ckpt = _init_checkpoint(cfg, variant) if cfg.init_weights else None
+    tokenizer = (TextTokenizer.from_json(resume_ckpt.tokenizer_json) if resume_ckpt else
+                 TextTokenizer.from_json(init_ckpt.tokenizer_json) if init_ckpt else None)
     data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed,
                                   cache_images=levers.cache_images, synth_path=synth_path)
     dhash = data_hash(data_path)
@@ -654,11 +671,17 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         dhash = f"{dhash}+synth:{data_hash(synth_path)}@{synth_fraction}"
     if encoder_sha:  # the pretrained encoder is part of what the run trains on
         dhash = f"{dhash}+encoder:{encoder_sha}"
+    if init_ckpt is not None:  # so are the weights it starts from
+        dhash = f"{dhash}+init:{init_ckpt.manifest['files']['model.safetensors']['sha256']}"
     if resume_ckpt is not None and resume_ckpt.data_hash not in (None, dhash):
         raise ValueError(f"{out}: was trained on other data (data_hash {resume_ckpt.data_hash[:16]}..., this run's "
                          f"{dhash[:16]}...); choose another --out or delete it")
     policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
     model = policy.model
+    if init_ckpt is not None and resume_ckpt is None:  # a resumed run has its own weights in its train state
+        from policies.checkpoint import assign_tensors
+
+        assign_tensors(model, init_ckpt.tensors, Path(cfg.init_weights) / "model.safetensors")
     init_encoder(model, cfg, data, progress)
     set_normalisation(model, data)
     model.train()

@@ -148,7 +148,7 @@ def test_pointer_pixel_is_the_named_cells_centre(monkeypatch):
 
 
 def test_the_probes_label_cell_is_the_cell_training_scores(monkeypatch):
-    """target_probe.label_cell (the ceiling's cell) is the class _pointer_loss trains for a target pixel: a
+    """target_probe.label_cell (the label-cell column's cell) is the class _pointer_loss trains for a target pixel: a
     pointer whose logits peak there has no loss, one cell over has a large one; every cell's centre maps
     back to that cell."""
     from benchmarks.studies.target_probe import cell_centre, label_cell
@@ -170,8 +170,8 @@ def test_the_probes_label_cell_is_the_cell_training_scores(monkeypatch):
     assert [label_cell(cfg, cell_centre(cfg, c)) for c in range(T)] == list(range(T))
 
 
-def test_a_pointer_naming_its_label_cell_scores_the_ceiling(monkeypatch):
-    """The probe's ceiling column is what a pointer that always names the target's label cell scores."""
+def test_a_pointer_naming_its_label_cell_scores_the_label_cell_column(monkeypatch):
+    """The probe's label-cell column is what a pointer that always names the target's label cell scores."""
     import gymnasium as gym
 
     import muse_envs  # noqa: F401
