@@ -252,9 +252,10 @@ def main(argv: list[str] | None = None) -> None:
         p.error("--init needs --name: rows started from other weights are another recipe's rows")
     if a.init:
         try:
-            missing = [a.init.format(seed=s) for s in a.seeds if not Path(a.init.format(seed=s)).is_dir()]
+            folders = [Path(a.init.format(seed=s)) for s in a.seeds]
         except (KeyError, IndexError, ValueError) as e:
             p.error(f"--init {a.init!r}: a folder pattern with at most {{seed}} in it ({e})")
+        missing = [f for f in folders if not f.is_dir()]
         if missing:
             p.error(f"--init: no checkpoint folder {missing[0]}")
     jobs = [(r, s) for s in a.seeds for r in a.recipes]  # seed-major: every recipe's first seed comes first

@@ -14,8 +14,7 @@ the median pixel distance to the target (over the scenes where a target shows a 
 does not), for a checkpoint trained with the pointer (config ``pointer_weight``) how often the candidate
 nearest the centre of the cell it names is a target, the same for the cell the pointer is trained to name
 (the target's own: what a perfect pointer scores, short of every scene where two drinks share a 16 px
-cell), and chance (the mean of
-1 / candidates). Selection seeds by default; a probe, not a benchmark row.
+cell), and chance (the mean of 1 / candidates). Selection seeds by default; a probe, not a benchmark row.
 
 Memorised or read? ``--seed-start 100000`` probes the demo seeds, the scenes the policy trained on; a policy
 right there and at chance on new seeds has learnt its scenes, not the rule. ``--sensor-image rgb`` puts the
