@@ -3,6 +3,7 @@ into one outcome from the physical state along it (issue 28 item 6).
 
     python -m benchmarks.studies.failures --policy assets/checkpoints/musevla --ids MuseEnvs/ThermalPickPlace-v0 \\
         --seeds 24 --seed-start 50000 [--videos videos/failures] [--out runs/failures.jsonl]
+    python -m benchmarks.studies.failures --table runs/failures.jsonl     # the table from the lines
 
 The policy acts as in the harness (it sees the observation and the tools only); this study alone reads the
 env to watch it. Per episode, for the first stage whose targets are picked up (a pick-and-place stage):
@@ -21,6 +22,10 @@ other candidate, and whether the fingers were closing there (mean flexion of the
 over ``CLOSING_RAD``). Distances are from the pinch point (the mean of the thumb, index and middle
 fingertips) to the object's grasp point (its body origin raised by its grasp hint's height). The table counts outcomes per ID; with ``--videos`` the first
 ``--video-count`` episodes of each outcome are written (the frame, the sensor image the policy saw).
+
+With ``--out`` every episode's line is appended as soon as it ends, so a run stopped early keeps what it
+classified, and a rerun with the same ``--out`` and ``--policy`` rolls out only the seeds not yet there (a
+file written for another checkpoint is refused by name).
 """
 
 from __future__ import annotations
@@ -120,6 +125,34 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def read_lines(path: Path) -> list[dict]:
+    """The episode lines of an ``--out`` file; a malformed line is refused with its number."""
+    rows = []
+    with open(path) as f:
+        for n, line in enumerate(f, 1):
+            if not line.strip():
+                continue
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path}: line {n} is not JSON ({e.msg}); remove it to resume") from None
+            if not isinstance(r, dict) or not {"env_id", "seed", "outcome"} <= r.keys():
+                raise ValueError(f"{path}: line {n} is not a failures line (needs env_id, seed, outcome)")
+            rows.append(r)
+    return rows
+
+
+def _resume(path: Path | None, policy: str) -> list[dict]:
+    """The lines already in ``path`` for this policy (none if there is no file); another policy's refused."""
+    if path is None or not path.exists():
+        return []
+    rows = read_lines(path)
+    other = sorted({str(r.get("policy")) for r in rows} - {policy})
+    if other:
+        raise ValueError(f"{path} holds episodes of {', '.join(other)}, not {policy}: name another --out")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> None:
     import gymnasium as gym
 
@@ -128,7 +161,8 @@ def main(argv: list[str] | None = None) -> None:
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.failures", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", required=True, help="a checkpoint folder (or expert / expert-random / random)")
+    p.add_argument("--policy", help="a checkpoint folder (or expert / expert-random / random)")
+    p.add_argument("--table", type=Path, default=None, help="only print the table of this --out file")
     p.add_argument("--ids", nargs="+", default=["MuseEnvs/ThermalPickPlace-v0"])
     p.add_argument("--seeds", type=int, default=24)
     p.add_argument("--seed-start", type=int, default=50000, help="first seed (default: selection seeds)")
@@ -136,21 +170,46 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--video-count", type=int, default=2)
     p.add_argument("--out", type=Path, default=None, help="one JSON line per episode")
     a = p.parse_args(argv)
+    if a.table is not None:
+        if not a.table.is_file():
+            p.error(f"--table {a.table}: no such file")
+        try:
+            print(table(read_lines(a.table)))
+        except ValueError as e:
+            p.error(str(e))
+        return
+    if not a.policy:
+        p.error("--policy is required (or --table FILE)")
     if a.seeds < 1 or a.seed_start < 0 or a.seed_start + a.seeds > 100_000:
         p.error("--seeds >= 1 and seeds below 100000 (the demos' seeds)")
     try:
         spec = parse_policy(a.policy)
     except ValueError as e:
         p.error(str(e))
-    rows, shown = [], {}
+    try:
+        done = _resume(a.out, a.policy)
+    except ValueError as e:
+        p.error(str(e))
+    have = {(r["env_id"], int(r["seed"])) for r in done}
+    rows = [r for r in done if r["env_id"] in a.ids and a.seed_start <= int(r["seed"]) < a.seed_start + a.seeds]
+    shown = {}
+    if a.out is not None:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
     for env_id in a.ids:
+        todo = [s for s in range(a.seed_start, a.seed_start + a.seeds) if (env_id, s) not in have]
+        if not todo:
+            continue
         env = gym.make(env_id, sensors="all", image_size=spec.image_size)
         policy = build_policy(spec, env)
-        for seed in range(a.seed_start, a.seed_start + a.seeds):
+        for seed in todo:
             policy.reseed(seed)
             frames = [] if a.videos is not None else None
             r = run(env, policy, seed, frames, (lambda o: video_frame(o, policy)) if frames is not None else None)
+            r["policy"] = a.policy
             rows.append(r)
+            if a.out is not None:
+                with open(a.out, "a") as f:
+                    f.write(json.dumps(r) + "\n")
             print(json.dumps({k: r[k] for k in ("env_id", "seed", "outcome", "first_reached_target",
                                                  "nearest_target_cm", "nearest_other_cm")}), flush=True)
             key = (env_id, r["outcome"])
@@ -162,10 +221,6 @@ def main(argv: list[str] | None = None) -> None:
                 imageio.mimsave(a.videos / name, frames, fps=20)
                 shown[key] = shown.get(key, 0) + 1
         env.close()
-    if a.out is not None:
-        with open(a.out, "w") as f:
-            for r in rows:
-                f.write(json.dumps(r) + "\n")
     print(table(rows))
 
 
