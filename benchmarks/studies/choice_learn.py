@@ -96,10 +96,10 @@ def evaluate(policy, env_ids: list[str], seeds: range, by_subtask: bool = True) 
 def save(policy, folder: Path, data: Path, encoder: str, log: list[dict]) -> Path:
     """The choice-only weights as a policy checkpoint (raw weights, no EMA; ``log`` its probe steps' losses),
     its data_hash naming the demo file and the encoder: what ``init_weights`` starts a full training from."""
-    from muse_envs.episodes.demos import data_hash
     from policies.musevla.pretrain import encoder_file_sha256
+    from policies.musevla.train import run_data_hash
 
-    dhash = data_hash(data) + (f"+encoder:{encoder_file_sha256(encoder)}" if encoder else "")
+    dhash = run_data_hash(data, encoder_sha=encoder_file_sha256(encoder) if encoder else "")
     policy.model.eval()
     return policy.save(folder, train_log=log, data_hash=dhash)
 

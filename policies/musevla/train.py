@@ -629,6 +629,21 @@ def batch_rows(data: TrainData, batch_size: int, rng: np.random.Generator, synth
     return rows
 
 
+def run_data_hash(data_path, synth_path=None, synth_fraction: float = 0.0, encoder_sha: str = "",
+                  init_sha: str = "") -> str:
+    """What a checkpoint's ``data_hash`` names: the demo file's hash, then (where used) the synthesized file
+    and its mix, the pretrained encoder's sha and the sha of the weights the run started from. A resumed
+    run must match it; every writer of training checkpoints composes it here, so the two cannot drift."""
+    dhash = data_hash(data_path)
+    if synth_path is not None:  # the checkpoint names both files' data and the mix
+        dhash = f"{dhash}+synth:{data_hash(synth_path)}@{synth_fraction}"
+    if encoder_sha:  # the pretrained encoder is part of what the run trains on
+        dhash = f"{dhash}+encoder:{encoder_sha}"
+    if init_sha:  # so are the weights it starts from
+        dhash = f"{dhash}+init:{init_sha}"
+    return dhash
+
+
 def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
           progress: bool = True, levers: SpeedLevers = SpeedLevers(), synth_path: str | Path | None = None,
           synth_fraction: float = 0.5, **overrides) -> MuseVLAPolicy:
@@ -666,13 +681,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
                  TextTokenizer.from_json(init_ckpt.tokenizer_json) if init_ckpt else None)
     data, tokenizer, ds = prepare(Path(data_path), cfg, tokenizer, ids, seed=cfg.seed,
                                   cache_images=levers.cache_images, synth_path=synth_path)
-    dhash = data_hash(data_path)
-    if synth_path is not None:  # the checkpoint names both files' data and the mix
-        dhash = f"{dhash}+synth:{data_hash(synth_path)}@{synth_fraction}"
-    if encoder_sha:  # the pretrained encoder is part of what the run trains on
-        dhash = f"{dhash}+encoder:{encoder_sha}"
-    if init_ckpt is not None:  # so are the weights it starts from
-        dhash = f"{dhash}+init:{init_ckpt.manifest['files']['model.safetensors']['sha256']}"
+    dhash = run_data_hash(data_path, synth_path, synth_fraction, encoder_sha,
+                          init_ckpt.manifest["files"]["model.safetensors"]["sha256"] if init_ckpt else "")
     if resume_ckpt is not None and resume_ckpt.data_hash not in (None, dhash):
         raise ValueError(f"{out}: was trained on other data (data_hash {resume_ckpt.data_hash[:16]}..., this run's "
                          f"{dhash[:16]}...); choose another --out or delete it")
