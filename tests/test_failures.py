@@ -59,6 +59,12 @@ def test_out_is_written_per_episode_and_resumed(tmp_path, fake_rollouts, capsys)
     row = [x for x in capsys.readouterr().out.splitlines() if x.startswith("| ThermalPickPlace")][0]
     assert row.split("|")[2:5] == [" 4 ", " 2 ", " 0 "]  # n, success, wrong choice
     assert row.split("|")[-3].strip() == "2"  # reach
+    # the shipped, gzipped copy tables the same
+    import gzip
+
+    (tmp_path / "f.jsonl.gz").write_bytes(gzip.compress(out.read_bytes()))
+    failures.main(["--table", str(tmp_path / "f.jsonl.gz")])
+    assert row in capsys.readouterr().out
 
 
 def test_other_policy_and_malformed_lines_are_refused(tmp_path, fake_rollouts, capsys):

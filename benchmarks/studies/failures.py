@@ -126,9 +126,12 @@ def table(rows: list[dict]) -> str:
 
 
 def read_lines(path: Path) -> list[dict]:
-    """The episode lines of an ``--out`` file; a malformed line is refused with its number."""
+    """The episode lines of an ``--out`` file (or its ``.gz`` copy); a malformed line is refused with its
+    number."""
+    import gzip
+
     rows = []
-    with open(path) as f:
+    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as f:
         for n, line in enumerate(f, 1):
             if not line.strip():
                 continue
@@ -157,7 +160,7 @@ def main(argv: list[str] | None = None) -> None:
     import gymnasium as gym
 
     import muse_envs  # noqa: F401
-    from benchmarks.harness import build_policy, parse_policy, video_frame
+    from benchmarks.harness import _worker_setup, build_policy, parse_policy, video_frame
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.failures", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -186,6 +189,7 @@ def main(argv: list[str] | None = None) -> None:
         spec = parse_policy(a.policy)
     except ValueError as e:
         p.error(str(e))
+    _worker_setup()  # as a harness worker: one torch thread (more only fight a training beside it)
     try:
         done = _resume(a.out, a.policy)
     except ValueError as e:
@@ -199,7 +203,9 @@ def main(argv: list[str] | None = None) -> None:
         todo = [s for s in range(a.seed_start, a.seed_start + a.seeds) if (env_id, s) not in have]
         if not todo:
             continue
-        env = gym.make(env_id, sensors="all", image_size=spec.image_size)
+        # the harness's env: no sensor rendered into the observation (the policy reads its tools on demand);
+        # sensors="all" rendered every sensor at every step, about 25x slower, for images nobody read
+        env = gym.make(env_id, image_size=spec.image_size)
         policy = build_policy(spec, env)
         for seed in todo:
             policy.reseed(seed)
