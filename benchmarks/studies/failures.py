@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> None:
         if not todo:
             continue
         # the harness's env: no sensor rendered into the observation (the policy reads its tools on demand);
-        # sensors="all" rendered every sensor at every step, about 25x slower, for images nobody read
+        # sensors="all" rendered every sensor at every step for images nobody read
         env = gym.make(env_id, image_size=spec.image_size)
         policy = build_policy(spec, env)
         for seed in todo:
