@@ -77,5 +77,15 @@ def test_other_policy_and_malformed_lines_are_refused(tmp_path, fake_rollouts, c
         f.write('{"env_id": "x", "se\n')
     with pytest.raises(SystemExit):
         failures.main(["--table", str(out)])
-    assert "line 2 is not JSON" in capsys.readouterr().err
+    assert f"{out}:2: not a JSON record" in capsys.readouterr().err
     assert fake_rollouts == [50000]
+
+
+def test_a_line_cut_short_by_a_crash_is_rolled_out_again(tmp_path, fake_rollouts):
+    out = tmp_path / "f.jsonl"
+    failures.main(["--policy", "random", "--seeds", "2", "--out", str(out)])
+    whole = out.read_text()
+    out.write_text(whole[:-25])  # the second episode's line, half written
+    failures.main(["--policy", "random", "--seeds", "2", "--out", str(out)])
+    assert fake_rollouts == [50000, 50001, 50001]
+    assert [json.loads(x)["seed"] for x in out.read_text().splitlines()] == [50000, 50001]

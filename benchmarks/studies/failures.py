@@ -125,34 +125,28 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def read_lines(path: Path) -> list[dict]:
-    """The episode lines of an ``--out`` file (or its ``.gz`` copy); a malformed line is refused with its
-    number."""
-    import gzip
+def read_lines(path: Path, resume: bool = False) -> list[dict]:
+    """The episode lines of an ``--out`` file (or its ``.gz`` copy), read as the harness reads its results
+    (``benchmarks.records.load_records``: a last line cut short by a crash is the episode that did not
+    finish, any other bad line refuses the file by its number); a line without the outcome is refused."""
+    from benchmarks.records import load_records
 
-    rows = []
-    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as f:
-        for n, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                r = json.loads(line)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"{path}: line {n} is not JSON ({e.msg}); remove it to resume") from None
-            if not isinstance(r, dict) or not {"env_id", "seed", "outcome"} <= r.keys():
-                raise ValueError(f"{path}: line {n} is not a failures line (needs env_id, seed, outcome)")
-            rows.append(r)
+    rows = load_records(path, resume=resume)
+    for n, r in enumerate(rows, 1):
+        if not {"env_id", "seed", "outcome"} <= r.keys():
+            raise ValueError(f"{path}: record {n} is not a failures line (needs env_id, seed, outcome)")
     return rows
 
 
-def _resume(path: Path | None, policy: str) -> list[dict]:
-    """The lines already in ``path`` for this policy (none if there is no file); another policy's refused."""
-    if path is None or not path.exists():
-        return []
-    rows = read_lines(path)
-    other = sorted({str(r.get("policy")) for r in rows} - {policy})
+def _resume(path: Path | None, policy: str, sha256: str | None) -> list[dict]:
+    """The lines already in ``path`` (none if there is no file); lines of another policy, or of this folder
+    before it held the checkpoint it holds now (the harness's rule: its config's sha256), are refused."""
+    rows = read_lines(path, resume=True) if path is not None else []
+    other = sorted({f"{r.get('policy')} (sha256 {str(r.get('checkpoint_sha256'))[:12]})" for r in rows
+                    if (r.get("policy"), r.get("checkpoint_sha256")) != (policy, sha256)})
     if other:
-        raise ValueError(f"{path} holds episodes of {', '.join(other)}, not {policy}: name another --out")
+        raise ValueError(f"{path} holds episodes of {', '.join(other)}, not {policy} (sha256 {str(sha256)[:12]}): "
+                         "name another --out")
     return rows
 
 
@@ -191,7 +185,7 @@ def main(argv: list[str] | None = None) -> None:
         p.error(str(e))
     _worker_setup()  # as a harness worker: one torch thread (more only fight a training beside it)
     try:
-        done = _resume(a.out, a.policy)
+        done = _resume(a.out, a.policy, spec.sha256)
     except ValueError as e:
         p.error(str(e))
     have = {(r["env_id"], int(r["seed"])) for r in done}
@@ -211,7 +205,7 @@ def main(argv: list[str] | None = None) -> None:
             policy.reseed(seed)
             frames = [] if a.videos is not None else None
             r = run(env, policy, seed, frames, (lambda o: video_frame(o, policy)) if frames is not None else None)
-            r["policy"] = a.policy
+            r["policy"], r["checkpoint_sha256"] = a.policy, spec.sha256
             rows.append(r)
             if a.out is not None:
                 with open(a.out, "a") as f:
