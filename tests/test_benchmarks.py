@@ -113,6 +113,8 @@ def test_levers_table_pools_training_seeds_per_budget_and_tests_against_the_firs
                         "runs/choice_first/s{seed}")
     assert two[two.index("--set") + 1:] == ["chunk_labels=plan", "pointer_weight=0.1",
                                             "init_weights=runs/choice_first/s3"]  # each seed its own phase 1
+    both = train_command(Path("d.h5"), Path("o"), "musevla", "plan+choice+pointer+target", 0, 10, 5, "enc.st")
+    assert "expert_target=true" in both  # JSON, which --set reads: "True" would be the string "True"
 
 
 @pytest.mark.parametrize("argv,needle", [(["--init", "x/s{seed}"], "--init needs --name"),

@@ -23,6 +23,7 @@ same budget.
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import subprocess
 import sys
@@ -49,6 +50,9 @@ RECIPES: dict[str, dict[str, object]] = {
     # the cognition token points at the target's cell (config pointer_weight): one cell, not a mean pixel
     "plan+pointer": {"chunk_labels": "plan", "pointer_weight": 0.1},
     "plan+choice+pointer": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1},
+    # and the action expert reads the aux head's target estimate (config expert_target)
+    "plan+choice+pointer+target": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
+                                   "expert_target": True},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 
@@ -76,7 +80,7 @@ def train_command(data: Path, out: Path, variant: str, recipe: str, seed: int, s
         cmd += ["--encoder", encoder] + (["--freeze-encoder"] if frozen else [])
     if init:
         over["init_weights"] = init.format(seed=seed)
-    sets = [f"{k}={v}" for k, v in over.items()]
+    sets = [f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in over.items()]  # --set reads JSON
     return cmd + (["--set", *sets] if sets else [])
 
 

@@ -132,6 +132,16 @@ class MuseVLAConfig:
     regression can settle between two candidates when unsure (the hand then drifts between them); this asks
     for one cell, and trains the sensor tokens, which see the generated description, to mark it. Same label
     and head for every variant; 0.1, the aux weight, when on (not tuned)."""
+    expert_target: bool = False
+    """Condition the action expert on the aux head's estimate of the current target's pixel (issue 28; off: the
+    shipped recipes). The cognition feature carries the target (target_probe: the aux head 2-3 px right on
+    held-out scenes) but the expert added it to the state only as one more summed embedding, and the hand
+    ended 4-9 cm off (failures: "reach" and "toppled"). On, a second state embedding reads the normalised
+    state joined with the estimate, so the expert can form wrist-to-target offsets. The estimate is detached
+    (the action loss does not move the aux head) and is the same in training and acting: the head's output on
+    the row, mapped back to the unshifted camera frame where a training row was shifted. Its last layer
+    starts at zero, so a run initialised from a checkpoint without it starts from that checkpoint's outputs.
+    Needs aux_weight > 0 (else the head is untrained)."""
     # --- encoder pretraining (issue 18 item 7, policies.musevla.pretrain) --------------------------------
     encoder_init: str = ""
     """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
@@ -184,6 +194,10 @@ class MuseVLAConfig:
             raise ValueError(f"image_size {self.image_size} must be divisible by 2**{len(self.enc_channels)}")
         if self.grid % self.token_merge:
             raise ValueError(f"token_merge {self.token_merge} must divide the encoder grid {self.grid}")
+        if not isinstance(self.expert_target, bool):
+            raise ValueError(f"expert_target must be true or false, got {self.expert_target!r}")
+        if self.expert_target and not self.aux_weight > 0:
+            raise ValueError("expert_target needs aux_weight > 0: the expert reads the aux head's estimate")
         if not self.pointer_weight >= 0:
             raise ValueError(f"pointer_weight must be >= 0, got {self.pointer_weight}")
         if self.d_model % self.n_heads:

@@ -166,6 +166,10 @@ class ActionExpert(nn.Module):
         self.cond_cog = nn.Linear(d, d)
         self.cond_state = nn.Sequential(nn.Linear(STATE_DIM, d), nn.GELU(), nn.Linear(d, d))
         self.cond_t = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, d))
+        if cfg.expert_target:  # the state joined with the target estimate (config expert_target)
+            self.cond_target = nn.Sequential(nn.Linear(STATE_DIM + 2, d), nn.GELU(), nn.Linear(d, d))
+            nn.init.zeros_(self.cond_target[2].weight)  # starts as the model without it
+            nn.init.zeros_(self.cond_target[2].bias)
         self.blocks = nn.ModuleList(DiTBlock(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.dit_layers))
         self.ln = nn.LayerNorm(d, elementwise_affine=False)
         self.ada = nn.Linear(d, 2 * d)
@@ -175,8 +179,14 @@ class ActionExpert(nn.Module):
             nn.init.zeros_(m.bias)
         self.d = d
 
-    def forward(self, x, t, cog, state):
+    def forward(self, x, t, cog, state, target=None):
+        """``target`` (B, 2): the target estimate in [-1, 1] image coordinates, when config expert_target."""
         c = self.cond_cog(cog) + self.cond_state(state) + self.cond_t(timestep_embedding(t, self.d))
+        if hasattr(self, "cond_target"):
+            if target is None:
+                raise ValueError("ActionExpert: this expert conditions on the target estimate (expert_target); "
+                                 "pass target")
+            c = c + self.cond_target(torch.cat([state, target], -1))
         h = self.inp(x) + self.pos
         for b in self.blocks:
             h = b(h, c)
@@ -386,15 +396,17 @@ class MuseVLAModel(nn.Module):
             terms["pointer"] = (cfg.pointer_weight, self._pointer_loss(cog[tv], vis[tv], batch["target_xy"][tv])
                                 if bool(tv.any()) else cog.sum() * 0.0)
         a0 = self.norm_actions(batch["actions"])
+        tgt_a = self.expert_target(cog, batch.get("shift_xy")) if cfg.expert_target else None
         cog_a, state_a = cog, state_n
         av = batch.get("action_valid")  # choice-only rows (config choice_rows) train no action term
         if av is not None and not bool(av.all()):
             a0, cog_a, state_a = a0[av], cog[av], state_n[av]
+            tgt_a = None if tgt_a is None else tgt_a[av]
         if a0.shape[0] == 0:
             terms["action"] = (cfg.lambda_diffusion, cog.sum() * 0.0)
         else:
             terms["action"] = (cfg.lambda_diffusion, self._action_loss(
-                a0, cog_a.detach() if cfg.action_head == "flow_ki" else cog_a, state_a))
+                a0, cog_a.detach() if cfg.action_head == "flow_ki" else cog_a, state_a, tgt_a))
         if cfg.action_head == "flow_ki" and a0.shape[0]:
             bins = cfg.ki_bins
             q = ((a0[:, :cfg.ki_steps].clamp(-1, 1) + 1) / 2 * (bins - 1)).round().long()
@@ -402,20 +414,27 @@ class MuseVLAModel(nn.Module):
             terms["ki_tokens"] = (1.0, F.cross_entropy(logits.reshape(-1, bins), q.reshape(-1)))
         return terms
 
-    def _action_loss(self, a0, cog, state_n):
+    def expert_target(self, cog: torch.Tensor, shift_xy: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, 2) what the expert reads with config expert_target: the aux head's estimate, detached, in the
+        unshifted camera frame (``shift_xy`` (B, 2): a training row's augmentation shift in the same [-1, 1]
+        units, subtracted; none when acting)."""
+        xy = self.aux(cog).detach()
+        return xy if shift_xy is None else xy - shift_xy
+
+    def _action_loss(self, a0, cog, state_n, target=None):
         B = a0.shape[0]
         eps = torch.randn_like(a0)
         if self.cfg.action_head == "dit":
             t = torch.randint(0, self.cfg.diffusion_steps, (B,), device=a0.device)
             ab = self.alpha_bar[t][:, None, None]
             xt = ab.sqrt() * a0 + (1 - ab).sqrt() * eps
-            target = eps if self.cfg.dit_prediction == "epsilon" else a0
-            return F.mse_loss(self.expert(xt, t.float(), cog, state_n), target)
+            goal = eps if self.cfg.dit_prediction == "epsilon" else a0
+            return F.mse_loss(self.expert(xt, t.float(), cog, state_n, target), goal)
         # flow matching (pi0): x_t = t * eps + (1 - t) * a, target velocity eps - a; t ~ Beta(1.5, 1)
         t = torch.distributions.Beta(1.5, 1.0).sample((B,)).to(a0.device) * 0.999 + 0.001
         tt = t[:, None, None]
         xt = tt * eps + (1 - tt) * a0
-        return F.mse_loss(self.expert(xt, t * 1000.0, cog, state_n), eps - a0)
+        return F.mse_loss(self.expert(xt, t * 1000.0, cog, state_n, target), eps - a0)
 
     # --- inference ----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -511,13 +530,14 @@ class MuseVLAModel(nn.Module):
         """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist frame."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
+        tgt = self.expert_target(cog) if cfg.expert_target else None
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
         n = cfg.infer_steps
         if cfg.action_head == "dit":
             ts = torch.linspace(cfg.diffusion_steps - 1, 0, n).round().long()
             for i, t in enumerate(ts):
                 ab = self.alpha_bar[t]
-                out = self.expert(x, t.float().view(1), cog, state_n)
+                out = self.expert(x, t.float().view(1), cog, state_n, tgt)
                 if cfg.dit_prediction == "epsilon":
                     x0 = ((x - (1 - ab).sqrt() * out) / ab.sqrt()).clamp(-1, 1)
                 else:
@@ -528,7 +548,7 @@ class MuseVLAModel(nn.Module):
         else:
             for i in range(n):
                 t = 1.0 - i / n
-                v = self.expert(x, torch.tensor([t * 1000.0]), cog, state_n)
+                v = self.expert(x, torch.tensor([t * 1000.0]), cog, state_n, tgt)
                 x = x - v / n
         return self.denorm_actions(x)[0]
 

@@ -391,9 +391,11 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
     H = cfg.image_size
     tokens = data.rgb_tokens is not None  # a frozen encoder's cached tokens (cache_tokens)
     version = np.zeros(len(idx), np.int64)
+    shift = np.zeros((len(idx), 2), np.float32)  # each sample's augmentation shift (px), for expert_target
     if tokens and augment and len(data.rgb_tokens) > 1:  # one cached version per sample, its shift with it
         version = rng.integers(0, len(data.rgb_tokens), len(idx))
-        txy = txy + data.token_shifts[version, idx].astype(np.float32)
+        shift = data.token_shifts[version, idx].astype(np.float32)
+        txy = txy + shift
     if augment and cfg.shift_px > 0 and not tokens:
         # one random shift per sample, the same for all of its images (replicate padding)
         s = cfg.shift_px
@@ -401,10 +403,13 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         rgb = _shift(rgb, dx, dy, s)
         if imgs.shape[1]:
             imgs = np.stack([_shift(imgs[:, k], dx, dy, s) for k in range(imgs.shape[1])], 1)
+        shift = shift + np.stack([dx, dy], 1).astype(np.float32)
         txy = txy + np.stack([dx, dy], 1)
     valid = np.isfinite(txy).all(1)
     txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
     extra = {} if data.choice_only is None else {"action_valid": torch.from_numpy(~data.choice_only[idx])}
+    if cfg.expert_target:  # the shift in the aux label's [-1, 1] units: the expert reads the unshifted estimate
+        extra["shift_xy"] = torch.from_numpy(shift * (2.0 / H))
     return extra | {
         "rgb": torch.from_numpy(rgb), "sensor_imgs": torch.from_numpy(imgs), "sensor_types": torch.from_numpy(types),
         "instr_ids": torch.from_numpy(instr), "instr_valid": torch.from_numpy(instr != PAD),
@@ -691,7 +696,11 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     if init_ckpt is not None and resume_ckpt is None:  # a resumed run has its own weights in its train state
         from policies.checkpoint import assign_tensors
 
-        assign_tensors(model, init_ckpt.tensors, Path(cfg.init_weights) / "model.safetensors")
+        tensors = dict(init_ckpt.tensors)
+        fresh = {k: v for k, v in model.state_dict().items() if k.startswith("expert.cond_target.")}
+        if fresh and not any(k in tensors for k in fresh):  # weights from before expert_target: the new
+            tensors |= fresh  # embedding keeps its init (a zero output), every other key is loaded strictly
+        assign_tensors(model, tensors, Path(cfg.init_weights) / "model.safetensors")
     init_encoder(model, cfg, data, progress)
     set_normalisation(model, data)
     model.train()
