@@ -53,6 +53,9 @@ RECIPES: dict[str, dict[str, object]] = {
     # and the action expert reads the aux head's target estimate (config expert_target)
     "plan+choice+pointer+target": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
                                    "expert_target": True},
+    # and half the rows' expert without the cognition feature (config expert_cog_dropout)
+    "plan+choice+pointer+target+drop": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
+                                        "expert_target": True, "expert_cog_dropout": 0.5},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 

@@ -142,6 +142,14 @@ class MuseVLAConfig:
     the row, mapped back to the unshifted camera frame where a training row was shifted. Its last layer
     starts at zero, so a run initialised from a checkpoint without it starts from that checkpoint's outputs.
     Needs aux_weight > 0 (else the head is untrained)."""
+    expert_cog_dropout: float = 0.0
+    """With expert_target: the fraction of training rows whose action expert gets no cognition feature (its
+    embedding of zeros), only the state and the target estimate (0: none). Measured on the 4000-step
+    snapshot of a run with expert_target alone, the expert had learnt to ignore the estimate (a 3 px move of it
+    moved the chunk's wrist by under 0.1 cm): the cognition feature already fits the demos, so the new
+    embedding gets no pull. Rows without the feature must reach from the estimate and the state; the
+    embeddings are summed, so on the other rows the feature adds what they cannot tell (the basket, the
+    neighbours). Acting always gives the feature."""
     # --- encoder pretraining (issue 18 item 7, policies.musevla.pretrain) --------------------------------
     encoder_init: str = ""
     """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
@@ -198,6 +206,10 @@ class MuseVLAConfig:
             raise ValueError(f"expert_target must be true or false, got {self.expert_target!r}")
         if self.expert_target and not self.aux_weight > 0:
             raise ValueError("expert_target needs aux_weight > 0: the expert reads the aux head's estimate")
+        if not 0.0 <= self.expert_cog_dropout < 1.0:
+            raise ValueError(f"expert_cog_dropout must be in [0, 1), got {self.expert_cog_dropout}")
+        if self.expert_cog_dropout and not self.expert_target:
+            raise ValueError("expert_cog_dropout needs expert_target: without the estimate a row would have no scene")
         if not self.pointer_weight >= 0:
             raise ValueError(f"pointer_weight must be >= 0, got {self.pointer_weight}")
         if self.d_model % self.n_heads:

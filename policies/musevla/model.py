@@ -402,6 +402,9 @@ class MuseVLAModel(nn.Module):
         if av is not None and not bool(av.all()):
             a0, cog_a, state_a = a0[av], cog[av], state_n[av]
             tgt_a = None if tgt_a is None else tgt_a[av]
+        if cfg.expert_cog_dropout and self.training and a0.shape[0]:  # rows that reach from the estimate alone
+            keep = torch.rand(a0.shape[0], device=dev) >= cfg.expert_cog_dropout
+            cog_a = cog_a * keep[:, None].to(cog_a.dtype)
         if a0.shape[0] == 0:
             terms["action"] = (cfg.lambda_diffusion, cog.sum() * 0.0)
         else:

@@ -109,3 +109,29 @@ def test_a_run_starts_from_weights_without_the_embedding(demos, tmp_path):
     for k, v in saved.items():
         torch.testing.assert_close(two[k].float(), v.float(), msg=k)
     assert not bool(two["expert.cond_target.2.weight"].any())
+
+
+def test_cog_dropout_needs_the_estimate_and_only_acts_in_training(demos):
+    """expert_cog_dropout: refused without expert_target; in training nearly every row's expert then gets no
+    cognition feature (its embedding's weights get no gradient), in eval mode every row gets it."""
+    with pytest.raises(ValueError, match="expert_cog_dropout needs expert_target"):
+        make_config("tiny", **VARIANTS["musevla"], expert_cog_dropout=0.5)
+    with pytest.raises(ValueError, match=r"expert_cog_dropout must be in \[0, 1\)"):
+        _cfg(expert_cog_dropout=1.0)
+    cfg = _cfg(expert_cog_dropout=0.999)
+    data, _, ds = prepare(demos, cfg, None, val_fraction=0.0)
+    ds.close()
+    torch.manual_seed(0)
+    m = MuseVLAModel(cfg)
+    set_normalisation(m, data)
+    with torch.no_grad():
+        for lin in (m.expert.out, m.expert.ada):
+            lin.weight.normal_(0, 0.2)
+    b = make_batch(cfg, data, data.train_idx[:8], np.random.default_rng(0), augment=False)
+    grads = {}
+    for mode in ("train", "eval"):
+        getattr(m, mode)()
+        m.zero_grad()
+        m.loss_terms(b)["action"][1].backward()
+        grads[mode] = m.expert.cond_cog.weight.grad.abs().sum().item()
+    assert grads["train"] == 0.0 < grads["eval"]
