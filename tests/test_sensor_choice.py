@@ -107,3 +107,31 @@ def test_target_probe_refuses_what_it_cannot_read(tmp_path, capsys):
         with pytest.raises(SystemExit) as exc:
             target_probe.main(argv)
         assert exc.value.code == 2 and needle in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_target_probe_follow_measures_how_the_chunk_follows_the_estimate():
+    """--follow: an expert whose target embedding is still at its zero init does not move at all when the
+    estimate moves; one with a live embedding does; the table distance is linear in the pixels; an expert
+    that reads no estimate is refused."""
+    import torch
+
+    from benchmarks.studies.target_probe import follow
+    from policies.musevla.policy import MuseVLAPolicy
+
+    pol = MuseVLAPolicy(preset="tiny", variant="musevla", expert_target=True)
+    with torch.no_grad():  # the expert's output layers start at zero: give it an output
+        for lin in (pol.model.expert.out, pol.model.expert.ada):
+            lin.weight.normal_(0, 0.2)
+    env = gym.make("MuseEnvs/ThermalPickPlace-v0", image_size=pol.cfg.image_size)
+    try:
+        still = follow(pol, env, 50_000, 3.0)
+        with torch.no_grad():
+            pol.model.expert.cond_target[2].weight.normal_(0, 0.5)
+        live, far = follow(pol, env, 50_000, 3.0), follow(pol, env, 50_000, 6.0)
+        with pytest.raises(ValueError, match="does not read the estimate"):
+            follow(MuseVLAPolicy(preset="tiny", variant="musevla"), env, 50_000, 3.0)
+    finally:
+        env.close()
+    assert still["move_x_cm"] == still["move_y_cm"] == 0.0
+    assert live["move_x_cm"] > 0.01 and live["move_y_cm"] > 0.01
+    assert far["table_cm"] == pytest.approx(2 * live["table_cm"]) and live["table_cm"] > 0.5

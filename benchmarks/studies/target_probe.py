@@ -20,6 +20,11 @@ Memorised or read? ``--seed-start 100000`` probes the demo seeds, the scenes the
 right there and at chance on new seeds has learnt its scenes, not the rule. ``--sensor-image rgb`` puts the
 RGB frame in the sensor image's place: on demo seeds, what it still gets right comes from the scene
 remembered, not from the sensor.
+
+Does the hand follow what the model knows? ``--follow PX`` (a checkpoint trained with ``expert_target``,
+whose action expert reads the aux head's estimate) moves the estimate by PX pixels at each scene's first
+chunk and prints how far the chunk's last wrist target moves, beside how far PX pixels are on the table at
+the target (the head camera's projection): an expert that reaches for its estimate moves about that far.
 """
 
 from __future__ import annotations
@@ -131,6 +136,38 @@ def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     return row
 
 
+def follow(policy, env, seed: int, px: float) -> dict:
+    """Does the action expert follow its target estimate (config ``expert_target``)? At the first chunk of
+    scene ``seed``: the chunk sampled with the estimate as it is, then with it moved by ``px`` pixels along the
+    image's x and along its y (the same noise each time). Returns how far the chunk's last wrist target moves
+    for each (cm) and how far ``px`` pixels are on the table at the target (cm, the head camera's projection
+    at the target's grasp point): an expert that reaches for its estimate moves about as far as the table."""
+    from benchmarks.studies.failures import _grasp_point
+    from muse_envs.sensors.calibration import scene_rig
+    from policies.musevla.policy import state_vector
+
+    obs, _ = env.reset(seed=seed)
+    u = env.unwrapped
+    policy.reset(obs["instruction"], u.tools)
+    m, cfg = policy.model, policy.cfg
+    if not cfg.expert_target:
+        raise ValueError("target_probe --follow: this checkpoint's expert does not read the estimate "
+                         "(trained without expert_target)")
+    d = 2.0 * px / cfg.image_size  # px in the estimate's [-1, 1] units
+    with torch.inference_mode():
+        cache, imgs, types = _pass2(policy, obs, "grounded")
+        state_n = m.norm_state(torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None])
+        chunks = [m.act_chunk(cache, imgs, types, state_n, torch.Generator().manual_seed(seed),
+                              torch.tensor([off], dtype=torch.float32))[-1, :3].numpy()
+                  for off in ((0.0, 0.0), (d, 0.0), (0.0, d))]
+    g = _grasp_point(u, u.episode.stages[0].targets[0])
+    uv = scene_rig().project_rgb(np.stack([g, g + [0.01, 0, 0], g + [0, 0.01, 0]]), (cfg.image_size,) * 2)
+    px_per_cm = float(np.mean(np.linalg.norm(uv[1:] - uv[0], axis=1)))
+    return {"seed": seed, "move_x_cm": 100 * float(np.linalg.norm(chunks[1][:2] - chunks[0][:2])),
+            "move_y_cm": 100 * float(np.linalg.norm(chunks[2][:2] - chunks[0][:2])),
+            "table_cm": px / px_per_cm}
+
+
 def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, list[dict]]]:
     """An ID's probe rows, then (``by_subtask``) those of each subtask kind (its first word: hot, cold, ...)."""
     name = env_id.split("/")[-1]
@@ -173,9 +210,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--sensor-image", choices=SENSOR_IMAGES, default="grounded",
                    help="rgb: the RGB frame where the sensor image goes (what the policy knows of the target "
                         "without the sensor; on demo seeds, how much of the choice is the scene remembered)")
+    p.add_argument("--follow", type=float, default=None, metavar="PX",
+                   help="instead: move the expert's target estimate by PX pixels (a checkpoint trained with "
+                        "expert_target) and print how far the first chunk's wrist goes, beside how far PX "
+                        "pixels are on the table")
     a = p.parse_args(argv)
     check_ids(p, a.ids)
     torch.set_num_threads(1)
+    if a.follow is not None:
+        if not a.follow > 0:
+            p.error(f"--follow {a.follow}: a pixel distance > 0")
+        _follow_main(p, a)
+        return
     print("| policy | ID | aux head's nearest candidate is the target | median px to the target | "
           "pointer's cell nearest the target | pointer on its label cell | chance |\n|---|---|---|---|---|---|---|")
     for folder in a.policy:
@@ -196,6 +242,32 @@ def main(argv: list[str] | None = None) -> None:
                 ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
                 print(f"| {folder} | {name} | {r['aux']}/{r['n']} | {r['median_px']:.1f} | {ptr} | "
                       f"{r['label_cell']}/{r['label_cell_n']} | {100 * r['chance']:.0f}% |", flush=True)
+
+
+def _follow_main(p, a) -> None:
+    import gymnasium as gym
+
+    import policies
+
+    print(f"| policy | ID | n | wrist moves, estimate {a.follow:g} px along x (median cm) | along y | "
+          f"{a.follow:g} px on the table at the target (median cm) |\n|---|---|---:|---:|---:|---:|")
+    for folder in a.policy:
+        try:
+            pol = policies.load(folder)
+        except (ValueError, OSError) as e:
+            p.error(f"--policy {folder}: {e}")
+        if not getattr(getattr(pol, "cfg", None), "expert_target", False):
+            p.error(f"--policy {folder}: its expert does not read a target estimate (trained without "
+                    "expert_target)")
+        for env_id in a.ids:
+            env = gym.make(env_id, image_size=pol.cfg.image_size)
+            seeds = tqdm(range(a.seed_start, a.seed_start + a.seeds), desc=f"{folder.name} {env_id}",
+                         dynamic_ncols=True)
+            rows = [follow(pol, env, s, a.follow) for s in seeds]
+            env.close()
+            med = {k: float(np.median([r[k] for r in rows])) for k in ("move_x_cm", "move_y_cm", "table_cm")}
+            print(f"| {folder} | {env_id.split('/')[-1]} | {len(rows)} | {med['move_x_cm']:.2f} | "
+                  f"{med['move_y_cm']:.2f} | {med['table_cm']:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

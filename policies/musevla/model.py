@@ -529,11 +529,18 @@ class MuseVLAModel(nn.Module):
         return int(self._pointer_logits(h_c[:, -1], h_s).argmax(1)[0])
 
     @torch.no_grad()
-    def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None) -> torch.Tensor:
-        """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist frame."""
+    def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None,
+                  target_offset: torch.Tensor | None = None) -> torch.Tensor:
+        """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist
+        frame. ``target_offset`` (1, 2): added to the expert's target estimate (config expert_target), in its
+        [-1, 1] units: a probe of how the chunk follows the estimate (benchmarks.studies.target_probe --follow)."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         tgt = self.expert_target(cog) if cfg.expert_target else None
+        if target_offset is not None:
+            if tgt is None:
+                raise ValueError("act_chunk: target_offset needs an expert that reads the estimate (expert_target)")
+            tgt = tgt + target_offset
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
         n = cfg.infer_steps
         if cfg.action_head == "dit":
