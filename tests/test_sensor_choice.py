@@ -111,8 +111,9 @@ def test_target_probe_refuses_what_it_cannot_read(tmp_path, capsys):
 
 def test_target_probe_follow_measures_how_the_chunk_follows_the_estimate():
     """--follow: an expert whose target embedding is still at its zero init does not move at all when the
-    estimate moves; one with a live embedding does; the table distance is linear in the pixels; an expert
-    that reads no estimate is refused."""
+    estimate moves; one with a live embedding does; the table distance is linear in the pixels; the scripted
+    expert's plan, the reference, follows a target moved on the table; an expert that reads no estimate is
+    refused."""
     import torch
 
     from benchmarks.studies.target_probe import follow
@@ -135,3 +136,6 @@ def test_target_probe_follow_measures_how_the_chunk_follows_the_estimate():
     assert still["move_x_cm"] == still["move_y_cm"] == 0.0
     assert live["move_x_cm"] > 0.01 and live["move_y_cm"] > 0.01
     assert far["table_cm"] == pytest.approx(2 * live["table_cm"]) and live["table_cm"] > 0.5
+    # the reference: the scripted expert's plan goes after a target moved that far on the table (its first
+    # chunk heads for the target from the start pose)
+    assert live["expert_x_cm"] > 0.2 and live["expert_y_cm"] > 0.2

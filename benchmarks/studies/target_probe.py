@@ -23,8 +23,9 @@ remembered, not from the sensor.
 
 Does the hand follow what the model knows? ``--follow PX`` (a checkpoint trained with ``expert_target``,
 whose action expert reads the aux head's estimate) moves the estimate by PX pixels at each scene's first
-chunk and prints how far the chunk's last wrist target moves, beside how far PX pixels are on the table at
-the target (the head camera's projection): an expert that reaches for its estimate moves about that far.
+chunk and prints how far the chunk's last wrist target moves, beside how far the scripted expert's clean
+plan of the same chunk moves when the target itself stands as far away on the table (PX pixels in the head
+camera at the target): an action expert that reaches for its estimate moves about as far as that plan.
 """
 
 from __future__ import annotations
@@ -140,8 +141,9 @@ def follow(policy, env, seed: int, px: float) -> dict:
     """Does the action expert follow its target estimate (config ``expert_target``)? At the first chunk of
     scene ``seed``: the chunk sampled with the estimate as it is, then with it moved by ``px`` pixels along the
     image's x and along its y (the same noise each time). Returns how far the chunk's last wrist target moves
-    for each (cm) and how far ``px`` pixels are on the table at the target (cm, the head camera's projection
-    at the target's grasp point): an expert that reaches for its estimate moves about as far as the table."""
+    for each (cm), the same for the scripted expert's plan with the target moved as far on the table
+    (:func:`expert_follow`), and how far ``px`` pixels are on the table at the target (cm, the head camera's
+    projection at its grasp point): an action expert that reaches for its estimate moves as the plan does."""
     from benchmarks.studies.failures import _grasp_point
     from muse_envs.sensors.calibration import scene_rig
     from policies.musevla.policy import state_vector
@@ -160,12 +162,39 @@ def follow(policy, env, seed: int, px: float) -> dict:
         chunks = [m.act_chunk(cache, imgs, types, state_n, torch.Generator().manual_seed(seed),
                               torch.tensor([off], dtype=torch.float32))[-1, :3].numpy()
                   for off in ((0.0, 0.0), (d, 0.0), (0.0, d))]
-    g = _grasp_point(u, u.episode.stages[0].targets[0])
+    target = u.episode.stages[0].targets[0]
+    g = _grasp_point(u, target)
     uv = scene_rig().project_rgb(np.stack([g, g + [0.01, 0, 0], g + [0, 0.01, 0]]), (cfg.image_size,) * 2)
-    px_per_cm = float(np.mean(np.linalg.norm(uv[1:] - uv[0], axis=1)))
+    jac = np.stack([uv[1] - uv[0], uv[2] - uv[0]], axis=1)  # pixels per cm of world x and y at the target
+    moves = [np.linalg.solve(jac, [px, 0.0]), np.linalg.solve(jac, [0.0, px])]  # cm that move it px in x, y
+    expert = [expert_follow(env, seed, m_cm, cfg.chunk) for m_cm in moves]
     return {"seed": seed, "move_x_cm": 100 * float(np.linalg.norm(chunks[1][:2] - chunks[0][:2])),
             "move_y_cm": 100 * float(np.linalg.norm(chunks[2][:2] - chunks[0][:2])),
-            "table_cm": px / px_per_cm}
+            "expert_x_cm": expert[0], "expert_y_cm": expert[1],
+            "table_cm": float(np.mean([np.linalg.norm(m_cm) for m_cm in moves]))}
+
+
+def expert_follow(env, seed: int, move_cm: np.ndarray, chunk: int) -> float:
+    """The reference for :func:`follow`: how far (cm) the scripted expert's clean plan of the first chunk
+    moves its last wrist target when the stage target stands ``move_cm`` (world x, y) away from where scene
+    ``seed`` put it (its free joint moved before the expert's first look; the plan looked ahead and undone,
+    ``ScriptedExpert.plan_chunk``), over ``chunk`` steps (the policy's chunk)."""
+    import mujoco
+
+    from muse_envs.experts.scripted import ScriptedExpert
+
+    ends = []
+    for shift in (np.zeros(2), np.asarray(move_cm, dtype=np.float64) / 100.0):
+        env.reset(seed=seed)
+        u = env.unwrapped
+        body = u.scene.instance_body[u.episode.stages[0].targets[0]]
+        adr = u.model.jnt_qposadr[u.model.body_jntadr[body]]
+        u.data.qpos[adr:adr + 2] += shift
+        mujoco.mj_forward(u.model, u.data)
+        expert = ScriptedExpert(env, noise=0.0, seed=seed)
+        expert.reset()
+        ends.append(expert.plan_chunk(chunk)[-1, :2])
+    return 100 * float(np.linalg.norm(ends[1] - ends[0]))
 
 
 def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, list[dict]]]:
@@ -249,8 +278,9 @@ def _follow_main(p, a) -> None:
 
     import policies
 
-    print(f"| policy | ID | n | wrist moves, estimate {a.follow:g} px along x (median cm) | along y | "
-          f"{a.follow:g} px on the table at the target (median cm) |\n|---|---|---:|---:|---:|---:|")
+    print(f"| policy | ID | n | first chunk's wrist, estimate {a.follow:g} px along x (median cm) | expert's, "
+          f"target moved as far | along y | expert's | {a.follow:g} px on the table at the target (median cm) |"
+          "\n|---|---|---:|---:|---:|---:|---:|---:|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)
@@ -265,9 +295,11 @@ def _follow_main(p, a) -> None:
                          dynamic_ncols=True)
             rows = [follow(pol, env, s, a.follow) for s in seeds]
             env.close()
-            med = {k: float(np.median([r[k] for r in rows])) for k in ("move_x_cm", "move_y_cm", "table_cm")}
+            med = {k: float(np.median([r[k] for r in rows]))
+                   for k in ("move_x_cm", "expert_x_cm", "move_y_cm", "expert_y_cm", "table_cm")}
             print(f"| {folder} | {env_id.split('/')[-1]} | {len(rows)} | {med['move_x_cm']:.2f} | "
-                  f"{med['move_y_cm']:.2f} | {med['table_cm']:.2f} |", flush=True)
+                  f"{med['expert_x_cm']:.2f} | {med['move_y_cm']:.2f} | {med['expert_y_cm']:.2f} | "
+                  f"{med['table_cm']:.2f} |", flush=True)
 
 
 if __name__ == "__main__":
