@@ -135,6 +135,7 @@ def test_target_probe_follow_measures_how_the_chunk_follows_the_estimate():
         env.close()
     assert still["move_x_cm"] == still["move_y_cm"] == 0.0
     assert live["move_x_cm"] > 0.01 and live["move_y_cm"] > 0.01
+    assert still["nocog_x_cm"] == 0.0 < live["nocog_x_cm"]  # without the cognition feature too
     assert far["table_cm"] == pytest.approx(2 * live["table_cm"]) and live["table_cm"] > 0.5
     # the reference: the scripted expert's plan goes after a target moved that far on the table (its first
     # chunk heads for the target from the start pose)

@@ -53,6 +53,10 @@ RECIPES: dict[str, dict[str, object]] = {
     # and the action expert reads the aux head's target estimate (config expert_target)
     "plan+choice+pointer+target": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
                                    "expert_target": True},
+    # the estimate, with a state that cannot tell the motion under way (no velocities, no commanded pose)
+    "plan+positions+choice+pointer+target": {"chunk_labels": "plan", "state_input": "positions",
+                                             "wrist_targets": "measured", "choice_rows": 16,
+                                             "pointer_weight": 0.1, "expert_target": True},
     # and half the rows' expert without the cognition feature (config expert_cog_dropout)
     "plan+choice+pointer+target+drop": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
                                         "expert_target": True, "expert_cog_dropout": 0.5},

@@ -141,7 +141,8 @@ def follow(policy, env, seed: int, px: float) -> dict:
     """Does the action expert follow its target estimate (config ``expert_target``)? At the first chunk of
     scene ``seed``: the chunk sampled with the estimate as it is, then with it moved by ``px`` pixels along the
     image's x and along its y (the same noise each time). Returns how far the chunk's last wrist target moves
-    for each (cm), the same for the scripted expert's plan with the target moved as far on the table
+    for each (cm), the same with the expert given no cognition feature (``nocog_*``: as a row dropped by
+    expert_cog_dropout sees it), the same for the scripted expert's plan with the target moved as far on the table
     (:func:`expert_follow`), and how far ``px`` pixels are on the table at the target (cm, the head camera's
     projection at its grasp point): an action expert that reaches for its estimate moves as the plan does."""
     from benchmarks.studies.failures import _grasp_point
@@ -160,8 +161,8 @@ def follow(policy, env, seed: int, px: float) -> dict:
         cache, imgs, types = _pass2(policy, obs, "grounded")
         state_n = m.norm_state(torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None])
         chunks = [m.act_chunk(cache, imgs, types, state_n, torch.Generator().manual_seed(seed),
-                              torch.tensor([off], dtype=torch.float32))[-1, :3].numpy()
-                  for off in ((0.0, 0.0), (d, 0.0), (0.0, d))]
+                              torch.tensor([off], dtype=torch.float32), drop)[-1, :3].numpy()
+                  for drop in (False, True) for off in ((0.0, 0.0), (d, 0.0), (0.0, d))]
     target = u.episode.stages[0].targets[0]
     g = _grasp_point(u, target)
     uv = scene_rig().project_rgb(np.stack([g, g + [0.01, 0, 0], g + [0, 0.01, 0]]), (cfg.image_size,) * 2)
@@ -171,6 +172,8 @@ def follow(policy, env, seed: int, px: float) -> dict:
     return {"seed": seed, "move_x_cm": 100 * float(np.linalg.norm(chunks[1][:2] - chunks[0][:2])),
             "move_y_cm": 100 * float(np.linalg.norm(chunks[2][:2] - chunks[0][:2])),
             "expert_x_cm": expert[0], "expert_y_cm": expert[1],
+            "nocog_x_cm": 100 * float(np.linalg.norm(chunks[4][:2] - chunks[3][:2])),
+            "nocog_y_cm": 100 * float(np.linalg.norm(chunks[5][:2] - chunks[3][:2])),
             "table_cm": float(np.mean([np.linalg.norm(m_cm) for m_cm in moves]))}
 
 
@@ -279,8 +282,8 @@ def _follow_main(p, a) -> None:
     import policies
 
     print(f"| policy | ID | n | first chunk's wrist, estimate {a.follow:g} px along x (median cm) | expert's, "
-          f"target moved as far | along y | expert's | {a.follow:g} px on the table at the target (median cm) |"
-          "\n|---|---|---:|---:|---:|---:|---:|---:|")
+          f"target moved as far | along y | expert's | {a.follow:g} px on the table at the target (median cm) | "
+          "x, y without the cognition feature |\n|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)
@@ -296,10 +299,11 @@ def _follow_main(p, a) -> None:
             rows = [follow(pol, env, s, a.follow) for s in seeds]
             env.close()
             med = {k: float(np.median([r[k] for r in rows]))
-                   for k in ("move_x_cm", "expert_x_cm", "move_y_cm", "expert_y_cm", "table_cm")}
+                   for k in ("move_x_cm", "expert_x_cm", "move_y_cm", "expert_y_cm", "table_cm", "nocog_x_cm",
+                             "nocog_y_cm")}
             print(f"| {folder} | {env_id.split('/')[-1]} | {len(rows)} | {med['move_x_cm']:.2f} | "
                   f"{med['expert_x_cm']:.2f} | {med['move_y_cm']:.2f} | {med['expert_y_cm']:.2f} | "
-                  f"{med['table_cm']:.2f} |", flush=True)
+                  f"{med['table_cm']:.2f} | {med['nocog_x_cm']:.2f}, {med['nocog_y_cm']:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -530,17 +530,22 @@ class MuseVLAModel(nn.Module):
 
     @torch.no_grad()
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None,
-                  target_offset: torch.Tensor | None = None) -> torch.Tensor:
+                  target_offset: torch.Tensor | None = None, drop_cog: bool = False) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist
-        frame. ``target_offset`` (1, 2): added to the expert's target estimate (config expert_target), in its
-        [-1, 1] units: a probe of how the chunk follows the estimate (benchmarks.studies.target_probe --follow)."""
+        frame. Probes of how the chunk follows the expert's target estimate (config expert_target;
+        benchmarks.studies.target_probe --follow): ``target_offset`` (1, 2) is added to the estimate, in its
+        [-1, 1] units; ``drop_cog`` gives the expert no cognition feature, as a training row dropped by
+        expert_cog_dropout (the estimate still comes from it)."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         tgt = self.expert_target(cog) if cfg.expert_target else None
+        if (target_offset is not None or drop_cog) and tgt is None:
+            raise ValueError("act_chunk: target_offset and drop_cog need an expert that reads the estimate "
+                             "(expert_target)")
         if target_offset is not None:
-            if tgt is None:
-                raise ValueError("act_chunk: target_offset needs an expert that reads the estimate (expert_target)")
             tgt = tgt + target_offset
+        if drop_cog:
+            cog = torch.zeros_like(cog)
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
         n = cfg.infer_steps
         if cfg.action_head == "dit":
