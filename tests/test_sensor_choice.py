@@ -140,3 +140,4 @@ def test_target_probe_follow_measures_how_the_chunk_follows_the_estimate():
     # the reference: the scripted expert's plan goes after a target moved that far on the table (its first
     # chunk heads for the target from the start pose)
     assert live["expert_x_cm"] > 0.2 and live["expert_y_cm"] > 0.2
+    assert len(live["policy_end"]) == len(live["plan_end"]) == 2 and live["plan_end"] == far["plan_end"]

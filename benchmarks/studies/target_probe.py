@@ -169,19 +169,26 @@ def follow(policy, env, seed: int, px: float) -> dict:
     jac = np.stack([uv[1] - uv[0], uv[2] - uv[0]], axis=1)  # pixels per cm of world x and y at the target
     moves = [np.linalg.solve(jac, [px, 0.0]), np.linalg.solve(jac, [0.0, px])]  # cm that move it px in x, y
     expert = [expert_follow(env, seed, m_cm, cfg.chunk) for m_cm in moves]
+    end = chunks[0].astype(np.float64)  # the chunk's last wrist target, in the world as _plan adds it back
+    if cfg.wrist_targets == "relative":
+        end = end + policy.wrist_cmd[:3]
+    elif cfg.wrist_targets == "measured":
+        end = end + np.asarray(obs["proprio"][:3], dtype=np.float64)
     return {"seed": seed, "move_x_cm": 100 * float(np.linalg.norm(chunks[1][:2] - chunks[0][:2])),
             "move_y_cm": 100 * float(np.linalg.norm(chunks[2][:2] - chunks[0][:2])),
-            "expert_x_cm": expert[0], "expert_y_cm": expert[1],
+            "expert_x_cm": expert[0][0], "expert_y_cm": expert[1][0],
+            "policy_end": end[:2].tolist(), "plan_end": expert[0][1].tolist(),
             "nocog_x_cm": 100 * float(np.linalg.norm(chunks[4][:2] - chunks[3][:2])),
             "nocog_y_cm": 100 * float(np.linalg.norm(chunks[5][:2] - chunks[3][:2])),
             "table_cm": float(np.mean([np.linalg.norm(m_cm) for m_cm in moves]))}
 
 
-def expert_follow(env, seed: int, move_cm: np.ndarray, chunk: int) -> float:
+def expert_follow(env, seed: int, move_cm: np.ndarray, chunk: int) -> tuple[float, np.ndarray]:
     """The reference for :func:`follow`: how far (cm) the scripted expert's clean plan of the first chunk
     moves its last wrist target when the stage target stands ``move_cm`` (world x, y) away from where scene
     ``seed`` put it (its free joint moved before the expert's first look; the plan looked ahead and undone,
-    ``ScriptedExpert.plan_chunk``), over ``chunk`` steps (the policy's chunk)."""
+    ``ScriptedExpert.plan_chunk``), over ``chunk`` steps (the policy's chunk); and that last wrist target's
+    x, y (m) in the scene as it is."""
     import mujoco
 
     from muse_envs.experts.scripted import ScriptedExpert
@@ -197,7 +204,7 @@ def expert_follow(env, seed: int, move_cm: np.ndarray, chunk: int) -> float:
         expert = ScriptedExpert(env, noise=0.0, seed=seed)
         expert.reset()
         ends.append(expert.plan_chunk(chunk)[-1, :2])
-    return 100 * float(np.linalg.norm(ends[1] - ends[0]))
+    return 100 * float(np.linalg.norm(ends[1] - ends[0])), ends[0].astype(np.float64)
 
 
 def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, list[dict]]]:
@@ -283,7 +290,8 @@ def _follow_main(p, a) -> None:
 
     print(f"| policy | ID | n | first chunk's wrist, estimate {a.follow:g} px along x (median cm) | expert's, "
           f"target moved as far | along y | expert's | {a.follow:g} px on the table at the target (median cm) | "
-          "x, y without the cognition feature |\n|---|---|---:|---:|---:|---:|---:|---:|---:|")
+          "x, y without the cognition feature | first chunk's end from the plan's (median cm) | the plan's "
+          "ends from their mean, over the scenes |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)
@@ -301,9 +309,13 @@ def _follow_main(p, a) -> None:
             med = {k: float(np.median([r[k] for r in rows]))
                    for k in ("move_x_cm", "expert_x_cm", "move_y_cm", "expert_y_cm", "table_cm", "nocog_x_cm",
                              "nocog_y_cm")}
+            pe, qe = np.array([r["policy_end"] for r in rows]), np.array([r["plan_end"] for r in rows])
+            gap = 100 * float(np.median(np.linalg.norm(pe - qe, axis=1)))  # does it go where the plan goes?
+            spread = 100 * float(np.median(np.linalg.norm(qe - qe.mean(0), axis=1)))  # a scene-blind chunk's miss
             print(f"| {folder} | {env_id.split('/')[-1]} | {len(rows)} | {med['move_x_cm']:.2f} | "
                   f"{med['expert_x_cm']:.2f} | {med['move_y_cm']:.2f} | {med['expert_y_cm']:.2f} | "
-                  f"{med['table_cm']:.2f} | {med['nocog_x_cm']:.2f}, {med['nocog_y_cm']:.2f} |", flush=True)
+                  f"{med['table_cm']:.2f} | {med['nocog_x_cm']:.2f}, {med['nocog_y_cm']:.2f} | {gap:.2f} | "
+                  f"{spread:.2f} |", flush=True)
 
 
 if __name__ == "__main__":
