@@ -143,7 +143,7 @@ def follow(policy, env, seed: int, px: float) -> dict:
     image's x and along its y (the same noise each time). Returns how far the chunk's last wrist target moves
     for each (cm), the same with the expert given no cognition feature (``nocog_*``: as a row dropped by
     expert_cog_dropout sees it), the same for the scripted expert's plan with the target moved as far on the table
-    (:func:`expert_follow`), and how far ``px`` pixels are on the table at the target (cm, the head camera's
+    (:func:`expert_plan_ends`), and how far ``px`` pixels are on the table at the target (cm, the head camera's
     projection at its grasp point): an action expert that reaches for its estimate moves as the plan does."""
     from benchmarks.studies.failures import _grasp_point
     from muse_envs.sensors.calibration import scene_rig
@@ -161,40 +161,38 @@ def follow(policy, env, seed: int, px: float) -> dict:
         cache, imgs, types = _pass2(policy, obs, "grounded")
         state_n = m.norm_state(torch.from_numpy(state_vector(cfg, obs["proprio"], policy.wrist_cmd))[None])
         chunks = [m.act_chunk(cache, imgs, types, state_n, torch.Generator().manual_seed(seed),
-                              torch.tensor([off], dtype=torch.float32), drop)[-1, :3].numpy()
+                              torch.tensor([off], dtype=torch.float32), drop).numpy()
                   for drop in (False, True) for off in ((0.0, 0.0), (d, 0.0), (0.0, d))]
+    end = policy.world_targets(chunks[0], obs["proprio"])[-1, :2]  # the first chunk's end, as _plan commands it
+    chunks = [c[-1, :3] for c in chunks]
     target = u.episode.stages[0].targets[0]
     g = _grasp_point(u, target)
     uv = scene_rig().project_rgb(np.stack([g, g + [0.01, 0, 0], g + [0, 0.01, 0]]), (cfg.image_size,) * 2)
     jac = np.stack([uv[1] - uv[0], uv[2] - uv[0]], axis=1)  # pixels per cm of world x and y at the target
     moves = [np.linalg.solve(jac, [px, 0.0]), np.linalg.solve(jac, [0.0, px])]  # cm that move it px in x, y
-    expert = [expert_follow(env, seed, m_cm, cfg.chunk) for m_cm in moves]
-    end = chunks[0].astype(np.float64)  # the chunk's last wrist target, in the world as _plan adds it back
-    if cfg.wrist_targets == "relative":
-        end = end + policy.wrist_cmd[:3]
-    elif cfg.wrist_targets == "measured":
-        end = end + np.asarray(obs["proprio"][:3], dtype=np.float64)
+    plans = expert_plan_ends(env, seed, [np.zeros(2), *moves], cfg.chunk)  # the scene as it is, then moved
+    expert = [100 * float(np.linalg.norm(q - plans[0])) for q in plans[1:]]
     return {"seed": seed, "move_x_cm": 100 * float(np.linalg.norm(chunks[1][:2] - chunks[0][:2])),
             "move_y_cm": 100 * float(np.linalg.norm(chunks[2][:2] - chunks[0][:2])),
-            "expert_x_cm": expert[0][0], "expert_y_cm": expert[1][0],
-            "policy_end": end[:2].tolist(), "plan_end": expert[0][1].tolist(),
+            "expert_x_cm": expert[0], "expert_y_cm": expert[1],
+            "policy_end": end.tolist(), "plan_end": plans[0].tolist(),
             "nocog_x_cm": 100 * float(np.linalg.norm(chunks[4][:2] - chunks[3][:2])),
             "nocog_y_cm": 100 * float(np.linalg.norm(chunks[5][:2] - chunks[3][:2])),
             "table_cm": float(np.mean([np.linalg.norm(m_cm) for m_cm in moves]))}
 
 
-def expert_follow(env, seed: int, move_cm: np.ndarray, chunk: int) -> tuple[float, np.ndarray]:
-    """The reference for :func:`follow`: how far (cm) the scripted expert's clean plan of the first chunk
-    moves its last wrist target when the stage target stands ``move_cm`` (world x, y) away from where scene
-    ``seed`` put it (its free joint moved before the expert's first look; the plan looked ahead and undone,
-    ``ScriptedExpert.plan_chunk``), over ``chunk`` steps (the policy's chunk); and that last wrist target's
-    x, y (m) in the scene as it is."""
+def expert_plan_ends(env, seed: int, moves_cm: list[np.ndarray], chunk: int) -> list[np.ndarray]:
+    """The reference for :func:`follow`: for each move in ``moves_cm`` (world x, y), the last wrist target's
+    x, y (m) of the scripted expert's clean plan of the first ``chunk`` steps (the policy's chunk) when the
+    stage target stands that far from where scene ``seed`` put it (its free joint moved before the expert's
+    first look; the plan looked ahead and undone, ``ScriptedExpert.plan_chunk``)."""
     import mujoco
 
     from muse_envs.experts.scripted import ScriptedExpert
 
     ends = []
-    for shift in (np.zeros(2), np.asarray(move_cm, dtype=np.float64) / 100.0):
+    for move in moves_cm:
+        shift = np.asarray(move, dtype=np.float64) / 100.0
         env.reset(seed=seed)
         u = env.unwrapped
         body = u.scene.instance_body[u.episode.stages[0].targets[0]]
@@ -203,8 +201,8 @@ def expert_follow(env, seed: int, move_cm: np.ndarray, chunk: int) -> tuple[floa
         mujoco.mj_forward(u.model, u.data)
         expert = ScriptedExpert(env, noise=0.0, seed=seed)
         expert.reset()
-        ends.append(expert.plan_chunk(chunk)[-1, :2])
-    return 100 * float(np.linalg.norm(ends[1] - ends[0])), ends[0].astype(np.float64)
+        ends.append(expert.plan_chunk(chunk)[-1, :2].astype(np.float64))
+    return ends
 
 
 def groups(env_id: str, rows: list[dict], by_subtask: bool) -> list[tuple[str, list[dict]]]:
@@ -232,10 +230,7 @@ def summary(rows: list[dict]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    import gymnasium as gym
-
     import muse_envs  # noqa: F401  (registers the IDs gym.make builds)
-    import policies
     from benchmarks.harness import check_ids
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.studies.target_probe", description=__doc__,
@@ -263,59 +258,66 @@ def main(argv: list[str] | None = None) -> None:
         return
     print("| policy | ID | aux head's nearest candidate is the target | median px to the target | "
           "pointer's cell nearest the target | pointer on its label cell | chance |\n|---|---|---|---|---|---|---|")
-    for folder in a.policy:
-        try:
-            pol = policies.load(folder)
-        except (ValueError, OSError) as e:
-            p.error(f"--policy {folder}: {e}")
-        if not hasattr(getattr(pol, "model", None), "aux_target"):
-            p.error(f"--policy {folder}: not a MuseVLA checkpoint (no auxiliary target head)")
-        for env_id in a.ids:
-            env = gym.make(env_id, sensors="all", image_size=pol.cfg.image_size)
-            seeds = tqdm(range(a.seed_start, a.seed_start + a.seeds), desc=f"{folder.name} {env_id}",
-                         dynamic_ncols=True)
-            rows = [probe(pol, env, s, a.sensor_image) for s in seeds]
-            env.close()
-            for name, rs in groups(env_id, rows, a.by_subtask):
-                r = summary(rs)
-                ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
-                print(f"| {folder} | {name} | {r['aux']}/{r['n']} | {r['median_px']:.1f} | {ptr} | "
-                      f"{r['label_cell']}/{r['label_cell_n']} | {100 * r['chance']:.0f}% |", flush=True)
+    for folder, env_id, rows in _scenes(p, a, lambda pol, env, s: probe(pol, env, s, a.sensor_image),
+                                        _no_aux_head, sensors="all"):
+        for name, rs in groups(env_id, rows, a.by_subtask):
+            r = summary(rs)
+            ptr = "-" if r["pointer"] is None else f"{r['pointer']}/{r['n']}"
+            print(f"| {folder} | {name} | {r['aux']}/{r['n']} | {r['median_px']:.1f} | {ptr} | "
+                  f"{r['label_cell']}/{r['label_cell_n']} | {100 * r['chance']:.0f}% |", flush=True)
 
 
-def _follow_main(p, a) -> None:
+def _no_aux_head(pol) -> str | None:
+    return None if hasattr(getattr(pol, "model", None), "aux_target") else \
+        "not a MuseVLA checkpoint (no auxiliary target head)"
+
+
+def _no_estimate(pol) -> str | None:
+    return None if getattr(getattr(pol, "cfg", None), "expert_target", False) else \
+        "its expert does not read a target estimate (trained without expert_target)"
+
+
+def _scenes(p, a, fn, refuse, **env_kwargs):
+    """For each ``--policy`` folder and ``--ids`` ID: (folder, ID, ``fn(policy, env, seed)`` of each seed),
+    the env made at the policy's image size with ``env_kwargs``. A folder that does not load, or that
+    ``refuse(policy)`` names a reason against, is refused by the parser with that reason."""
     import gymnasium as gym
 
     import policies
 
-    print(f"| policy | ID | n | first chunk's wrist, estimate {a.follow:g} px along x (median cm) | expert's, "
-          f"target moved as far | along y | expert's | {a.follow:g} px on the table at the target (median cm) | "
-          "x, y without the cognition feature | first chunk's end from the plan's (median cm) | the plan's "
-          "ends from their mean, over the scenes |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for folder in a.policy:
         try:
             pol = policies.load(folder)
         except (ValueError, OSError) as e:
             p.error(f"--policy {folder}: {e}")
-        if not getattr(getattr(pol, "cfg", None), "expert_target", False):
-            p.error(f"--policy {folder}: its expert does not read a target estimate (trained without "
-                    "expert_target)")
+        why = refuse(pol)
+        if why:
+            p.error(f"--policy {folder}: {why}")
         for env_id in a.ids:
-            env = gym.make(env_id, image_size=pol.cfg.image_size)
+            env = gym.make(env_id, image_size=pol.cfg.image_size, **env_kwargs)
             seeds = tqdm(range(a.seed_start, a.seed_start + a.seeds), desc=f"{folder.name} {env_id}",
                          dynamic_ncols=True)
-            rows = [follow(pol, env, s, a.follow) for s in seeds]
+            rows = [fn(pol, env, s) for s in seeds]
             env.close()
-            med = {k: float(np.median([r[k] for r in rows]))
-                   for k in ("move_x_cm", "expert_x_cm", "move_y_cm", "expert_y_cm", "table_cm", "nocog_x_cm",
-                             "nocog_y_cm")}
-            pe, qe = np.array([r["policy_end"] for r in rows]), np.array([r["plan_end"] for r in rows])
-            gap = 100 * float(np.median(np.linalg.norm(pe - qe, axis=1)))  # does it go where the plan goes?
-            spread = 100 * float(np.median(np.linalg.norm(qe - qe.mean(0), axis=1)))  # a scene-blind chunk's miss
-            print(f"| {folder} | {env_id.split('/')[-1]} | {len(rows)} | {med['move_x_cm']:.2f} | "
-                  f"{med['expert_x_cm']:.2f} | {med['move_y_cm']:.2f} | {med['expert_y_cm']:.2f} | "
-                  f"{med['table_cm']:.2f} | {med['nocog_x_cm']:.2f}, {med['nocog_y_cm']:.2f} | {gap:.2f} | "
-                  f"{spread:.2f} |", flush=True)
+            yield folder, env_id, rows
+
+
+def _follow_main(p, a) -> None:
+    print(f"| policy | ID | n | first chunk's wrist, estimate {a.follow:g} px along x (median cm) | expert's, "
+          f"target moved as far | along y | expert's | {a.follow:g} px on the table at the target (median cm) | "
+          "x, y without the cognition feature | first chunk's end from the plan's (median cm) | the plan's "
+          "ends from their mean, over the scenes |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for folder, env_id, rows in _scenes(p, a, lambda pol, env, s: follow(pol, env, s, a.follow), _no_estimate):
+        med = {k: float(np.median([r[k] for r in rows]))
+               for k in ("move_x_cm", "expert_x_cm", "move_y_cm", "expert_y_cm", "table_cm", "nocog_x_cm",
+                         "nocog_y_cm")}
+        pe, qe = np.array([r["policy_end"] for r in rows]), np.array([r["plan_end"] for r in rows])
+        gap = 100 * float(np.median(np.linalg.norm(pe - qe, axis=1)))  # does it go where the plan goes?
+        spread = 100 * float(np.median(np.linalg.norm(qe - qe.mean(0), axis=1)))  # a scene-blind chunk's miss
+        print(f"| {folder} | {env_id.split('/')[-1]} | {len(rows)} | {med['move_x_cm']:.2f} | "
+              f"{med['expert_x_cm']:.2f} | {med['move_y_cm']:.2f} | {med['expert_y_cm']:.2f} | "
+              f"{med['table_cm']:.2f} | {med['nocog_x_cm']:.2f}, {med['nocog_y_cm']:.2f} | {gap:.2f} | "
+              f"{spread:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -213,11 +213,8 @@ class MuseVLAPolicy(TrainablePolicy):
             token, desc, cache = self._grounding(cache)
             imgs, types = self._sensor_input(rgb, token, desc)
             chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
-                                generator=self.generator).numpy().astype(np.float64)
-        if cfg.wrist_targets == "relative":  # offsets from the commanded pose the state above carried
-            chunk[:, :6] += self.wrist_cmd
-        elif cfg.wrist_targets == "measured":  # offsets from the measured wrist pose
-            chunk[:, :6] += np.asarray(obs["proprio"][:6], dtype=np.float64)
+                                generator=self.generator).numpy()
+        chunk = self.world_targets(chunk, obs["proprio"])
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
         self.last_plan = {"token": token, "description": desc, "images": imgs, "types": types}
@@ -228,6 +225,16 @@ class MuseVLAPolicy(TrainablePolicy):
         if desc is not None:
             s["descriptions"].append(desc)
         s["plan_ms"].append(round(1000 * (time.perf_counter() - t0), 2))
+
+    def world_targets(self, chunk: np.ndarray, proprio: np.ndarray) -> np.ndarray:
+        """A chunk (K, 18) as :meth:`MuseVLAModel.act_chunk` returns it, its wrist targets in the config's frame,
+        with them in the world frame the env commands (float64, a copy)."""
+        out = np.array(chunk, dtype=np.float64)
+        if self.cfg.wrist_targets == "relative":  # offsets from the commanded pose the state carried
+            out[:, :6] += self.wrist_cmd
+        elif self.cfg.wrist_targets == "measured":  # offsets from the measured wrist pose
+            out[:, :6] += np.asarray(proprio[:6], dtype=np.float64)
+        return out
 
     def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):
         cfg, tools = self.cfg, self.tools
