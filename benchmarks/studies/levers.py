@@ -60,6 +60,9 @@ RECIPES: dict[str, dict[str, object]] = {
     # and half the rows' expert without the cognition feature (config expert_cog_dropout)
     "plan+choice+pointer+target+drop": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
                                         "expert_target": True, "expert_cog_dropout": 0.5},
+    # the chunk's x, y from the estimate's table point (wrist_targets="target"): it moves with the estimate
+    "plan+choice+pointer+anchor": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
+                                   "expert_target": True, "wrist_targets": "target"},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
-WRIST_TARGETS = ("absolute", "relative", "measured")
+WRIST_TARGETS = ("absolute", "relative", "measured", "target")
 STATE_INPUTS = ("full", "no_velocity", "positions")
 ACTION_NORMS = ("dim", "step")
 CHUNK_LABELS = ("path", "plan")
@@ -72,7 +72,11 @@ class MuseVLAConfig:
     """The frame of the chunk's wrist targets: "absolute" (the commanded wrist pose in the world / joint
     frame), "relative" (offsets from the commanded pose at planning time, which the policy adds back) or
     "measured" (offsets from the measured wrist pose at planning time, proprio[:6]: with
-    ``state_input="positions"`` the model never needs the commanded pose). Finger targets are absolute in
+    ``state_input="positions"`` the model never needs the commanded pose) or "target" (x and y offsets from the
+    stage target's table point, ``policies.musevla.anchor``: in training that of the demo's target pixel, in
+    acting that of the aux head's estimate, which the model adds back, so the chunk moves with the estimate;
+    z and the angles offsets from the commanded pose; needs expert_target, whose input is then the state's
+    wrist offset from that point). Finger targets are absolute in
     all. A hyperparameter of the recipe, the same for every row. Checkpoints written before this switch
     (no key in config.json) are "absolute": the dataclass default."""
     state_input: str = "full"
@@ -141,7 +145,9 @@ class MuseVLAConfig:
     (the action loss does not move the aux head) and is the same in training and acting: the head's output on
     the row, mapped back to the unshifted camera frame where a training row was shifted. Its last layer
     starts at zero, so a run initialised from a checkpoint without it starts from that checkpoint's outputs.
-    Needs aux_weight > 0 (else the head is untrained)."""
+    Needs aux_weight > 0 (else the head is untrained). With wrist_targets="target" the embedding reads the
+    state's wrist (x, y) minus the target's table point instead (the demo's point in training, the estimate's
+    in acting): the chunk's own frame then carries the estimate."""
     expert_cog_dropout: float = 0.0
     """With expert_target: the fraction of training rows whose action expert gets no cognition feature (its
     embedding of zeros), only the state and the target estimate (0: none). Measured on the 4000-step
@@ -208,6 +214,9 @@ class MuseVLAConfig:
             raise ValueError("expert_target needs aux_weight > 0: the expert reads the aux head's estimate")
         if not 0.0 <= self.expert_cog_dropout < 1.0:
             raise ValueError(f"expert_cog_dropout must be in [0, 1), got {self.expert_cog_dropout}")
+        if self.wrist_targets == "target" and not self.expert_target:
+            raise ValueError("wrist_targets='target' needs expert_target: the expert reads the wrist's offset from "
+                             "the target's table point")
         if self.expert_cog_dropout and not self.expert_target:
             raise ValueError("expert_cog_dropout needs expert_target: without the estimate a row would have no scene")
         if not self.pointer_weight >= 0:

@@ -38,6 +38,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from policies.musevla.anchor import ANCHOR_SCALE, anchor_homography
 from policies.musevla.config import MuseVLAConfig
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP
 
@@ -235,6 +236,10 @@ class MuseVLAModel(nn.Module):
         self.register_buffer("state_std", torch.ones(STATE_DIM))
         self.register_buffer("wrist_lo", -torch.ones(6))
         self.register_buffer("wrist_hi", torch.ones(6))
+        if cfg.wrist_targets == "target":  # pixel -> the target's table point (policies.musevla.anchor); not
+            # saved: the compiled scene's camera is its one truth, and a float16 export would round it
+            h = torch.from_numpy(anchor_homography(cfg.image_size)).float()
+            self.register_buffer("anchor_h", h, persistent=False)
 
     # --- normalisation ------------------------------------------------------------------------------
     def norm_actions(self, a: torch.Tensor) -> torch.Tensor:
@@ -396,7 +401,10 @@ class MuseVLAModel(nn.Module):
             terms["pointer"] = (cfg.pointer_weight, self._pointer_loss(cog[tv], vis[tv], batch["target_xy"][tv])
                                 if bool(tv.any()) else cog.sum() * 0.0)
         a0 = self.norm_actions(batch["actions"])
-        tgt_a = self.expert_target(cog, batch.get("shift_xy")) if cfg.expert_target else None
+        if cfg.wrist_targets == "target":  # the demo's own target point: the labels' origin (train.chunk_targets)
+            tgt_a = self.anchor_offset(batch["state"], batch["anchor"])
+        else:
+            tgt_a = self.expert_target(cog, batch.get("shift_xy")) if cfg.expert_target else None
         cog_a, state_a = cog, state_n
         av = batch.get("action_valid")  # choice-only rows (config choice_rows) train no action term
         if av is not None and not bool(av.all()):
@@ -423,6 +431,25 @@ class MuseVLAModel(nn.Module):
         units, subtracted; none when acting)."""
         xy = self.aux(cog).detach()
         return xy if shift_xy is None else xy - shift_xy
+
+    def optional_init_keys(self) -> list[str]:
+        """The weights an ``init_weights`` checkpoint may lack, all together or none: parts a recipe adds to
+        an earlier model (the target embedding of expert_target), which then keep their init (a zero
+        output). Every other key loads strictly."""
+        return [k for k in self.state_dict() if k.startswith("expert.cond_target.")]
+
+    def target_anchor(self, xy: torch.Tensor) -> torch.Tensor:
+        """(B, 2) aux-head coordinates ([-1, 1], as the aux label) -> (B, 2) the wrist slides' (x, y) of the
+        table point that pixel sees (wrist_targets="target")."""
+        px = (xy + 1) * (0.5 * self.cfg.image_size) - 0.5
+        q = px @ self.anchor_h[:, :2].T + self.anchor_h[:, 2]
+        return q[:, :2] / q[:, 2:]
+
+    def anchor_offset(self, state: torch.Tensor, anchor: torch.Tensor) -> torch.Tensor:
+        """(B, 2) what the expert reads with wrist_targets="target": the state's wrist (x, y) (the commanded
+        pose, or the measured one with state_input="positions") minus the target's table point, in
+        ANCHOR_SCALE units."""
+        return (state[:, STATE_DIM - 6:STATE_DIM - 4] - anchor) / ANCHOR_SCALE
 
     def _action_loss(self, a0, cog, state_n, target=None):
         B = a0.shape[0]
@@ -532,7 +559,8 @@ class MuseVLAModel(nn.Module):
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None,
                   target_offset: torch.Tensor | None = None, drop_cog: bool = False) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist
-        frame. Probes of how the chunk follows the expert's target estimate (config expert_target;
+        frame (with wrist_targets="target", x and y come back absolute: the estimate's table point is added
+        here, where the estimate is). Probes of how the chunk follows the expert's target estimate (config expert_target;
         benchmarks.studies.target_probe --follow): ``target_offset`` (1, 2) is added to the estimate, in its
         [-1, 1] units; ``drop_cog`` gives the expert no cognition feature, as a training row dropped by
         expert_cog_dropout (the estimate still comes from it)."""
@@ -544,6 +572,10 @@ class MuseVLAModel(nn.Module):
                              "(expert_target)")
         if target_offset is not None:
             tgt = tgt + target_offset
+        anchor = None
+        if cfg.wrist_targets == "target":  # the estimate's table point: the chunk's x, y origin
+            anchor = self.target_anchor(tgt)
+            tgt = self.anchor_offset(state_n * self.state_std + self.state_mean, anchor)
         if drop_cog:
             cog = torch.zeros_like(cog)
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
@@ -565,7 +597,10 @@ class MuseVLAModel(nn.Module):
                 t = 1.0 - i / n
                 v = self.expert(x, torch.tensor([t * 1000.0]), cog, state_n, tgt)
                 x = x - v / n
-        return self.denorm_actions(x)[0]
+        out = self.denorm_actions(x)[0]
+        if anchor is not None:  # x, y back from the target's table point (z and the angles stay relative)
+            out = torch.cat([out[:, :2] + anchor, out[:, 2:]], 1)
+        return out
 
     @torch.no_grad()
     def aux_target(self, cog: torch.Tensor) -> torch.Tensor:

@@ -234,6 +234,8 @@ class MuseVLAPolicy(TrainablePolicy):
             out[:, :6] += self.wrist_cmd
         elif self.cfg.wrist_targets == "measured":  # offsets from the measured wrist pose
             out[:, :6] += np.asarray(proprio[:6], dtype=np.float64)
+        elif self.cfg.wrist_targets == "target":  # x, y came back absolute (act_chunk added the target's point)
+            out[:, 2:6] += self.wrist_cmd[2:6]
         return out
 
     def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):

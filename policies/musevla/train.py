@@ -40,6 +40,7 @@ from tqdm import tqdm
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
 from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data_hash
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
+from policies.musevla.anchor import filled_pixels, pixel_anchor
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
 from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector
@@ -72,6 +73,8 @@ class TrainData:
     plan: np.ndarray | None = None  # (N, chunk, 18) float32: the expert's clean plan (chunk_labels="plan")
     choice_idx: np.ndarray | None = None  # choice-only training rows (scene prefixes with choice_rows > 0)
     choice_only: np.ndarray | None = None  # (N,) bool: rows that train no action term (choice_rows > 0)
+    anchor: np.ndarray | None = None  # (N, 2) float32: the target's table point (wrist_targets="target")
+    anchor_ok: np.ndarray | None = None  # (N,) bool: rows whose episode shows its target (others: no action term)
 
 
 @dataclass(frozen=True)
@@ -141,9 +144,12 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
         if rows is None:
             rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
         out = data.actions[rows]
-    if cfg.wrist_targets in ("relative", "measured"):  # out is a copy (integer-array indexing): edit in place
-        origin = a["wrist_target"][idx] if cfg.wrist_targets == "relative" else a["proprio"][idx, :6]
-        out[..., :6] -= origin[:, None, :].astype(np.float32)
+    if cfg.wrist_targets in ("relative", "measured", "target"):  # out is a copy (integer indexing): edit in place
+        origin = a["proprio"][idx, :6] if cfg.wrist_targets == "measured" else a["wrist_target"][idx]
+        origin = origin.astype(np.float32)  # a copy
+        if cfg.wrist_targets == "target":  # x, y from the target's table point
+            origin[:, :2] = data.anchor[idx]
+        out[..., :6] -= origin[:, None, :]
     return out
 
 
@@ -325,6 +331,9 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         data.choice_only = is_pre
         data.choice_idx = np.flatnonzero(is_pre & ~is_val)
         data.train_idx = np.flatnonzero(~is_syn & ~is_val & ~is_pre)
+    if cfg.wrist_targets == "target":  # the table point of each row's target pixel (a hidden one: its neighbour's)
+        px, data.anchor_ok = filled_pixels(a["target_px"], a["episode"])
+        data.anchor = np.where(data.anchor_ok[:, None], pixel_anchor(px, cfg.image_size), 0.0).astype(np.float32)
     if syn is not None:
         data.sensor_imgs, data.sensor_types = a.pop("sensor_imgs"), a.pop("sensor_types")
     elif cache_images:
@@ -356,7 +365,7 @@ def set_normalisation(model, data: TrainData) -> None:
     rows = data.train_idx if data.synth_idx is None else np.concatenate([data.train_idx, data.synth_idx])
     if model.cfg.action_norm == "step":  # one range per chunk step and dimension: (chunk, 18)
         acts = chunk_targets(model.cfg, data, rows)
-    elif model.cfg.wrist_targets in ("relative", "measured"):
+    elif model.cfg.wrist_targets in ("relative", "measured", "target"):
         acts = chunk_targets(model.cfg, data, rows).reshape(-1, data.actions.shape[1])
     else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
         acts = data.actions[rows]
@@ -408,6 +417,10 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
     valid = np.isfinite(txy).all(1)
     txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
     extra = {} if data.choice_only is None else {"action_valid": torch.from_numpy(~data.choice_only[idx])}
+    if cfg.wrist_targets == "target":  # rows with no table point to label them in train no action term
+        extra["anchor"] = torch.from_numpy(data.anchor[idx])
+        ok = data.anchor_ok[idx] if data.choice_only is None else data.anchor_ok[idx] & ~data.choice_only[idx]
+        extra["action_valid"] = torch.from_numpy(ok)
     if cfg.expert_target:  # the shift in the aux label's [-1, 1] units: the expert reads the unshifted estimate
         extra["shift_xy"] = torch.from_numpy(shift * (2.0 / H))
     return extra | {
@@ -697,7 +710,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         from policies.checkpoint import assign_tensors
 
         tensors = dict(init_ckpt.tensors)
-        fresh = {k: v for k, v in model.state_dict().items() if k.startswith("expert.cond_target.")}
+        own = model.state_dict()
+        fresh = {k: own[k] for k in model.optional_init_keys()}
         if fresh and not any(k in tensors for k in fresh):  # weights from before expert_target: the new
             tensors |= fresh  # embedding keeps its init (a zero output), every other key is loaded strictly
         assign_tensors(model, tensors, Path(cfg.init_weights) / "model.safetensors")

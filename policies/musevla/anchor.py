@@ -1,0 +1,76 @@
+"""The target's table point: the anchor of ``wrist_targets="target"`` (issue 28, the hand's limit).
+
+With that frame the chunk's wrist x and y are offsets from the point where the head camera's ray through
+the stage target's pixel meets a horizontal plane, in the wrist slides' frame (z and the angles stay offsets
+from the commanded pose, as ``"relative"``). Training takes the pixel from the demo's label (``target_px``,
+the centroid of the target's visible pixels); acting takes the aux head's estimate of it. The chunk then
+moves with the estimate by construction: a learnt expert that ignored the estimate it was handed
+(RESULTS.md, "The action expert does not read the target it is handed") can no longer do so.
+
+The map is a homography (a pinhole camera's image of a plane is one), fitted once from the compiled scene's
+camera (:func:`muse_envs.sensors.calibration.scene_rig`) and the wrist body's origin at zero slides.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+ANCHOR_Z = 0.05
+"""Height (m, world; the table top is z = 0) of the plane the target's pixel is carried to. A pixel is the
+centroid of the target's visible pixels, somewhere up a 10-20 cm can or bottle; 5 cm is about a can's middle.
+The plane sets only the scale of the map: training labels and acting use the same map of a pixel, so a
+different height moves every anchor of a pixel alike and the labels absorb it (not tuned)."""
+ANCHOR_SCALE = 0.1
+"""Metres per unit of the expert's input, the commanded wrist's offset from the anchor (tens of cm)."""
+_GRID = np.linspace(-0.35, 0.35, 8)  # fitting points on the plane (m), the table's reach
+
+
+@lru_cache(maxsize=4)
+def anchor_homography(image_size: int) -> np.ndarray:
+    """(3, 3) float64 H taking a head-camera pixel (column, row; pixel centres at integers, as ``target_px``)
+    of a ``image_size`` square image to the wrist slides' (x, y) of the point at ``ANCHOR_Z`` it sees."""
+    import mujoco
+
+    from muse_envs.scene.builder import SceneConfig, build_scene
+    from muse_envs.sensors.calibration import dlt_homography, scene_rig
+
+    model = build_scene({}, SceneConfig()).model
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)  # every joint at 0: the wrist body at the slides' origin
+    origin = data.xpos[model.body("xhand/wrist").id, :2].copy()
+    gx, gy = np.meshgrid(_GRID, _GRID)
+    world = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, ANCHOR_Z)], 1)
+    px = scene_rig().project_rgb(world, (image_size, image_size))
+    ok = np.isfinite(px).all(1)
+    return dlt_homography(px[ok], world[ok, :2] - origin)
+
+
+def pixel_anchor(px: np.ndarray, image_size: int) -> np.ndarray:
+    """(..., 2) pixels -> (..., 2) float32 wrist-slide (x, y) of their table points (NaN stays NaN)."""
+    h = anchor_homography(int(image_size))
+    p = np.asarray(px, dtype=np.float64)
+    q = p @ h[:, :2].T + h[:, 2]
+    return (q[..., :2] / q[..., 2:]).astype(np.float32)
+
+
+def filled_pixels(target_px: np.ndarray, episode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``target_px`` (N, 2) with each NaN row (the target hidden) given its episode's last visible pixel
+    before it, else the first after it; and (N,) bool, False for rows of an episode that never shows its
+    target (no anchor to label them in)."""
+    px = np.array(target_px, dtype=np.float32)
+    ep = np.asarray(episode)
+    ok = np.isfinite(px).all(1)
+    out = px.copy()
+    have = np.ones(len(px), bool)
+    for e in np.unique(ep):
+        rows = np.flatnonzero(ep == e)
+        vis = rows[ok[rows]]
+        if len(vis) == 0:
+            have[rows] = False
+            continue
+        # the index of the last visible row at or before each row (the first visible one before any)
+        k = np.searchsorted(vis, rows, side="right") - 1
+        out[rows] = px[vis[np.maximum(k, 0)]]
+    return out, have

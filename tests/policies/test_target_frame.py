@@ -1,0 +1,135 @@
+"""wrist_targets="target" (issue 28): the chunk's x, y are offsets from the stage target's table point, that
+of the demo's pixel in training and of the aux head's estimate in acting, so the chunk moves with the
+estimate whatever the expert learnt."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from muse_envs.sensors.calibration import scene_rig
+from policies.musevla.anchor import ANCHOR_SCALE, ANCHOR_Z, filled_pixels, pixel_anchor
+from policies.musevla.config import VARIANTS, make_config
+from policies.musevla.model import STATE_DIM, MuseVLAModel
+from policies.musevla.policy import MuseVLAPolicy
+from policies.musevla.train import chunk_targets, make_batch, prepare, set_normalisation
+
+
+def _cfg(**kw):
+    return make_config("tiny", **VARIANTS["musevla"], expert_target=True, wrist_targets="target",
+                       chunk_labels="plan", **kw)
+
+
+def test_the_anchor_is_the_table_point_the_pixel_sees():
+    """A point on the anchor plane, projected by the head camera and carried back, lands where it was, in the
+    wrist slides' frame (the slides' origin: world (0, -0.05)); a point above the plane lands beyond it, away
+    from the camera, as a ray through it does."""
+    world = np.array([[0.1, 0.05, ANCHOR_Z], [-0.2, 0.15, ANCHOR_Z], [0.25, -0.1, ANCHOR_Z]])
+    px = scene_rig().project_rgb(world, (64, 64))
+    np.testing.assert_allclose(pixel_anchor(px, 64), world[:, :2] - [0.0, -0.05], atol=1e-4)
+    cam = scene_rig().rgb_pose.origin[:2] - [0.0, -0.05]
+    high = pixel_anchor(scene_rig().project_rgb(world + [0, 0, 0.1], (64, 64)), 64)
+    on = world[:, :2] - [0.0, -0.05]
+    assert np.all(np.linalg.norm(high - cam, axis=1) > np.linalg.norm(on - cam, axis=1) + 0.01)
+
+
+def test_hidden_pixels_take_their_neighbour_and_an_unseen_target_has_no_anchor():
+    px = np.array([[np.nan, np.nan], [1, 2], [np.nan, np.nan], [3, 4], [np.nan, np.nan], [np.nan, np.nan]],
+                  np.float32)
+    ep = np.array([0, 0, 0, 0, 1, 1])
+    out, have = filled_pixels(px, ep)
+    np.testing.assert_array_equal(out[:4], [[1, 2], [1, 2], [1, 2], [3, 4]])  # first after, then last before
+    np.testing.assert_array_equal(have, [True] * 4 + [False] * 2)
+
+
+def test_needs_the_expert_to_read_the_offset():
+    with pytest.raises(ValueError, match="wrist_targets='target' needs expert_target"):
+        make_config("tiny", **VARIANTS["musevla"], wrist_targets="target")
+
+
+@pytest.fixture(scope="module")
+def loaded(thermal_demos):
+    cfg = _cfg()
+    data, _, ds = prepare(thermal_demos, cfg, None, val_fraction=0.0)
+    ds.close()
+    return cfg, data
+
+
+def test_labels_are_the_plan_from_the_target_point(loaded):
+    """x, y: the expert's clean plan minus the table point of the row's target pixel; z and the angles minus
+    the commanded pose; fingers as they are."""
+    cfg, data = loaded
+    idx = data.train_idx[::7]
+    lab = chunk_targets(cfg, data, idx)
+    plan = data.plan[idx]
+    anchor = pixel_anchor(data.arrays["target_px"][idx], cfg.image_size)
+    seen = np.isfinite(anchor).all(1)
+    assert seen.mean() > 0.9
+    np.testing.assert_allclose(lab[seen, :, :2], plan[seen, :, :2] - anchor[seen, None], atol=1e-5)
+    np.testing.assert_allclose(lab[..., 2:6], plan[..., 2:6] - data.arrays["wrist_target"][idx, None, 2:6],
+                               atol=1e-5)
+    np.testing.assert_array_equal(lab[..., 6:], plan[..., 6:])
+
+
+def _chunk(m, b, offset=None):
+    cache, sn = m.encode_prefix(b["rgb"][:1], b["instr_ids"][:1, b["instr_valid"][0]], b["state"][:1])
+    cache = m.teacher_force(cache, b["gen_ids"][0][b["gen_valid"][0]].tolist())
+    return m.act_chunk(cache, b["sensor_imgs"][:1], b["sensor_types"][:1], sn,
+                       generator=torch.Generator().manual_seed(0), target_offset=offset)
+
+
+def test_the_chunk_moves_with_the_estimate_even_when_the_expert_ignores_it(loaded):
+    """At the offset embedding's zero init the expert's output does not depend on the estimate, and still a
+    moved estimate moves every wrist x, y of the chunk by exactly its table point's move, and nothing else."""
+    cfg, data = loaded
+    torch.manual_seed(0)
+    m = MuseVLAModel(cfg).eval()
+    set_normalisation(m, data)
+    with torch.no_grad():
+        for lin in (m.expert.out, m.expert.ada):
+            lin.weight.normal_(0, 0.2)
+    b = make_batch(cfg, data, data.train_idx[:2], np.random.default_rng(0), augment=False)
+    d = torch.tensor([[0.1, -0.05]])
+    before, after = _chunk(m, b), _chunk(m, b, d)
+    cache, _ = m.encode_prefix(b["rgb"][:1], b["instr_ids"][:1, b["instr_valid"][0]], b["state"][:1])
+    cache = m.teacher_force(cache, b["gen_ids"][0][b["gen_valid"][0]].tolist())
+    est = m.expert_target(m.cognition(cache, b["sensor_imgs"][:1], b["sensor_types"][:1]))
+    move = m.target_anchor(est + d) - m.target_anchor(est)
+    assert move.abs().max() > 0.02  # 0.1 of the half-image is a few cm on the table
+    torch.testing.assert_close(after[:, :2] - before[:, :2], move.expand(cfg.chunk, 2))
+    torch.testing.assert_close(after[:, 2:], before[:, 2:])
+    # once the embedding is live the expert's own output reads the offset too
+    with torch.no_grad():
+        m.expert.cond_target[2].weight.normal_(0, 0.5)
+    live_before, live_after = _chunk(m, b), _chunk(m, b, d)
+    assert (live_after[:, 2:] - live_before[:, 2:]).abs().max() > 1e-3
+
+
+def test_training_reads_the_true_point_and_skips_rows_with_none(loaded):
+    """The training expert is handed the commanded wrist's offset from the demo's own target point, and rows
+    of an episode that never shows its target train no action term."""
+    cfg, data = loaded
+    idx = data.train_idx[:4]
+    b = make_batch(cfg, data, idx, np.random.default_rng(0), augment=True)
+    torch.testing.assert_close(b["anchor"], torch.from_numpy(data.anchor[idx]))
+    m = MuseVLAModel(cfg)
+    want = (b["state"][:, STATE_DIM - 6:STATE_DIM - 4] - b["anchor"]) / ANCHOR_SCALE
+    torch.testing.assert_close(m.anchor_offset(b["state"], b["anchor"]), want)
+    saved = data.anchor_ok.copy()
+    try:
+        data.anchor_ok[idx[:2]] = False
+        b = make_batch(cfg, data, idx, np.random.default_rng(0), augment=False)
+        assert b["action_valid"].tolist() == [False, False, True, True]
+    finally:
+        data.anchor_ok[:] = saved
+
+
+def test_the_policy_adds_the_commanded_pose_to_z_and_the_angles_only():
+    pol = MuseVLAPolicy(_cfg())
+    pol.wrist_cmd = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    chunk = np.arange(2 * 18, dtype=np.float32).reshape(2, 18) / 100
+    out = pol.world_targets(chunk, np.zeros(36))
+    np.testing.assert_allclose(out[:, :2], chunk[:, :2], atol=1e-7)
+    np.testing.assert_allclose(out[:, 2:6], chunk[:, 2:6] + pol.wrist_cmd[2:6], atol=1e-7)
+    np.testing.assert_allclose(out[:, 6:], chunk[:, 6:], atol=1e-7)
