@@ -288,12 +288,17 @@ class SensorTools:
 
     def grounded_image(self, sensor: str, text: str) -> np.ndarray:
         """(H, W, 3) uint8: m = M * colorize(read(sensor)) + (1 - M) * rgb with M = segment(text)."""
+        return self.grounding(sensor, text)[0]
+
+    def grounding(self, sensor: str, text: str) -> tuple[np.ndarray, np.ndarray]:
+        """The grounded image (:meth:`grounded_image`) and the mask M it was composed with, from one
+        segmentation."""
         _check_sensor(sensor)
         if not isinstance(text, str) or not text.strip():
             raise ValueError(f"grounded_image: empty description {text!r}")
         mask = self.segment(text)
         heat = self.read(sensor)
-        return compose_grounded(self.env.render_rgb(), mask, self.colorize(sensor, heat))
+        return compose_grounded(self.env.render_rgb(), mask, self.colorize(sensor, heat)), mask
 
     # -- internals --------------------------------------------------------------------------------
     def _sync_step(self) -> None:

@@ -74,3 +74,23 @@ def filled_pixels(target_px: np.ndarray, episode: np.ndarray) -> tuple[np.ndarra
         k = np.searchsorted(vis, rows, side="right") - 1
         out[rows] = px[vis[np.maximum(k, 0)]]
     return out, have
+
+
+def snap_pixel(px: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(2,) float32: the centroid (column, row) of the connected region of ``mask`` (H, W) bool (8-connected)
+    that comes nearest the pixel ``px`` (column, row); ``px`` itself when the mask is empty. The grounding
+    mask holds the described candidates' visible pixels, so this is the visible centre of the candidate a
+    pointer-like estimate names, measured in the image instead of regressed (config anchor_snap)."""
+    from scipy import ndimage
+
+    m = np.asarray(mask, dtype=bool)
+    if m.ndim != 2:
+        raise ValueError(f"snap_pixel: mask must be (H, W), got shape {m.shape}")
+    p = np.asarray(px, dtype=np.float64).reshape(2)
+    if not m.any() or not np.isfinite(p).all():
+        return p.astype(np.float32)
+    lab, _ = ndimage.label(m, structure=np.ones((3, 3), bool))
+    ys, xs = np.nonzero(m)
+    best = lab[ys, xs][np.argmin((xs - p[0]) ** 2 + (ys - p[1]) ** 2)]
+    mine = lab[ys, xs] == best
+    return np.array([xs[mine].mean(), ys[mine].mean()], dtype=np.float32)

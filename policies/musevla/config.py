@@ -23,6 +23,9 @@ from dataclasses import dataclass
 
 SENSOR_INPUTS = ("none", "raw_all", "raw_selected", "grounded_selected")
 ACTION_HEADS = ("dit", "flow", "flow_ki")
+ACTING_FIELDS = ("exec_steps", "infer_steps", "anchor_snap")
+"""Config fields that only acting reads: ``python -m policies.musevla.acting`` may change them on a trained
+checkpoint (every other field is what the weights were trained with)."""
 WRIST_TARGETS = ("absolute", "relative", "measured", "target")
 STATE_INPUTS = ("full", "no_velocity", "positions")
 ACTION_NORMS = ("dim", "step")
@@ -156,6 +159,15 @@ class MuseVLAConfig:
     embedding gets no pull. Rows without the feature must reach from the estimate and the state; the
     embeddings are summed, so on the other rows the feature adds what they cannot tell (the basket, the
     neighbours). Acting always gives the feature."""
+    anchor_snap: bool = False
+    """Acting only, with wrist_targets="target": the aux head's estimate is moved to the centre of the
+    grounding mask's connected region nearest it before it becomes the chunk's anchor
+    (``policies.musevla.anchor.snap_pixel``; the mask is the segmenter's of the model's own description, the
+    one its grounded image is composed with). The mask holds the described candidates' visible pixels, so the
+    estimate picks a candidate and the image says where its centre is: the anchor of the training labels is
+    the demo target's visible-pixel centroid, which a regression reaches only to a few pixels (target_probe:
+    3.7 px median at 2000 steps). Training does not read it; ``python -m policies.musevla.acting`` sets it on
+    a trained checkpoint (off: the shipped recipes)."""
     # --- encoder pretraining (issue 18 item 7, policies.musevla.pretrain) --------------------------------
     encoder_init: str = ""
     """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
@@ -217,6 +229,10 @@ class MuseVLAConfig:
         if self.wrist_targets == "target" and not self.expert_target:
             raise ValueError("wrist_targets='target' needs expert_target: the expert reads the wrist's offset from "
                              "the target's table point")
+        if not isinstance(self.anchor_snap, bool):
+            raise ValueError(f"anchor_snap must be true or false, got {self.anchor_snap!r}")
+        if self.anchor_snap and self.wrist_targets != "target":
+            raise ValueError("anchor_snap needs wrist_targets='target': it moves the chunk's anchor")
         if self.expert_cog_dropout and not self.expert_target:
             raise ValueError("expert_cog_dropout needs expert_target: without the estimate a row would have no scene")
         if not self.pointer_weight >= 0:

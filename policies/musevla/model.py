@@ -557,13 +557,15 @@ class MuseVLAModel(nn.Module):
 
     @torch.no_grad()
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None,
-                  target_offset: torch.Tensor | None = None, drop_cog: bool = False) -> torch.Tensor:
+                  target_offset: torch.Tensor | None = None, drop_cog: bool = False,
+                  snap=None) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist
         frame (with wrist_targets="target", x and y come back absolute: the estimate's table point is added
         here, where the estimate is). Probes of how the chunk follows the expert's target estimate (config expert_target;
         benchmarks.studies.target_probe --follow): ``target_offset`` (1, 2) is added to the estimate, in its
         [-1, 1] units; ``drop_cog`` gives the expert no cognition feature, as a training row dropped by
-        expert_cog_dropout (the estimate still comes from it)."""
+        expert_cog_dropout (the estimate still comes from it). ``snap``: a function of the estimate (1, 2) that
+        returns the one to anchor the chunk at (config anchor_snap; the policy's grounding mask)."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         tgt = self.expert_target(cog) if cfg.expert_target else None
@@ -574,7 +576,7 @@ class MuseVLAModel(nn.Module):
             tgt = tgt + target_offset
         anchor = None
         if cfg.wrist_targets == "target":  # the estimate's table point: the chunk's x, y origin
-            anchor = self.target_anchor(tgt)
+            anchor = self.target_anchor(tgt if snap is None else snap(tgt))
             tgt = self.anchor_offset(state_n * self.state_std + self.state_mean, anchor)
         if drop_cog:
             cog = torch.zeros_like(cog)

@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from muse_envs.perception import grounded_image as compose_grounded
+from policies.musevla.anchor import snap_pixel
 from muse_envs.robot.hand import HOME_WRIST, MAX_DPOS, MAX_DROT
 from muse_envs.sensors.colormap import colorize
 from policies.base import TrainablePolicy
@@ -183,6 +184,7 @@ class MuseVLAPolicy(TrainablePolicy):
         self.instr_ids = torch.tensor([ids or [0]])
         self.tools = tools
         self.queue: list[np.ndarray] = []
+        self._mask: np.ndarray | None = None  # this chunk's grounding mask (config anchor_snap)
         self.wrist_cmd = HOME_WRIST.astype(np.float64).copy()
         self.last_plan: dict[str, Any] | None = None
         self._stats = {"chunks": 0, "fallbacks": 0, "tokens": [], "descriptions": [], "sensor_calls": 0,
@@ -211,9 +213,10 @@ class MuseVLAPolicy(TrainablePolicy):
         with torch.inference_mode():
             cache, state_n = m.encode_prefix(torch.from_numpy(rgb)[None], self.instr_ids, state)
             token, desc, cache = self._grounding(cache)
+            self._mask = None
             imgs, types = self._sensor_input(rgb, token, desc)
             chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
-                                generator=self.generator).numpy()
+                                generator=self.generator, snap=self.snap_fn()).numpy()
         chunk = self.world_targets(chunk, obs["proprio"])
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
@@ -238,6 +241,19 @@ class MuseVLAPolicy(TrainablePolicy):
             out[:, 2:6] += self.wrist_cmd[2:6]
         return out
 
+    def snap_fn(self):
+        """With config anchor_snap and a grounding mask from this chunk's sensor input: the function that
+        moves the estimate ((1, 2), [-1, 1]) to the centre of the mask's region nearest it; else None."""
+        if not self.cfg.anchor_snap or self._mask is None:
+            return None
+        mask, size = self._mask, self.cfg.image_size
+
+        def snap(xy: torch.Tensor) -> torch.Tensor:
+            px = (xy[0].double().numpy() + 1) * (size / 2) - 0.5
+            out = (snap_pixel(px, mask).astype(np.float64) + 0.5) / size * 2 - 1
+            return torch.from_numpy(out[None]).to(xy.dtype)
+        return snap
+
     def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):
         cfg, tools = self.cfg, self.tools
         if cfg.sensor_input == "none":
@@ -253,7 +269,10 @@ class MuseVLAPolicy(TrainablePolicy):
         if cfg.sensor_input == "raw_selected":
             return sensor_images(cfg, rgb, token, {sensor: tools.read(sensor)}, None)
         try:
-            img = tools.grounded_image(sensor, desc)
+            if cfg.anchor_snap and hasattr(tools, "grounding"):  # the mask too, from the same segmentation
+                img, self._mask = tools.grounding(sensor, desc)
+            else:
+                img = tools.grounded_image(sensor, desc)
         except ValueError:  # the description grounds nothing the segmenter can find
             self._stats["fallbacks"] += 1
             return sensor_images(cfg, rgb, token, None, None)

@@ -133,3 +133,60 @@ def test_the_policy_adds_the_commanded_pose_to_z_and_the_angles_only():
     np.testing.assert_allclose(out[:, :2], chunk[:, :2], atol=1e-7)
     np.testing.assert_allclose(out[:, 2:6], chunk[:, 2:6] + pol.wrist_cmd[2:6], atol=1e-7)
     np.testing.assert_allclose(out[:, 6:], chunk[:, 6:], atol=1e-7)
+
+
+def test_snap_takes_the_centre_of_the_region_nearest_the_estimate():
+    """Two blobs: an estimate between them, nearer the right one, lands on the right one's centroid; inside a
+    blob, on that blob's; an empty mask leaves the estimate where it was. Diagonal pixels join a region."""
+    from policies.musevla.anchor import snap_pixel
+
+    m = np.zeros((16, 16), bool)
+    m[2:5, 2:5] = True  # centre (3, 3)
+    m[8:12, 10:14] = True  # centre (11.5, 9.5)
+    m[12, 14] = True  # joins the second region diagonally
+    right = m[8:13, 10:15]
+    cx = np.nonzero(right)[1].mean() + 10
+    cy = np.nonzero(right)[0].mean() + 8
+    np.testing.assert_allclose(snap_pixel([8.0, 8.0], m), [cx, cy], atol=1e-5)
+    np.testing.assert_allclose(snap_pixel([2.2, 4.0], m), [3.0, 3.0], atol=1e-5)
+    np.testing.assert_allclose(snap_pixel([5.5, 6.5], np.zeros((16, 16), bool)), [5.5, 6.5])
+    with pytest.raises(ValueError, match="mask must be"):
+        snap_pixel([1, 1], np.zeros((2, 2, 2), bool))
+
+
+def test_snapping_needs_the_target_frame_and_acting_may_set_it_on_a_checkpoint(tmp_path):
+    """anchor_snap is refused without the target frame. ``policies.musevla.acting`` writes a checkpoint that
+    differs from its source in the acting field alone, and refuses a field the weights were trained with."""
+    from policies.checkpoint import read_checkpoint, save_checkpoint
+    from policies.musevla.acting import with_acting
+
+    with pytest.raises(ValueError, match="anchor_snap needs wrist_targets='target'"):
+        make_config("tiny", **VARIANTS["musevla"], anchor_snap=True)
+    pol = MuseVLAPolicy(_cfg())
+    src = save_checkpoint(tmp_path / "src", "musevla", pol.cfg.to_dict(), pol.model.state_dict(),
+                          tokenizer_json=pol.tokenizer_json())
+    out = with_acting(src, tmp_path / "snap", {"anchor_snap": True})
+    a, b = read_checkpoint(src), read_checkpoint(out)
+    assert b.config["anchor_snap"] is True and a.config["anchor_snap"] is False
+    assert {k: v for k, v in a.config.items() if k != "anchor_snap"} == \
+        {k: v for k, v in b.config.items() if k != "anchor_snap"}
+    assert all(torch.equal(a.tensors[k], b.tensors[k]) for k in a.tensors) and a.tensors.keys() == b.tensors.keys()
+    with pytest.raises(ValueError, match="lr: not an acting setting"):
+        with_acting(src, tmp_path / "bad", {"lr": 1.0})
+    with pytest.raises(ValueError, match="is --from"):
+        with_acting(src, src, {"anchor_snap": True})
+
+
+def test_the_policy_snaps_the_estimate_to_its_grounding_mask():
+    """With anchor_snap the policy's snap function takes the estimate to the mask region's centre, in the
+    aux head's [-1, 1] units; without the switch or a mask there is none."""
+    pol = MuseVLAPolicy(_cfg(anchor_snap=True))
+    pol._mask = None
+    assert pol.snap_fn() is None
+    n = pol.cfg.image_size
+    m = np.zeros((n, n), bool)
+    m[n - 6:n - 2, 2:6] = True  # centre (3.5, n - 4.5) px
+    pol._mask = m
+    out = pol.snap_fn()(torch.tensor([[0.0, 0.0]]))
+    np.testing.assert_allclose(out.numpy(), [[(3.5 + 0.5) / n * 2 - 1, (n - 4.5 + 0.5) / n * 2 - 1]], atol=1e-6)
+    assert MuseVLAPolicy(_cfg()).snap_fn() is None
