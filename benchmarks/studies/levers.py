@@ -63,6 +63,9 @@ RECIPES: dict[str, dict[str, object]] = {
     # the chunk's x, y from the estimate's table point (wrist_targets="target"): it moves with the estimate
     "plan+choice+pointer+anchor": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
                                    "expert_target": True, "wrist_targets": "target"},
+    # the same from where the target stood when its stage began (wrist_targets="target_start")
+    "plan+choice+pointer+anchor_start": {"chunk_labels": "plan", "choice_rows": 16, "pointer_weight": 0.1,
+                                         "expert_target": True, "wrist_targets": "target_start"},
 }
 LABEL = re.compile(r"^(?P<recipe>[^/]+)/s(?P<seed>\d+)@(?P<step>\d+)$")
 

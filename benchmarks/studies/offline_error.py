@@ -176,7 +176,7 @@ def offline_error(policy, data_path: str | Path, episodes: int = 8, every: int =
                 plan = np.stack(policy.queue)  # (exec_steps, 18) absolute targets, as act() would execute
                 if cfg.wrist_targets == "relative":  # offsets taken from the true commanded pose
                     plan[:, :6] += cmd - shown
-                elif cfg.wrist_targets == "target":  # x, y from the target's point; the rest from the pose
+                elif cfg.anchored:  # x, y from the target's point; the rest from the pose
                     plan[:, 2:6] += (cmd - shown)[2:6]
                 if labels == "plan":
                     tgt = a[EXPERT_PLAN][t][[0, last]].astype(np.float64)

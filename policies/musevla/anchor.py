@@ -94,3 +94,26 @@ def snap_pixel(px: np.ndarray, mask: np.ndarray) -> np.ndarray:
     best = lab[ys, xs][np.argmin((xs - p[0]) ** 2 + (ys - p[1]) ** 2)]
     mine = lab[ys, xs] == best
     return np.array([xs[mine].mean(), ys[mine].mean()], dtype=np.float32)
+
+
+def stage_start_pixels(target_px: np.ndarray, episode: np.ndarray, stage: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) float32: for every row, the first visible target pixel of its episode's stage (the target where
+    it stood before the hand came over it; ``wrist_targets="target_start"``); and (N,) bool, False for rows
+    of a stage that never shows its target."""
+    px = np.asarray(target_px, dtype=np.float32)
+    group = np.stack([np.asarray(episode, np.int64), np.asarray(stage, np.int64)], 1)
+    _, gid = np.unique(group, axis=0, return_inverse=True)
+    gid = gid.reshape(-1)
+    ok = np.isfinite(px).all(1)
+    out = np.full_like(px, np.nan)
+    have = np.zeros(len(px), bool)
+    vis = np.flatnonzero(ok)
+    first = {}
+    for i in vis:  # rows in file order: the first visible row of each group wins
+        first.setdefault(int(gid[i]), i)
+    for g, i in first.items():
+        rows = gid == g
+        out[rows] = px[i]
+        have[rows] = True
+    return out, have

@@ -26,7 +26,7 @@ ACTION_HEADS = ("dit", "flow", "flow_ki")
 ACTING_FIELDS = ("exec_steps", "infer_steps", "anchor_snap")
 """Config fields that only acting reads: ``python -m policies.musevla.acting`` may change them on a trained
 checkpoint (every other field is what the weights were trained with)."""
-WRIST_TARGETS = ("absolute", "relative", "measured", "target")
+WRIST_TARGETS = ("absolute", "relative", "measured", "target", "target_start")
 STATE_INPUTS = ("full", "no_velocity", "positions")
 ACTION_NORMS = ("dim", "step")
 CHUNK_LABELS = ("path", "plan")
@@ -79,7 +79,11 @@ class MuseVLAConfig:
     stage target's table point, ``policies.musevla.anchor``: in training that of the demo's target pixel, in
     acting that of the aux head's estimate, which the model adds back, so the chunk moves with the estimate;
     z and the angles offsets from the commanded pose; needs expert_target, whose input is then the state's
-    wrist offset from that point). Finger targets are absolute in
+    wrist offset from that point) or "target_start" (the same from the point where the stage's target stood
+    when the stage began: the demo's first visible target pixel of the stage in training, the estimate at
+    the stage's first chunk, kept for its later chunks, in acting; a hand over the target hides part of it
+    and moves its visible centre a median 2.7 px by the grasp in the thermal demos). Finger targets are
+    absolute in
     all. A hyperparameter of the recipe, the same for every row. Checkpoints written before this switch
     (no key in config.json) are "absolute": the dataclass default."""
     state_input: str = "full"
@@ -226,13 +230,13 @@ class MuseVLAConfig:
             raise ValueError("expert_target needs aux_weight > 0: the expert reads the aux head's estimate")
         if not 0.0 <= self.expert_cog_dropout < 1.0:
             raise ValueError(f"expert_cog_dropout must be in [0, 1), got {self.expert_cog_dropout}")
-        if self.wrist_targets == "target" and not self.expert_target:
-            raise ValueError("wrist_targets='target' needs expert_target: the expert reads the wrist's offset from "
-                             "the target's table point")
+        if self.anchored and not self.expert_target:
+            raise ValueError(f"wrist_targets={self.wrist_targets!r} needs expert_target: the expert reads the wrist's "
+                             "offset from the target's table point")
         if not isinstance(self.anchor_snap, bool):
             raise ValueError(f"anchor_snap must be true or false, got {self.anchor_snap!r}")
-        if self.anchor_snap and self.wrist_targets != "target":
-            raise ValueError("anchor_snap needs wrist_targets='target': it moves the chunk's anchor")
+        if self.anchor_snap and not self.anchored:
+            raise ValueError("anchor_snap needs wrist_targets 'target' or 'target_start': it moves the chunk's anchor")
         if self.expert_cog_dropout and not self.expert_target:
             raise ValueError("expert_cog_dropout needs expert_target: without the estimate a row would have no scene")
         if not self.pointer_weight >= 0:
@@ -277,6 +281,12 @@ class MuseVLAConfig:
     @property
     def tokens_per_image(self) -> int:
         return (self.grid // self.token_merge) ** 2
+
+    @property
+    def anchored(self) -> bool:
+        """The chunk's x, y are offsets from the target's table point (wrist_targets "target" or
+        "target_start")."""
+        return self.wrist_targets in ("target", "target_start")
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -236,7 +236,7 @@ class MuseVLAModel(nn.Module):
         self.register_buffer("state_std", torch.ones(STATE_DIM))
         self.register_buffer("wrist_lo", -torch.ones(6))
         self.register_buffer("wrist_hi", torch.ones(6))
-        if cfg.wrist_targets == "target":  # pixel -> the target's table point (policies.musevla.anchor); not
+        if cfg.anchored:  # pixel -> the target's table point (policies.musevla.anchor); not
             # saved: the compiled scene's camera is its one truth, and a float16 export would round it
             h = torch.from_numpy(anchor_homography(cfg.image_size)).float()
             self.register_buffer("anchor_h", h, persistent=False)
@@ -401,7 +401,7 @@ class MuseVLAModel(nn.Module):
             terms["pointer"] = (cfg.pointer_weight, self._pointer_loss(cog[tv], vis[tv], batch["target_xy"][tv])
                                 if bool(tv.any()) else cog.sum() * 0.0)
         a0 = self.norm_actions(batch["actions"])
-        if cfg.wrist_targets == "target":  # the demo's own target point: the labels' origin (train.chunk_targets)
+        if cfg.anchored:  # the demo's own target point: the labels' origin (train.chunk_targets)
             tgt_a = self.anchor_offset(batch["state"], batch["anchor"])
         else:
             tgt_a = self.expert_target(cog, batch.get("shift_xy")) if cfg.expert_target else None
@@ -558,14 +558,14 @@ class MuseVLAModel(nn.Module):
     @torch.no_grad()
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None,
                   target_offset: torch.Tensor | None = None, drop_cog: bool = False,
-                  snap=None) -> torch.Tensor:
+                  anchor_fn=None) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist
         frame (with wrist_targets="target", x and y come back absolute: the estimate's table point is added
         here, where the estimate is). Probes of how the chunk follows the expert's target estimate (config expert_target;
         benchmarks.studies.target_probe --follow): ``target_offset`` (1, 2) is added to the estimate, in its
         [-1, 1] units; ``drop_cog`` gives the expert no cognition feature, as a training row dropped by
-        expert_cog_dropout (the estimate still comes from it). ``snap``: a function of the estimate (1, 2) that
-        returns the one to anchor the chunk at (config anchor_snap; the policy's grounding mask)."""
+        expert_cog_dropout (the estimate still comes from it). ``anchor_fn``: a function of the estimate (1, 2)
+        that returns the one to anchor the chunk at (the policy's: config anchor_snap, target_start)."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         tgt = self.expert_target(cog) if cfg.expert_target else None
@@ -575,8 +575,8 @@ class MuseVLAModel(nn.Module):
         if target_offset is not None:
             tgt = tgt + target_offset
         anchor = None
-        if cfg.wrist_targets == "target":  # the estimate's table point: the chunk's x, y origin
-            anchor = self.target_anchor(tgt if snap is None else snap(tgt))
+        if cfg.anchored:  # the estimate's table point: the chunk's x, y origin
+            anchor = self.target_anchor(tgt if anchor_fn is None else anchor_fn(tgt))
             tgt = self.anchor_offset(state_n * self.state_std + self.state_mean, anchor)
         if drop_cog:
             cog = torch.zeros_like(cog)

@@ -136,6 +136,8 @@ class MuseVLAPolicy(TrainablePolicy):
         self.seed = seed
         self._stats: dict[str, Any] = {}
         self.tools = None
+        self._mask: np.ndarray | None = None
+        self._latched = None
 
     # --- checkpoint ----------------------------------------------------------------------------------
     def config_dict(self) -> dict:
@@ -185,6 +187,7 @@ class MuseVLAPolicy(TrainablePolicy):
         self.tools = tools
         self.queue: list[np.ndarray] = []
         self._mask: np.ndarray | None = None  # this chunk's grounding mask (config anchor_snap)
+        self._latched = None  # (stage key, estimate) of target_start's stage (anchor_fn)
         self.wrist_cmd = HOME_WRIST.astype(np.float64).copy()
         self.last_plan: dict[str, Any] | None = None
         self._stats = {"chunks": 0, "fallbacks": 0, "tokens": [], "descriptions": [], "sensor_calls": 0,
@@ -216,7 +219,7 @@ class MuseVLAPolicy(TrainablePolicy):
             self._mask = None
             imgs, types = self._sensor_input(rgb, token, desc)
             chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
-                                generator=self.generator, snap=self.snap_fn()).numpy()
+                                generator=self.generator, anchor_fn=self.anchor_fn((token, desc))).numpy()
         chunk = self.world_targets(chunk, obs["proprio"])
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
@@ -237,22 +240,36 @@ class MuseVLAPolicy(TrainablePolicy):
             out[:, :6] += self.wrist_cmd
         elif self.cfg.wrist_targets == "measured":  # offsets from the measured wrist pose
             out[:, :6] += np.asarray(proprio[:6], dtype=np.float64)
-        elif self.cfg.wrist_targets == "target":  # x, y came back absolute (act_chunk added the target's point)
+        elif self.cfg.anchored:  # x, y came back absolute (act_chunk added the target's point)
             out[:, 2:6] += self.wrist_cmd[2:6]
         return out
 
-    def snap_fn(self):
-        """With config anchor_snap and a grounding mask from this chunk's sensor input: the function that
-        moves the estimate ((1, 2), [-1, 1]) to the centre of the mask's region nearest it; else None."""
-        if not self.cfg.anchor_snap or self._mask is None:
+    def anchor_fn(self, stage_key=None):
+        """The function act_chunk applies to the target estimate ((1, 2), [-1, 1]) before it anchors the chunk,
+        or None for the estimate as it is. With config anchor_snap and a grounding mask from this chunk's
+        sensor input it moves the estimate to the centre of the mask's region nearest it; with
+        wrist_targets="target_start" the first chunk of a stage keeps its (snapped) estimate for the stage's
+        later chunks. A stage is told by ``stage_key``, the chunk's (sensor token, description): a new one
+        starts a new stage."""
+        cfg = self.cfg
+        snap = cfg.anchor_snap and self._mask is not None
+        latch = cfg.wrist_targets == "target_start"
+        if not (snap or latch):
             return None
-        mask, size = self._mask, self.cfg.image_size
+        mask, size = self._mask, cfg.image_size
 
-        def snap(xy: torch.Tensor) -> torch.Tensor:
-            px = (xy[0].double().numpy() + 1) * (size / 2) - 0.5
-            out = (snap_pixel(px, mask).astype(np.float64) + 0.5) / size * 2 - 1
-            return torch.from_numpy(out[None]).to(xy.dtype)
-        return snap
+        def fn(xy: torch.Tensor) -> torch.Tensor:
+            if latch and self._latched is not None and self._latched[0] == stage_key:
+                return self._latched[1]
+            out = xy
+            if snap:
+                px = (xy[0].double().numpy() + 1) * (size / 2) - 0.5
+                moved = (snap_pixel(px, mask).astype(np.float64) + 0.5) / size * 2 - 1
+                out = torch.from_numpy(moved[None]).to(xy.dtype)
+            if latch:
+                self._latched = (stage_key, out.clone())
+            return out
+        return fn
 
     def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):
         cfg, tools = self.cfg, self.tools

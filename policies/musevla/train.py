@@ -40,7 +40,7 @@ from tqdm import tqdm
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
 from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data_hash
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
-from policies.musevla.anchor import filled_pixels, pixel_anchor
+from policies.musevla.anchor import filled_pixels, pixel_anchor, stage_start_pixels
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
 from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector
@@ -144,10 +144,10 @@ def chunk_targets(cfg: MuseVLAConfig, data: "TrainData", idx: np.ndarray, rows: 
         if rows is None:
             rows, _ = chunk_index(a["episode_start"], a["episode_len"], a["episode_row"][idx], idx, cfg.chunk)
         out = data.actions[rows]
-    if cfg.wrist_targets in ("relative", "measured", "target"):  # out is a copy (integer indexing): edit in place
+    if cfg.wrist_targets != "absolute":  # out is a copy (integer-array indexing): edit in place
         origin = a["proprio"][idx, :6] if cfg.wrist_targets == "measured" else a["wrist_target"][idx]
         origin = origin.astype(np.float32)  # a copy
-        if cfg.wrist_targets == "target":  # x, y from the target's table point
+        if cfg.anchored:  # x, y from the target's table point
             origin[:, :2] = data.anchor[idx]
         out[..., :6] -= origin[:, None, :]
     return out
@@ -205,6 +205,9 @@ def _load_synthetic(path: Path, cfg: MuseVLAConfig) -> tuple[dict[str, np.ndarra
         raise ValueError(f"{path}: is not a synthetic demo file (write one with `python -m muse_envs.synthesis`)")
     if ds.image_size != (cfg.image_size, cfg.image_size):
         raise ValueError(f"{path}: synthetic episodes are {ds.image_size} px, the config wants {cfg.image_size}")
+    if cfg.wrist_targets == "target_start":
+        raise ValueError(f"{path}: synthetic episodes are not read with wrist_targets='target_start' (their stage "
+                         "starts are not kept); use 'target'")
     if cfg.sensor_input not in ("none", "grounded_selected"):
         raise ValueError(f"{path}: synthetic episodes carry grounded sensor images only, which sensor_input "
                          f"{cfg.sensor_input!r} does not take (its rows read raw heatmaps)")
@@ -269,6 +272,8 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
     _check_plans(path, ds, cfg, eps)
     if cfg.chunk_labels == "plan":
         keys.append(EXPERT_PLAN)
+    if cfg.wrist_targets == "target_start":
+        keys.append("stage")
     if cfg.sensor_input != "none":
         keys += list(SENSORS)
     a = ds.load_all(keys, episodes=eps)
@@ -331,8 +336,12 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         data.choice_only = is_pre
         data.choice_idx = np.flatnonzero(is_pre & ~is_val)
         data.train_idx = np.flatnonzero(~is_syn & ~is_val & ~is_pre)
-    if cfg.wrist_targets == "target":  # the table point of each row's target pixel (a hidden one: its neighbour's)
-        px, data.anchor_ok = filled_pixels(a["target_px"], a["episode"])
+    if cfg.anchored:  # the table point of each row's target pixel (a hidden one: its neighbour's), or of the
+        # pixel its stage began with (target_start)
+        if cfg.wrist_targets == "target_start":
+            px, data.anchor_ok = stage_start_pixels(a["target_px"], a["episode"], a["stage"])
+        else:
+            px, data.anchor_ok = filled_pixels(a["target_px"], a["episode"])
         data.anchor = np.where(data.anchor_ok[:, None], pixel_anchor(px, cfg.image_size), 0.0).astype(np.float32)
     if syn is not None:
         data.sensor_imgs, data.sensor_types = a.pop("sensor_imgs"), a.pop("sensor_types")
@@ -365,7 +374,7 @@ def set_normalisation(model, data: TrainData) -> None:
     rows = data.train_idx if data.synth_idx is None else np.concatenate([data.train_idx, data.synth_idx])
     if model.cfg.action_norm == "step":  # one range per chunk step and dimension: (chunk, 18)
         acts = chunk_targets(model.cfg, data, rows)
-    elif model.cfg.wrist_targets in ("relative", "measured", "target"):
+    elif model.cfg.wrist_targets != "absolute":
         acts = chunk_targets(model.cfg, data, rows).reshape(-1, data.actions.shape[1])
     else:  # a chunk's rows are rows of its own (training) episode: the same set as the rows themselves
         acts = data.actions[rows]
@@ -417,7 +426,7 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
     valid = np.isfinite(txy).all(1)
     txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
     extra = {} if data.choice_only is None else {"action_valid": torch.from_numpy(~data.choice_only[idx])}
-    if cfg.wrist_targets == "target":  # rows with no table point to label them in train no action term
+    if cfg.anchored:  # rows with no table point to label them in train no action term
         extra["anchor"] = torch.from_numpy(data.anchor[idx])
         ok = data.anchor_ok[idx] if data.choice_only is None else data.anchor_ok[idx] & ~data.choice_only[idx]
         extra["action_valid"] = torch.from_numpy(ok)

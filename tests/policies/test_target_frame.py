@@ -17,8 +17,8 @@ from policies.musevla.train import chunk_targets, make_batch, prepare, set_norma
 
 
 def _cfg(**kw):
-    return make_config("tiny", **VARIANTS["musevla"], expert_target=True, wrist_targets="target",
-                       chunk_labels="plan", **kw)
+    return make_config("tiny", **VARIANTS["musevla"], **({"expert_target": True, "wrist_targets": "target",
+                                                          "chunk_labels": "plan"} | kw))
 
 
 def test_the_anchor_is_the_table_point_the_pixel_sees():
@@ -160,7 +160,7 @@ def test_snapping_needs_the_target_frame_and_acting_may_set_it_on_a_checkpoint(t
     from policies.checkpoint import read_checkpoint, save_checkpoint
     from policies.musevla.acting import with_acting
 
-    with pytest.raises(ValueError, match="anchor_snap needs wrist_targets='target'"):
+    with pytest.raises(ValueError, match="anchor_snap needs wrist_targets"):
         make_config("tiny", **VARIANTS["musevla"], anchor_snap=True)
     pol = MuseVLAPolicy(_cfg())
     src = save_checkpoint(tmp_path / "src", "musevla", pol.cfg.to_dict(), pol.model.state_dict(),
@@ -182,11 +182,46 @@ def test_the_policy_snaps_the_estimate_to_its_grounding_mask():
     aux head's [-1, 1] units; without the switch or a mask there is none."""
     pol = MuseVLAPolicy(_cfg(anchor_snap=True))
     pol._mask = None
-    assert pol.snap_fn() is None
+    assert pol.anchor_fn() is None
     n = pol.cfg.image_size
     m = np.zeros((n, n), bool)
     m[n - 6:n - 2, 2:6] = True  # centre (3.5, n - 4.5) px
     pol._mask = m
-    out = pol.snap_fn()(torch.tensor([[0.0, 0.0]]))
+    out = pol.anchor_fn()(torch.tensor([[0.0, 0.0]]))
     np.testing.assert_allclose(out.numpy(), [[(3.5 + 0.5) / n * 2 - 1, (n - 4.5 + 0.5) / n * 2 - 1]], atol=1e-6)
-    assert MuseVLAPolicy(_cfg()).snap_fn() is None
+    assert MuseVLAPolicy(_cfg()).anchor_fn() is None
+
+
+def test_target_start_takes_the_stage_s_first_visible_pixel():
+    from policies.musevla.anchor import stage_start_pixels
+
+    px = np.array([[np.nan, np.nan], [1, 2], [5, 5], [7, 7], [np.nan, np.nan], [3, 3], [9, 9]], np.float32)
+    ep = np.array([0, 0, 0, 0, 1, 1, 2])
+    st = np.array([0, 0, 0, 1, 0, 0, 0])
+    out, have = stage_start_pixels(px, ep, st)
+    np.testing.assert_array_equal(out, [[1, 2]] * 3 + [[7, 7], [3, 3], [3, 3], [9, 9]])
+    assert have.all()
+    out, have = stage_start_pixels(px[[4]], ep[[4]], st[[4]])
+    assert not have.any()
+
+
+def test_target_start_labels_and_the_policy_keeps_the_stage_s_first_estimate(thermal_demos):
+    """Training: every row's x, y labels are from its stage's first target point. Acting: the first chunk of
+    a stage fixes the estimate, later chunks of the stage get it back whatever they estimate, and a new
+    (token, description) starts afresh."""
+    cfg = _cfg(wrist_targets="target_start")
+    data, _, ds = prepare(thermal_demos, cfg, None, val_fraction=0.0)
+    ds.close()
+    a = data.arrays
+    i = data.train_idx[0]
+    rows = np.flatnonzero((a["episode"] == a["episode"][i]) & (a["stage"] == a["stage"][i]))
+    assert len(np.unique(data.anchor[rows], axis=0)) == 1
+    lab = chunk_targets(cfg, data, rows[-3:])
+    np.testing.assert_allclose(lab[..., :2], data.plan[rows[-3:], :, :2] - data.anchor[rows[0]], atol=1e-5)
+    pol = MuseVLAPolicy(cfg)
+    f = pol.anchor_fn(("<Thermal>", "the cans"))
+    first = f(torch.tensor([[0.1, 0.2]]))
+    torch.testing.assert_close(first, torch.tensor([[0.1, 0.2]]))
+    torch.testing.assert_close(pol.anchor_fn(("<Thermal>", "the cans"))(torch.tensor([[-0.5, 0.5]])), first)
+    fresh = pol.anchor_fn(("<Thermal>", "the basket"))(torch.tensor([[-0.5, 0.5]]))
+    torch.testing.assert_close(fresh, torch.tensor([[-0.5, 0.5]]))
