@@ -218,8 +218,9 @@ class MuseVLAPolicy(TrainablePolicy):
             token, desc, cache = self._grounding(cache)
             self._mask = None
             imgs, types = self._sensor_input(rgb, token, desc)
+            fn = self.anchor_fn((token, desc))  # passed only when there is one: act_chunk's older signature
             chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
-                                generator=self.generator, anchor_fn=self.anchor_fn((token, desc))).numpy()
+                                generator=self.generator, **({} if fn is None else {"anchor_fn": fn})).numpy()
         chunk = self.world_targets(chunk, obs["proprio"])
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
