@@ -103,17 +103,13 @@ def stage_start_pixels(target_px: np.ndarray, episode: np.ndarray, stage: np.nda
     of a stage that never shows its target."""
     px = np.asarray(target_px, dtype=np.float32)
     group = np.stack([np.asarray(episode, np.int64), np.asarray(stage, np.int64)], 1)
-    _, gid = np.unique(group, axis=0, return_inverse=True)
+    groups, gid = np.unique(group, axis=0, return_inverse=True)
     gid = gid.reshape(-1)
-    ok = np.isfinite(px).all(1)
-    out = np.full_like(px, np.nan)
-    have = np.zeros(len(px), bool)
-    vis = np.flatnonzero(ok)
-    first = {}
-    for i in vis:  # rows in file order: the first visible row of each group wins
-        first.setdefault(int(gid[i]), i)
-    for g, i in first.items():
-        rows = gid == g
-        out[rows] = px[i]
-        have[rows] = True
+    vis = np.flatnonzero(np.isfinite(px).all(1))
+    seen, first = np.unique(gid[vis], return_index=True)  # each group's first visible row, in file order
+    row = np.full(len(groups), -1)
+    row[seen] = vis[first]
+    r = row[gid]
+    have = r >= 0
+    out = np.where(have[:, None], px[np.maximum(r, 0)], np.float32(np.nan)).astype(np.float32)
     return out, have

@@ -164,7 +164,7 @@ class MuseVLAConfig:
     embeddings are summed, so on the other rows the feature adds what they cannot tell (the basket, the
     neighbours). Acting always gives the feature."""
     anchor_snap: bool = False
-    """Acting only, with wrist_targets="target": the aux head's estimate is moved to the centre of the
+    """Acting only, with wrist_targets "target" or "target_start": the aux head's estimate is moved to the centre of the
     grounding mask's connected region nearest it before it becomes the chunk's anchor
     (``policies.musevla.anchor.snap_pixel``; the mask is the segmenter's of the model's own description, the
     one its grounded image is composed with). The mask holds the described candidates' visible pixels, so the
