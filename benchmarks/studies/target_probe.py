@@ -39,6 +39,7 @@ import torch
 from tqdm import tqdm
 
 from benchmarks.studies.sensor_choice import BASE_IDS, candidate_masks
+from policies.musevla.anchor import pixel_to_unit
 
 
 SENSOR_IMAGES = ("grounded", "rgb")
@@ -96,9 +97,9 @@ def cell_centre(cfg, cell: int) -> np.ndarray:
 
 def label_cell(cfg, target_px: np.ndarray) -> int:
     """The cell the pointer is trained to name for a target at pixel ``target_px`` (x, y): the training
-    label's normalisation ((px + 0.5) / size * 2 - 1) and the model's cell of it (``_pointer_loss``)."""
+    label's normalisation (``pixel_to_unit``) and the model's cell of it (``_pointer_loss``)."""
     n = math.isqrt(cfg.tokens_per_image)
-    xy = (np.asarray(target_px, dtype=np.float64) + 0.5) / cfg.image_size * 2 - 1
+    xy = pixel_to_unit(np.asarray(target_px, dtype=np.float64), cfg.image_size)
     cx, cy = np.clip(np.floor((xy + 1) / 2 * n), 0, n - 1).astype(int)
     return int(cy * n + cx)
 

@@ -27,6 +27,17 @@ ANCHOR_SCALE = 0.1
 _GRID = np.linspace(-0.35, 0.35, 8)  # fitting points on the plane (m), the table's reach
 
 
+def pixel_to_unit(px, image_size: int):
+    """Pixel (column, row; pixel centres at integers, as ``target_px``) -> the aux label's [-1, 1] units, the
+    image's edges at -1 and 1. Works on numpy arrays and torch tensors alike (arithmetic only)."""
+    return (px + 0.5) / image_size * 2 - 1
+
+
+def unit_to_pixel(xy, image_size: int):
+    """The inverse of :func:`pixel_to_unit`: [-1, 1] units -> pixel (column, row)."""
+    return (xy + 1) * (0.5 * image_size) - 0.5
+
+
 @lru_cache(maxsize=4)
 def anchor_homography(image_size: int) -> np.ndarray:
     """(3, 3) float64 H taking a head-camera pixel (column, row; pixel centres at integers, as ``target_px``)

@@ -38,7 +38,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from policies.musevla.anchor import ANCHOR_SCALE, anchor_homography
+from policies.musevla.anchor import ANCHOR_SCALE, anchor_homography, unit_to_pixel
 from policies.musevla.config import MuseVLAConfig
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP
 
@@ -441,7 +441,7 @@ class MuseVLAModel(nn.Module):
     def target_anchor(self, xy: torch.Tensor) -> torch.Tensor:
         """(B, 2) aux-head coordinates ([-1, 1], as the aux label) -> (B, 2) the wrist slides' (x, y) of the
         table point that pixel sees (wrist_targets="target")."""
-        px = (xy + 1) * (0.5 * self.cfg.image_size) - 0.5
+        px = unit_to_pixel(xy, self.cfg.image_size)
         q = px @ self.anchor_h[:, :2].T + self.anchor_h[:, 2]
         return q[:, :2] / q[:, 2:]
 

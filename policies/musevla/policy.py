@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from muse_envs.perception import grounded_image as compose_grounded
-from policies.musevla.anchor import snap_pixel
+from policies.musevla.anchor import pixel_to_unit, snap_pixel, unit_to_pixel
 from muse_envs.robot.hand import HOME_WRIST, MAX_DPOS, MAX_DROT
 from muse_envs.sensors.colormap import colorize
 from policies.base import TrainablePolicy
@@ -264,8 +264,8 @@ class MuseVLAPolicy(TrainablePolicy):
                 return self._latched[1]
             out = xy
             if snap:
-                px = (xy[0].double().numpy() + 1) * (size / 2) - 0.5
-                moved = (snap_pixel(px, mask).astype(np.float64) + 0.5) / size * 2 - 1
+                px = unit_to_pixel(xy[0].double().numpy(), size)
+                moved = pixel_to_unit(snap_pixel(px, mask).astype(np.float64), size)
                 out = torch.from_numpy(moved[None]).to(xy.dtype)
             if latch:
                 self._latched = (stage_key, out.clone())

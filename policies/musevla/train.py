@@ -40,7 +40,7 @@ from tqdm import tqdm
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
 from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data_hash
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
-from policies.musevla.anchor import filled_pixels, pixel_anchor, stage_start_pixels
+from policies.musevla.anchor import filled_pixels, pixel_anchor, pixel_to_unit, stage_start_pixels
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
 from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector
@@ -424,7 +424,7 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
         shift = shift + np.stack([dx, dy], 1).astype(np.float32)
         txy = txy + np.stack([dx, dy], 1)
     valid = np.isfinite(txy).all(1)
-    txy = np.where(valid[:, None], (txy + 0.5) / H * 2 - 1, 0.0).astype(np.float32)
+    txy = np.where(valid[:, None], pixel_to_unit(txy, H), 0.0).astype(np.float32)
     extra = {} if data.choice_only is None else {"action_valid": torch.from_numpy(~data.choice_only[idx])}
     if cfg.anchored:  # rows with no table point to label them in train no action term
         extra["anchor"] = torch.from_numpy(data.anchor[idx])

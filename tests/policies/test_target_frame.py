@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from muse_envs.sensors.calibration import scene_rig
-from policies.musevla.anchor import ANCHOR_SCALE, ANCHOR_Z, filled_pixels, pixel_anchor
+from policies.musevla.anchor import (ANCHOR_SCALE, ANCHOR_Z, filled_pixels, pixel_anchor, pixel_to_unit,
+                                     unit_to_pixel)
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.model import STATE_DIM, MuseVLAModel
 from policies.musevla.policy import MuseVLAPolicy
@@ -32,6 +33,17 @@ def test_the_anchor_is_the_table_point_the_pixel_sees():
     high = pixel_anchor(scene_rig().project_rgb(world + [0, 0, 0.1], (64, 64)), 64)
     on = world[:, :2] - [0.0, -0.05]
     assert np.all(np.linalg.norm(high - cam, axis=1) > np.linalg.norm(on - cam, axis=1) + 0.01)
+
+
+def test_pixel_units_put_the_image_edges_at_minus_one_and_one_for_arrays_and_tensors():
+    # The aux label, the snap and the anchor share this one map: pixel centres at integers, so the left
+    # edge of pixel 0 is -1 and the right edge of the last pixel is +1.
+    assert pixel_to_unit(np.array([-0.5, 63.5]), 64).tolist() == [-1.0, 1.0]
+    assert pixel_to_unit(31.5, 64) == 0.0
+    px = np.array([[0.0, 63.0], [12.25, 40.5]])
+    assert np.allclose(unit_to_pixel(pixel_to_unit(px, 64), 64), px)
+    t = unit_to_pixel(torch.tensor([[-1.0, 1.0]]), 32)
+    assert isinstance(t, torch.Tensor) and t.tolist() == [[-0.5, 31.5]]
 
 
 def test_hidden_pixels_take_their_neighbour_and_an_unseen_target_has_no_anchor():
