@@ -172,6 +172,14 @@ class MuseVLAConfig:
     the demo target's visible-pixel centroid, which a regression reaches only to a few pixels (target_probe:
     3.7 px median at 2000 steps). Training does not read it; ``python -m policies.musevla.acting`` sets it on
     a trained checkpoint (off: the shipped recipes)."""
+    describe_target: bool = False
+    """Variants whose sensor input generates no description (sensor_input "none", "raw_all",
+    "raw_selected") generate the sensor token and the target description too, as text only: no sensor is read
+    because of them (the sensor input stays what sensor_input says). With anchor_snap such a row then snaps its
+    estimate to the segmenter's mask of its own description (the segmenter is an RGB tool: the mask is every
+    described candidate, never which one is hot or ringing). Why: the snap is part of the hand, not of the
+    sensing; an RGB row without it would lose the hand as well as the sensor, and Table 1 would then measure
+    both at once. On for every row of a table where MuseVLA acts with the snap (off: the shipped recipes)."""
     # --- encoder pretraining (issue 18 item 7, policies.musevla.pretrain) --------------------------------
     encoder_init: str = ""
     """A pretrained encoder (``python -m policies.musevla.pretrain fit``: ``encoder.safetensors``) loaded
@@ -235,6 +243,8 @@ class MuseVLAConfig:
                              "offset from the target's table point")
         if not isinstance(self.anchor_snap, bool):
             raise ValueError(f"anchor_snap must be true or false, got {self.anchor_snap!r}")
+        if not isinstance(self.describe_target, bool):
+            raise ValueError(f"describe_target must be true or false, got {self.describe_target!r}")
         if self.anchor_snap and not self.anchored:
             raise ValueError("anchor_snap needs wrist_targets 'target' or 'target_start': it moves the chunk's anchor")
         if self.expert_cog_dropout and not self.expert_target:
@@ -268,11 +278,11 @@ class MuseVLAConfig:
     # --- derived --------------------------------------------------------------------------------------
     @property
     def generates_token(self) -> bool:
-        return self.sensor_input in ("raw_selected", "grounded_selected")
+        return self.sensor_input in ("raw_selected", "grounded_selected") or self.describe_target
 
     @property
     def generates_description(self) -> bool:
-        return self.sensor_input == "grounded_selected"
+        return self.sensor_input == "grounded_selected" or self.describe_target
 
     @property
     def grid(self) -> int:

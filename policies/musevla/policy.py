@@ -272,8 +272,20 @@ class MuseVLAPolicy(TrainablePolicy):
             return out
         return fn
 
+    def _described_mask(self, desc: str | None) -> None:
+        """A row that reads no grounded image (config describe_target) takes the segmenter's mask of its own
+        description for anchor_snap; none when it describes nothing the segmenter finds."""
+        if not (self.cfg.anchor_snap and desc and hasattr(self.tools, "segment")):
+            return
+        try:
+            self._mask = self.tools.segment(desc)
+        except ValueError:
+            self._mask = None
+
     def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):
         cfg, tools = self.cfg, self.tools
+        if cfg.sensor_input != "grounded_selected":
+            self._described_mask(desc)
         if cfg.sensor_input == "none":
             return sensor_images(cfg, rgb, None, None, None)
         if cfg.sensor_input == "raw_all":

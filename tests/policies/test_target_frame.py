@@ -237,3 +237,43 @@ def test_target_start_labels_and_the_policy_keeps_the_stage_s_first_estimate(the
     torch.testing.assert_close(pol.anchor_fn(("<Thermal>", "the cans"))(torch.tensor([[-0.5, 0.5]])), first)
     fresh = pol.anchor_fn(("<Thermal>", "the basket"))(torch.tensor([[-0.5, 0.5]]))
     torch.testing.assert_close(fresh, torch.tensor([[-0.5, 0.5]]))
+
+
+def test_an_rgb_row_that_describes_its_target_snaps_to_the_mask_of_its_own_words(thermal_demos):
+    """describe_target: a row without a grounded image (here sensor_input "none") trains and generates the
+    token and description as text, reads no sensor, and with anchor_snap snaps to the segmenter's mask of its
+    description; without the switch it has no description, so no mask and no snap."""
+    rgb_kw = dict(VARIANTS["musevla-rgb"], expert_target=True, wrist_targets="target", chunk_labels="plan")
+    plain = make_config("tiny", **rgb_kw, anchor_snap=True)
+    cfg = make_config("tiny", **rgb_kw, anchor_snap=True, describe_target=True)
+    assert not plain.generates_description and cfg.generates_token and cfg.generates_description
+    data, tok, ds = prepare(thermal_demos, cfg, None, val_fraction=0.0)
+    ds.close()
+    from policies.musevla.tokenizer import EOS, SENSOR_IDS, SEP
+
+    rows = data.gen_ids[:50].tolist()
+    assert all(r[0] == SEP and r[1] in SENSOR_IDS.values() for r in rows)
+    words = {tok.decode(r[2:r.index(EOS)]) for r in rows}  # <sep> <token> description... <eos>
+    assert any("can" in w or "bottle" in w for w in words), words
+
+    n = cfg.image_size
+    seen = []
+
+    class Tools:
+        def segment(self, text):
+            seen.append(text)
+            m = np.zeros((n, n), bool)
+            m[2:6, 2:6] = True
+            return m
+
+        def read(self, sensor):
+            raise AssertionError("an RGB row reads no sensor")
+
+    rgb = np.zeros((n, n, 3), np.uint8)
+    for c, expect in ((cfg, ["the cans"]), (plain, [])):
+        pol = MuseVLAPolicy(c)
+        pol.reset("Pick up the hot can and place it into the basket.", Tools())
+        seen.clear()
+        pol._sensor_input(rgb, "<Thermal>" if c.generates_token else None, "the cans" if c.generates_description else None)
+        assert seen == expect
+        assert (pol.anchor_fn() is not None) == bool(expect)
