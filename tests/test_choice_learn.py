@@ -33,13 +33,29 @@ def test_only_the_choice_trains_and_the_probe_reads_both_heads(demos):
     assert sum(r["n"] for r in rows[1:]) == 3  # the subtask rows split the scenes
 
 
+def test_an_rgb_row_gets_the_same_phase_one(demos):
+    """--variant: the RGB row's choice-only phase (describe_target: its token and description as text) trains
+    its text and pointer from RGB alone; the checkpoint is that row's."""
+    from benchmarks.studies.choice_learn import build, train_steps
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    policy, data, opt = build(demos, ["MuseEnvs/ThermalPickPlace-v0"], {"pointer_weight": 0.1, "describe_target": True},
+                              preset="tiny", encoder="", variant="musevla-rgb")
+    assert policy.variant == "musevla-rgb" and policy.cfg.generates_description
+    logs = train_steps(policy, data, opt, 40, np.random.default_rng(0))
+    assert np.mean([t["sensor"] for t in logs[-5:]]) < 0.5 * np.mean([t["sensor"] for t in logs[:5]])
+    assert all(t["action"] == 0.0 for t in logs)
+
+
 def test_refusals(demos, capsys):
     from benchmarks.studies import choice_learn
 
     for argv, needle in ((["--data", str(demos), "--ids", "MuseEnvs/Nope-v0"], "unknown env IDs"),
                          (["--data", str(demos), "--steps", "100", "--eval-at", "200"], "--eval-at"),
                          (["--data", str(demos) + ".missing"], "no such file"),
-                         (["--data", str(demos), "--set", "nope=1"], "--set")):
+                         (["--data", str(demos), "--set", "nope=1"], "--set"),
+                         (["--data", str(demos), "--variant", "nope"], "unknown variant")):
         with pytest.raises(SystemExit) as exc:
             choice_learn.main(argv)
         assert exc.value.code == 2 and needle in capsys.readouterr().err.strip().splitlines()[-1], argv

@@ -39,15 +39,18 @@ DEFAULT_ENCODER = "assets/encoder/encoder.safetensors"
 
 
 def build(data: Path, ids: list[str], overrides: dict[str, object], preset: str = "small", seed: int = 0,
-          encoder: str = DEFAULT_ENCODER, progress: bool = False):
-    """(policy, train data, optimizer) for a choice-only training; the encoder frozen and its tokens cached."""
+          encoder: str = DEFAULT_ENCODER, progress: bool = False, variant: str = "musevla"):
+    """(policy, train data, optimizer) for a choice-only training of ``variant`` (a MuseVLA-family row: the
+    same phase 1 for every row of a table); the encoder frozen and its tokens cached."""
     from policies.musevla.config import VARIANTS, make_config
     from policies.musevla.policy import MuseVLAPolicy
     from policies.musevla.train import init_encoder, make_optimizer, prepare, set_normalisation
 
     over = {"chunk_labels": "plan", "freeze_encoder": bool(encoder), "encoder_init": encoder, "seed": seed,
             "threads": 1} | overrides
-    cfg = make_config(preset, **(VARIANTS["musevla"] | over))
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; choose from {sorted(VARIANTS)}")
+    cfg = make_config(preset, **(VARIANTS[variant] | over))
     d, tokenizer, ds = prepare(data, cfg, None, ids, seed=seed, cache_images=True)
     ds.close()
     policy = MuseVLAPolicy(cfg, tokenizer=tokenizer)
@@ -113,6 +116,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--data", required=True, type=Path)
     p.add_argument("--ids", nargs="+", default=["MuseEnvs/ThermalPickPlace-v0"],
                    help="the IDs whose rows train, and the probe's IDs")
+    p.add_argument("--variant", default="musevla",
+                   help="the row whose phase 1 this is (policies.musevla.config.VARIANTS), default musevla")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", type=_config_override,
                    help="config overrides, as muse-bench train --set (e.g. pointer_weight=0.1)")
     p.add_argument("--steps", type=int, default=4000, help="the schedule's length (the learning rate's cosine)")
@@ -141,7 +146,8 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     torch.manual_seed(a.seed)
     try:
-        policy, data, opt = build(a.data, a.ids, over, seed=a.seed, encoder=a.encoder, progress=True)
+        policy, data, opt = build(a.data, a.ids, over, seed=a.seed, encoder=a.encoder, progress=True,
+                                  variant=a.variant)
     except (ValueError, TypeError) as e:  # a bad --set value, a demo file without these IDs or plans
         p.error(str(e))
     rng = np.random.default_rng(a.seed)
