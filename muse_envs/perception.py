@@ -269,15 +269,36 @@ class SimSegmenter:
         idx = [self._inst_names.index(n) for n in instances]
         return np.isin(ids, idx)
 
-    def __call__(self, rgb: np.ndarray | None, text: str) -> np.ndarray:
+    def instances(self, rgb: np.ndarray | None, text: str) -> np.ndarray:
+        """(K, H, W) bool: one mask per described object detected, as a concept-prompted instance segmenter
+        (SAM3) returns them; the same noise as ``__call__``, applied to each object's mask (a missed object has
+        none). Their union is ``__call__``'s mask (with ``erode_px`` > 0 it may differ where two objects touch:
+        each is eroded on its own). Objects touching in the image stay apart here, not in the union."""
+        insts = self._detected(rgb, text)
+        nz = self.noise
+        out = np.zeros((len(insts), *self.env.cfg.image_size), bool)
+        for k, n in enumerate(insts):
+            m = self.mask_of([n])
+            if nz.erode_px:
+                m = ndimage.binary_erosion(m, iterations=nz.erode_px)
+            if nz.dilate_px:
+                m = ndimage.binary_dilation(m, iterations=nz.dilate_px)
+            out[k] = m
+        return out
+
+    def _detected(self, rgb: np.ndarray | None, text: str) -> list[str]:
+        """The described instances the segmenter detects this call (each missed with SegNoise.miss_prob)."""
         h, w = self.env.cfg.image_size
         if rgb is not None and np.shape(rgb)[:2] != (h, w):
             raise ValueError(f"SimSegmenter: rgb has shape {np.shape(rgb)}, the env's frames are ({h}, {w}, 3)")
         insts = self.ground(text)
+        if self.noise.miss_prob > 0:
+            insts = [n for n in insts if self.rng.random() >= self.noise.miss_prob]
+        return insts
+
+    def __call__(self, rgb: np.ndarray | None, text: str) -> np.ndarray:
         nz = self.noise
-        if nz.miss_prob > 0:
-            insts = [n for n in insts if self.rng.random() >= nz.miss_prob]
-        mask = self.mask_of(insts)
+        mask = self.mask_of(self._detected(rgb, text))
         if nz.erode_px:
             mask = ndimage.binary_erosion(mask, iterations=nz.erode_px)
         if nz.dilate_px:

@@ -47,6 +47,37 @@ def test_masks_are_the_objects_pixels(thermal_env):
     np.testing.assert_array_equal(seg(None, drinks[0]), parts[0])
 
 
+def test_instances_are_each_objects_pixels_and_their_union_is_the_mask(env_cache):
+    """instances(): one mask per described object, each that object's visible pixels; their union is the
+    mask; the tools' segment_instances gives the same, and splits a plain segmenter's mask by regions."""
+    env = env_cache("MuseEnvs/AcousticSearch-v0").unwrapped
+    env.reset(seed=5)
+    seg = SimSegmenter(env)
+    desc = "the towels" if any(n.startswith("towel") for n in env.episode.placements) else "the clothes"
+    inst = seg.instances(env.render_rgb(), desc)
+    names = seg.ground(desc)
+    assert inst.shape == (len(names), *env.cfg.image_size) and len(names) >= 2
+    for m, n in zip(inst, names):
+        np.testing.assert_array_equal(m, seg.mask_of([n]))
+    np.testing.assert_array_equal(inst.any(0), seg(None, desc))
+    np.testing.assert_array_equal(env.tools.segment_instances(desc), inst)
+    missing = SimSegmenter(env, SegNoise(miss_prob=1.0))
+    assert missing.instances(None, desc).shape[0] == 0
+
+    class Plain:  # a segmenter without instances: its mask's regions
+        def __call__(self, rgb, text):
+            m = np.zeros(rgb.shape[:2], bool)
+            m[1:3, 1:3] = True
+            m[5:7, 5:7] = True
+            return m
+
+    from muse_envs.sensors.tools import SensorTools
+
+    tools = SensorTools(env, segmenter=Plain())
+    regions = tools.segment_instances(desc)
+    assert regions.shape[0] == 2 and regions.sum() == 8
+
+
 def test_colour_selects(env_cache):
     env = env_cache("MuseEnvs/ThermalPickPlace-v0").unwrapped
     for seed in range(30):  # find a scene whose drinks differ in colour

@@ -282,6 +282,23 @@ class SensorTools:
         self.counts["segment"] += 1
         return np.asarray(self.segmenter(self.env.render_rgb(), text), dtype=bool)
 
+    def segment_instances(self, text: str) -> np.ndarray:
+        """(K, H, W) bool: one mask per described object (ValueError if it describes nothing), from a segmenter
+        that returns instances (``instances(rgb, text)``, as :class:`SimSegmenter` and SAM3 do); from any other
+        segmenter, the 8-connected regions of its mask (objects touching in the image then come as one)."""
+        if not isinstance(text, str) or not text.strip():
+            raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
+        if self.env.episode is None:
+            raise RuntimeError("SensorTools.segment_instances: call env.reset() first")
+        if not hasattr(self.segmenter, "instances"):
+            from scipy import ndimage
+
+            mask = self.segment(text)
+            lab, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
+            return lab[None] == np.arange(1, n + 1)[:, None, None]
+        self.counts["segment"] += 1
+        return np.asarray(self.segmenter.instances(self.env.render_rgb(), text), dtype=bool)
+
     def colorize(self, sensor: str, heatmap: np.ndarray) -> np.ndarray:
         """(H, W, 3) uint8: the sensor's fixed colormap (inferno / plasma / viridis, fixed ranges)."""
         return colormap_mod.colorize(_check_sensor(sensor), heatmap)

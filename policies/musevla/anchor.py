@@ -88,23 +88,28 @@ def filled_pixels(target_px: np.ndarray, episode: np.ndarray) -> tuple[np.ndarra
 
 
 def snap_pixel(px: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(2,) float32: the centroid (column, row) of the connected region of ``mask`` (H, W) bool (8-connected)
-    that comes nearest the pixel ``px`` (column, row); ``px`` itself when the mask is empty. The grounding
-    mask holds the described candidates' visible pixels, so this is the visible centre of the candidate a
-    pointer-like estimate names, measured in the image instead of regressed (config anchor_snap)."""
-    from scipy import ndimage
-
+    """(2,) float32: the centroid (column, row) of the candidate region that comes nearest the pixel ``px``
+    (column, row); ``px`` itself when there is none. ``mask`` is either (K, H, W) bool, one mask per
+    described object (an instance segmenter's answer: ``SensorTools.segment_instances``), or (H, W) bool, a
+    union mask, whose 8-connected regions are then the candidates (two objects touching in the image count as
+    one, and the centroid lands between them). The grounding mask holds the described candidates' visible
+    pixels, so this is the visible centre of the candidate a pointer-like estimate names, measured in the
+    image instead of regressed (config anchor_snap)."""
     m = np.asarray(mask, dtype=bool)
-    if m.ndim != 2:
-        raise ValueError(f"snap_pixel: mask must be (H, W), got shape {m.shape}")
+    if m.ndim == 2:
+        from scipy import ndimage
+
+        lab, n = ndimage.label(m, structure=np.ones((3, 3), bool))
+        m = lab[None] == np.arange(1, n + 1)[:, None, None]
+    elif m.ndim != 3:
+        raise ValueError(f"snap_pixel: mask must be (H, W) or (K, H, W), got shape {m.shape}")
     p = np.asarray(px, dtype=np.float64).reshape(2)
-    if not m.any() or not np.isfinite(p).all():
+    m = m[m.any((1, 2))] if len(m) else m
+    if not len(m) or not np.isfinite(p).all():
         return p.astype(np.float32)
-    lab, _ = ndimage.label(m, structure=np.ones((3, 3), bool))
-    ys, xs = np.nonzero(m)
-    best = lab[ys, xs][np.argmin((xs - p[0]) ** 2 + (ys - p[1]) ** 2)]
-    mine = lab[ys, xs] == best
-    return np.array([xs[mine].mean(), ys[mine].mean()], dtype=np.float32)
+    near = [np.min((xs - p[0]) ** 2 + (ys - p[1]) ** 2) for ys, xs in (np.nonzero(r) for r in m)]
+    ys, xs = np.nonzero(m[int(np.argmin(near))])
+    return np.array([xs.mean(), ys.mean()], dtype=np.float32)
 
 
 def stage_start_pixels(target_px: np.ndarray, episode: np.ndarray, stage: np.ndarray

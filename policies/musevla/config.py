@@ -166,8 +166,10 @@ class MuseVLAConfig:
     anchor_snap: bool = False
     """Acting only, with wrist_targets "target" or "target_start": the aux head's estimate is moved to the centre of the
     grounding mask's connected region nearest it before it becomes the chunk's anchor
-    (``policies.musevla.anchor.snap_pixel``; the mask is the segmenter's of the model's own description, the
-    one its grounded image is composed with). The mask holds the described candidates' visible pixels, so the
+    (``policies.musevla.anchor.snap_pixel``; the masks are the segmenter's of the model's own description,
+    one per described object where the tools give instances (``SensorTools.segment_instances``), else the
+    connected regions of the mask its grounded image is composed with, which join objects touching in the
+    image: ``benchmarks.studies.snap_regions``). The mask holds the described candidates' visible pixels, so the
     estimate picks a candidate and the image says where its centre is: the anchor of the training labels is
     the demo target's visible-pixel centroid, which a regression reaches only to a few pixels (target_probe:
     3.7 px median at 2000 steps). Training does not read it; ``python -m policies.musevla.acting`` sets it on

@@ -186,7 +186,7 @@ class MuseVLAPolicy(TrainablePolicy):
         self.instr_ids = torch.tensor([ids or [0]])
         self.tools = tools
         self.queue: list[np.ndarray] = []
-        self._mask: np.ndarray | None = None  # this chunk's grounding mask (config anchor_snap)
+        self._mask: np.ndarray | None = None  # this chunk's snap candidates (config anchor_snap): masks (K, H, W) or (H, W)
         self._latched = None  # (stage key, estimate) of target_start's stage (anchor_fn)
         self.wrist_cmd = HOME_WRIST.astype(np.float64).copy()
         self.last_plan: dict[str, Any] | None = None
@@ -278,9 +278,17 @@ class MuseVLAPolicy(TrainablePolicy):
         if not (self.cfg.anchor_snap and desc and hasattr(self.tools, "segment")):
             return
         try:
-            self._mask = self.tools.segment(desc)
+            self._mask = self._instances(desc, None)
         except ValueError:
             self._mask = None
+
+    def _instances(self, desc: str, mask: np.ndarray | None) -> np.ndarray:
+        """The snap's candidates: the tools' instance masks of ``desc`` (K, H, W) where they have them, else
+        ``mask`` (or the tools' union mask), whose connected regions snap_pixel then splits."""
+        tools = self.tools
+        if hasattr(tools, "segment_instances"):
+            return tools.segment_instances(desc)
+        return tools.segment(desc) if mask is None else mask
 
     def _sensor_input(self, rgb: np.ndarray, token: str | None, desc: str | None):
         cfg, tools = self.cfg, self.tools
@@ -300,7 +308,8 @@ class MuseVLAPolicy(TrainablePolicy):
             return sensor_images(cfg, rgb, token, {sensor: tools.read(sensor)}, None)
         try:
             if cfg.anchor_snap and hasattr(tools, "grounding"):  # the mask too, from the same segmentation
-                img, self._mask = tools.grounding(sensor, desc)
+                img, mask = tools.grounding(sensor, desc)
+                self._mask = self._instances(desc, mask)
             else:
                 img = tools.grounded_image(sensor, desc)
         except ValueError:  # the description grounds nothing the segmenter can find

@@ -163,7 +163,22 @@ def test_snap_takes_the_centre_of_the_region_nearest_the_estimate():
     np.testing.assert_allclose(snap_pixel([2.2, 4.0], m), [3.0, 3.0], atol=1e-5)
     np.testing.assert_allclose(snap_pixel([5.5, 6.5], np.zeros((16, 16), bool)), [5.5, 6.5])
     with pytest.raises(ValueError, match="mask must be"):
-        snap_pixel([1, 1], np.zeros((2, 2, 2), bool))
+        snap_pixel([1, 1], np.zeros((2, 2, 2, 2), bool))
+
+
+def test_snap_to_instances_keeps_touching_objects_apart():
+    """Two objects touching in the image are one region of the union mask, and the union's centroid lies
+    between them; given one mask per object the snap lands on the nearer object's own centre."""
+    from policies.musevla.anchor import snap_pixel
+
+    a = np.zeros((16, 16), bool)
+    b = np.zeros((16, 16), bool)
+    a[4:8, 2:8] = True  # centre (4.5, 5.5)
+    b[4:8, 8:14] = True  # centre (10.5, 5.5), sharing an edge with a
+    np.testing.assert_allclose(snap_pixel([9.0, 5.0], a | b), [7.5, 5.5], atol=1e-5)  # between them
+    np.testing.assert_allclose(snap_pixel([9.0, 5.0], np.stack([a, b])), [10.5, 5.5], atol=1e-5)
+    np.testing.assert_allclose(snap_pixel([3.0, 5.0], np.stack([a, b, np.zeros_like(a)])), [4.5, 5.5], atol=1e-5)
+    np.testing.assert_allclose(snap_pixel([3.0, 5.0], np.zeros((0, 16, 16), bool)), [3.0, 5.0])
 
 
 def test_snapping_needs_the_target_frame_and_acting_may_set_it_on_a_checkpoint(tmp_path):
