@@ -46,6 +46,10 @@ def test_an_rgb_row_gets_the_same_phase_one(demos):
     logs = train_steps(policy, data, opt, 40, np.random.default_rng(0))
     assert np.mean([t["sensor"] for t in logs[-5:]]) < 0.5 * np.mean([t["sensor"] for t in logs[:5]])
     assert all(t["action"] == 0.0 for t in logs)
+    from benchmarks.studies.choice_learn import evaluate
+
+    whole = evaluate(policy, ["MuseEnvs/ThermalPickPlace-v0"], range(50_000, 50_002))[0]
+    assert whole["n"] == 2 and whole["pointer"] is None and 0 <= whole["aux"] <= 2  # no sensor slot to probe
 
 
 def test_refusals(demos, capsys):

@@ -115,7 +115,10 @@ def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
     with torch.inference_mode():  # pass 1 (the description) once, read by both heads
         inputs = _pass2(policy, obs, sensor_image)
         xy = _aux_xy(policy, inputs)
-        pxy = _pointer_xy(policy, inputs) if hasattr(policy.model, "pointer_q") else None
+        # the pointer is probed where it scores a sensor slot; an RGB row's scores its RGB tokens, which pass 2
+        # does not recompute (its pointer trains, and is not read here)
+        probed = hasattr(policy.model, "pointer_q") and policy.cfg.sensor_input != "none"
+        pxy = _pointer_xy(policy, inputs) if probed else None
     d = np.linalg.norm(cents - xy, axis=1)
     k = int(np.nanargmin(d))
     t = [i for i, c in enumerate(stage.candidates) if c in stage.targets]
