@@ -94,3 +94,10 @@ def test_a_full_training_starts_from_the_saved_choice_weights(demos, tmp_path):
         train("musevla", demos, tmp_path / "x", init_weights=str(tmp_path / "nowhere"), **common)
     with pytest.raises(CheckpointError, match="is a 'musevla' checkpoint; this run trains 'musevla-rgb'"):
         train("musevla-rgb", demos, tmp_path / "y", init_weights=str(first), **common)
+    # an RGB row's phase 1 starts that row's phase 2 (every MuseVLA row saves as policy "musevla")
+    rgb, rdata, ropt = build(demos, ["MuseEnvs/ThermalPickPlace-v0"], {"pointer_weight": 0.1}, preset="tiny",
+                             encoder="", variant="musevla-rgb")
+    rgb_first = save(rgb, tmp_path / "rgb1", demos, "", [{"step": 0}])
+    train("musevla-rgb", demos, tmp_path / "rgb2", init_weights=str(rgb_first), **common)
+    with pytest.raises(CheckpointError, match="is a 'musevla-rgb' checkpoint; this run trains 'musevla'"):
+        train("musevla", demos, tmp_path / "z", init_weights=str(rgb_first), **common)

@@ -175,8 +175,12 @@ def _init_checkpoint(cfg: MuseVLAConfig, variant: str):
         ck = read_checkpoint(cfg.init_weights)
     except CheckpointError as e:
         raise CheckpointError(f"init_weights: {e}") from None
-    if ck.policy != variant:
-        raise CheckpointError(f"init_weights {cfg.init_weights}: is a {ck.policy!r} checkpoint; this run trains "
+    # every MuseVLA row saves as policy "musevla"; the row (musevla-rgb, pi0-raw, ...) is its config's switches
+    row = ck.policy
+    if ck.policy == "musevla":
+        row = next((n for n, v in VARIANTS.items() if all(ck.config.get(k) == x for k, x in v.items())), row)
+    if row != variant:
+        raise CheckpointError(f"init_weights {cfg.init_weights}: is a {row!r} checkpoint; this run trains "
                               f"{variant!r}")
     if ck.tokenizer_json is None:
         raise CheckpointError(f"init_weights {cfg.init_weights}: holds no tokenizer")
