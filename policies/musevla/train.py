@@ -43,7 +43,8 @@ from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
 from policies.musevla.anchor import filled_pixels, pixel_anchor, pixel_to_unit, stage_start_pixels
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
 from policies.musevla.model import IMAGE_TYPES
-from policies.musevla.policy import WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector
+from policies.musevla.policy import (WRIST_SCALE, MuseVLAPolicy, default_corpus, sensor_images, state_vector,
+                                     variant_name)
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP, TextTokenizer
 
 TOKEN_SENSOR_OF = [TOKEN_SENSOR[t] for t in SENSOR_TOKENS]  # token index -> sensor name (None for <None>)
@@ -178,7 +179,7 @@ def _init_checkpoint(cfg: MuseVLAConfig, variant: str):
     # every MuseVLA row saves as policy "musevla"; the row (musevla-rgb, pi0-raw, ...) is its config's switches
     row = ck.policy
     if ck.policy == "musevla":
-        row = next((n for n, v in VARIANTS.items() if all(ck.config.get(k) == x for k, x in v.items())), row)
+        row = variant_name(config_from_dict(MuseVLAConfig, ck.config, cfg.init_weights))
     if row != variant:
         raise CheckpointError(f"init_weights {cfg.init_weights}: is a {row!r} checkpoint; this run trains "
                               f"{variant!r}")
