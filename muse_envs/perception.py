@@ -184,6 +184,11 @@ def instance_segmenter(env) -> SimSegmenter:
     return seg if isinstance(seg, SimSegmenter) else SimSegmenter(env)
 
 
+FIXTURES = ("basket",)
+"""Scene bodies that are no task object but that :class:`SimSegmenter` also segments by name (the body's name is
+the prompt's noun). Their pixels are part of no object's mask."""
+
+
 class SimSegmenter:
     """The simulator's text-prompted segmenter over ``env``'s head camera.
 
@@ -206,6 +211,13 @@ class SimSegmenter:
         self._inst_names = names
         index = {n: k for k, n in enumerate(names)}
         self._geom_inst = np.array([index.get(str(n), -1) for n in env.scene.geom_instance], dtype=np.int64)
+        # the fixtures it also finds: instance names past the objects', each owning its body's geoms (the
+        # basket: where a pick-and-place stage puts its object; a real text-prompted segmenter finds it too)
+        model = env.model
+        for k, fix in enumerate(FIXTURES):
+            body = model.body(fix).id
+            self._geom_inst[model.geom_bodyid == body] = len(names) + k
+        self._inst_names = [*names, *FIXTURES]
         self._cache_key: tuple | None = None
         self._cache_ids: np.ndarray | None = None
         self._specs = tuple(dict.fromkeys([*CATALOG.values(), *env.scene.slots.values()]))
@@ -216,6 +228,9 @@ class SimSegmenter:
         if not isinstance(text, str) or not _tokens(text):
             raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
         env = self.env
+        fixtures = [f for f in FIXTURES if f in _tokens(text) or f + "s" in _tokens(text)]
+        if fixtures:  # a fixture is named ("the basket"): it alone, whatever else the text says
+            return fixtures
         active = list(env.episode.placements)
         # The whole catalog's vocabulary and the env's own objects' (procedural variants), so "the towel" in
         # a scene without towels reads as understood (and unmatched), not as gibberish.

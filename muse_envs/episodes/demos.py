@@ -5,7 +5,8 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
     /                      attrs: format="muse-demos", format_version=1, image_size (H, W), sensors
                                   ("thermal,acoustic,mmwave"), heatmap_quantum (JSON), compression,
                                   collector_version, created (ISO time, UTC), plan_chunk (0 or absent: no
-                                  expert_plan; files collected before it read as before)
+                                  expert_plan; files collected before it read as before), place_px (True
+                                  or absent: no place_px)
     /episodes/<k>          k zero-padded ("000042"); one group per successful episode, per step t = 0..T-1
                            (obs_t and the action taken at it):
         rgb            (T, H, W, 3) uint8     head RGB frame
@@ -26,6 +27,9 @@ One file per collection (``muse-bench collect``, :mod:`benchmarks.collect`), h5p
                                               it would command after each of its next C actions and their
                                               finger targets (action units), looked ahead in the env
                                               (``ScriptedExpert.plan_chunk``); row 0 is expert_action's target
+        place_px       (T, 2)       float32   files with the root attribute place_px = True: (x, y) pixel
+                                              centroid of the basket's visible pixels (where a pick-and-place
+                                              stage puts its object; NaN when hidden; training-only)
       attrs: env_id, seed, subtask, instruction, task_success, sensing_success, manipulation_success, steps,
              noise, noise_on, start_jitter, start_offset (3,), stage_results (JSON), complete=True (written
              last: a group without it is a crash mid-write; the collector deletes and redoes it, the reader
@@ -101,6 +105,8 @@ SENSOR_HEATMAP = "sensor_heatmap"
 SENSOR_IMAGE = "sensor_image"
 # The expert's clean plan from each recorded state (files with plan_chunk > 0): the chunk labels.
 EXPERT_PLAN = "expert_plan"
+# The basket's pixel at every step (files with the root attribute place_px = True).
+PLACE_PX = "place_px"
 
 
 class DemoDataError(ValueError):
@@ -110,9 +116,9 @@ class DemoDataError(ValueError):
 
 
 def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS, synthetic: bool = False,
-                plan_chunk: int = 0) -> dict[str, tuple[tuple, str]]:
+                plan_chunk: int = 0, place: bool = False) -> dict[str, tuple[tuple, str]]:
     """Dataset name -> (shape after T, dtype) of one episode group (``synthetic``: plus ``sensor_image``;
-    ``plan_chunk`` C > 0: plus ``expert_plan`` (C, 18))."""
+    ``plan_chunk`` C > 0: plus ``expert_plan`` (C, 18); ``place``: plus ``place_px`` (2,))."""
     H, W = image_size
     s: dict[str, tuple[tuple, str]] = {
         "rgb": ((H, W, 3), "uint8"), "proprio": ((PROPRIO_DIM,), "float32"), "action": ((ACTION_DIM,), "float32"),
@@ -126,6 +132,8 @@ def step_schema(image_size: tuple[int, int], sensors: Sequence[str] = SENSORS, s
         s[SENSOR_IMAGE] = ((H, W, 3), "uint8")
     if plan_chunk:
         s[EXPERT_PLAN] = ((int(plan_chunk), ACTION_DIM), "float32")
+    if place:
+        s[PLACE_PX] = ((2,), "float32")
     return s
 
 
@@ -168,8 +176,9 @@ class DemoWriter:
     def __init__(self, path: str | Path, image_size: int | tuple[int, int] = 64,
                  sensors: Sequence[str] = SENSORS, heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM,
                  compression: str = "gzip", compression_level: int = 6, synthetic: bool = False,
-                 plan_chunk: int = 0):
+                 plan_chunk: int = 0, place: bool = False):
         self.path = Path(path)
+        self.place = bool(place)
         self.synthetic = bool(synthetic)
         if isinstance(plan_chunk, bool) or not isinstance(plan_chunk, (int, np.integer)) or plan_chunk < 0:
             raise ValueError(f"plan_chunk must be an int >= 0 (0: no expert_plan), got {plan_chunk!r}")
@@ -210,6 +219,8 @@ class DemoWriter:
                 a["synthetic"] = True
             if self.plan_chunk:
                 a["plan_chunk"] = self.plan_chunk
+            if self.place:
+                a["place_px"] = True
             self.f.create_group("episodes")
             self.f.create_dataset("attempts", shape=(0,), maxshape=(None,), dtype=ATTEMPT_DTYPE, chunks=(256,))
             self.f.flush()
@@ -217,7 +228,7 @@ class DemoWriter:
         self.heatmap_quantum: dict[str, float | None] = json.loads(_s(a["heatmap_quantum"]))
         comp = json.loads(_s(a["compression"]))
         self.compression, self.compression_level = comp["filter"], comp["level"]
-        self.schema = step_schema(self.image_size, self.sensors, self.synthetic, self.plan_chunk)
+        self.schema = step_schema(self.image_size, self.sensors, self.synthetic, self.plan_chunk, self.place)
         self.done: set[tuple[str, int]] = set()
         for key, g in self.f["episodes"].items():
             self.done.add((_s(g.attrs["env_id"]), int(g.attrs["seed"])))
@@ -244,6 +255,10 @@ class DemoWriter:
         if int(a.get("plan_chunk", 0)) != self.plan_chunk:
             raise DemoDataError(f"{where}: holds expert plans of {int(a.get('plan_chunk', 0))} steps, asked for "
                                 f"{self.plan_chunk} (0: none); use the file's --plan-chunk or another --out")
+        if bool(a.get("place_px", False)) != self.place:
+            has = {True: "records", False: "does not record"}[bool(a.get("place_px", False))]
+            raise DemoDataError(f"{where}: {has} the basket's pixel (place_px), asked {'' if self.place else 'not '}"
+                                "to; collect into another --out")
         if bool(a.get("synthetic", False)) != self.synthetic:
             kind = {True: "synthetic", False: "collected"}
             raise DemoDataError(f"{where}: is a {kind[bool(a.get('synthetic', False))]} demo file, asked to append "
@@ -427,13 +442,14 @@ class DemoDataset:
             self.heatmap_quantum = json.loads(_s(a["heatmap_quantum"]))
             self.synthetic = bool(a.get("synthetic", False))
             self.plan_chunk = int(a.get("plan_chunk", 0))
+            self.place = bool(a.get("place_px", False))
         except (KeyError, ValueError) as e:
             raise DemoDataError(f"{where}: missing or malformed file attribute ({e})") from e
         if "episodes" not in f:
             raise DemoDataError(f"{where}: no /episodes group")
         if self.plan_chunk < 0:
             raise DemoDataError(f"{where}: plan_chunk attribute {self.plan_chunk} is negative")
-        schema = step_schema(self.image_size, self.sensors, self.synthetic, self.plan_chunk)
+        schema = step_schema(self.image_size, self.sensors, self.synthetic, self.plan_chunk, self.place)
         self.schema = schema
         self.episodes: list[EpisodeMeta] = []
         start = 0

@@ -163,6 +163,17 @@ class MuseVLAConfig:
     embedding gets no pull. Rows without the feature must reach from the estimate and the state; the
     embeddings are summed, so on the other rows the feature adds what they cannot tell (the basket, the
     neighbours). Acting always gives the feature."""
+    place_input: bool = False
+    """With wrist_targets "target" or "target_start": the action expert also reads where the basket is, as the
+    basket's table point minus the target's, in ANCHOR_SCALE units (``policies.musevla.anchor``). Its pixel is
+    the centroid of the basket's visible pixels at the episode's first recorded step in training (demo files
+    with ``place_px``: ``muse-bench collect`` writes it) and of the segmenter's "the basket" mask at the
+    episode's first chunk in acting (a fixture that does not move). Why: in the target's frame the carry's x
+    and y are the basket's offset from the target, which varies by up to 24 cm across scenes
+    (``muse_envs.tasks.layout.BASKET_X``) and which the expert otherwise has to read from a 64 px frame; the
+    AcousticSearch videos at 4000 steps release the covering over the basket's far rim (RESULTS.md, "The other
+    two base tasks in the target's frame"). Every row gets it alike: it is where the basket is, not which
+    object to take. Checkpoints without the key: false."""
     anchor_snap: bool = False
     """Acting only, with wrist_targets "target" or "target_start": the aux head's estimate is moved to the centre of the
     grounding mask's connected region nearest it before it becomes the chunk's anchor
@@ -247,6 +258,11 @@ class MuseVLAConfig:
             raise ValueError(f"anchor_snap must be true or false, got {self.anchor_snap!r}")
         if not isinstance(self.describe_target, bool):
             raise ValueError(f"describe_target must be true or false, got {self.describe_target!r}")
+        if not isinstance(self.place_input, bool):
+            raise ValueError(f"place_input must be true or false, got {self.place_input!r}")
+        if self.place_input and not self.anchored:
+            raise ValueError("place_input needs wrist_targets 'target' or 'target_start': the basket is read "
+                             "relative to the target's table point")
         if self.anchor_snap and not self.anchored:
             raise ValueError("anchor_snap needs wrist_targets 'target' or 'target_start': it moves the chunk's anchor")
         if self.expert_cog_dropout and not self.expert_target:

@@ -38,7 +38,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from policies.musevla.anchor import ANCHOR_SCALE, anchor_homography, unit_to_pixel
+from policies.musevla.anchor import ANCHOR_SCALE, anchor_homography, pixel_to_unit, unit_to_pixel
 from policies.musevla.config import MuseVLAConfig
 from policies.musevla.tokenizer import EOS, PAD, SENSOR_IDS, SEP
 
@@ -171,6 +171,10 @@ class ActionExpert(nn.Module):
             self.cond_target = nn.Sequential(nn.Linear(STATE_DIM + 2, d), nn.GELU(), nn.Linear(d, d))
             nn.init.zeros_(self.cond_target[2].weight)  # starts as the model without it
             nn.init.zeros_(self.cond_target[2].bias)
+        if cfg.place_input:  # the basket's offset from the target's table point (config place_input)
+            self.cond_place = nn.Sequential(nn.Linear(STATE_DIM + 4, d), nn.GELU(), nn.Linear(d, d))
+            nn.init.zeros_(self.cond_place[2].weight)  # starts as the model without it
+            nn.init.zeros_(self.cond_place[2].bias)
         self.blocks = nn.ModuleList(DiTBlock(d, cfg.n_heads, cfg.mlp_ratio) for _ in range(cfg.dit_layers))
         self.ln = nn.LayerNorm(d, elementwise_affine=False)
         self.ada = nn.Linear(d, 2 * d)
@@ -180,14 +184,20 @@ class ActionExpert(nn.Module):
             nn.init.zeros_(m.bias)
         self.d = d
 
-    def forward(self, x, t, cog, state, target=None):
-        """``target`` (B, 2): the target estimate in [-1, 1] image coordinates, when config expert_target."""
+    def forward(self, x, t, cog, state, target=None, place=None):
+        """``target`` (B, 2): the target estimate in [-1, 1] image coordinates, when config expert_target (with an
+        anchored frame: the wrist's offset from the target's table point); ``place`` (B, 2): the basket's offset
+        from the target's table point, when config place_input."""
         c = self.cond_cog(cog) + self.cond_state(state) + self.cond_t(timestep_embedding(t, self.d))
         if hasattr(self, "cond_target"):
             if target is None:
                 raise ValueError("ActionExpert: this expert conditions on the target estimate (expert_target); "
                                  "pass target")
             c = c + self.cond_target(torch.cat([state, target], -1))
+        if hasattr(self, "cond_place"):
+            if place is None:
+                raise ValueError("ActionExpert: this expert conditions on the basket's offset (place_input); pass place")
+            c = c + self.cond_place(torch.cat([state, target, place], -1))
         h = self.inp(x) + self.pos
         for b in self.blocks:
             h = b(h, c)
@@ -401,8 +411,11 @@ class MuseVLAModel(nn.Module):
             terms["pointer"] = (cfg.pointer_weight, self._pointer_loss(cog[tv], vis[tv], batch["target_xy"][tv])
                                 if bool(tv.any()) else cog.sum() * 0.0)
         a0 = self.norm_actions(batch["actions"])
+        place_a = None
         if cfg.anchored:  # the demo's own target point: the labels' origin (train.chunk_targets)
             tgt_a = self.anchor_offset(batch["state"], batch["anchor"])
+            if cfg.place_input:
+                place_a = (batch["place"] - batch["anchor"]) / ANCHOR_SCALE
         else:
             tgt_a = self.expert_target(cog, batch.get("shift_xy")) if cfg.expert_target else None
         cog_a, state_a = cog, state_n
@@ -410,6 +423,7 @@ class MuseVLAModel(nn.Module):
         if av is not None and not bool(av.all()):
             a0, cog_a, state_a = a0[av], cog[av], state_n[av]
             tgt_a = None if tgt_a is None else tgt_a[av]
+            place_a = None if place_a is None else place_a[av]
         if cfg.expert_cog_dropout and self.training and a0.shape[0]:  # rows that reach from the estimate alone
             keep = torch.rand(a0.shape[0], device=dev) >= cfg.expert_cog_dropout
             cog_a = cog_a * keep[:, None].to(cog_a.dtype)
@@ -417,7 +431,7 @@ class MuseVLAModel(nn.Module):
             terms["action"] = (cfg.lambda_diffusion, cog.sum() * 0.0)
         else:
             terms["action"] = (cfg.lambda_diffusion, self._action_loss(
-                a0, cog_a.detach() if cfg.action_head == "flow_ki" else cog_a, state_a, tgt_a))
+                a0, cog_a.detach() if cfg.action_head == "flow_ki" else cog_a, state_a, tgt_a, place_a))
         if cfg.action_head == "flow_ki" and a0.shape[0]:
             bins = cfg.ki_bins
             q = ((a0[:, :cfg.ki_steps].clamp(-1, 1) + 1) / 2 * (bins - 1)).round().long()
@@ -436,7 +450,7 @@ class MuseVLAModel(nn.Module):
         """The weights an ``init_weights`` checkpoint may lack, all together or none: parts a recipe adds to
         an earlier model (the target embedding of expert_target), which then keep their init (a zero
         output). Every other key loads strictly."""
-        return [k for k in self.state_dict() if k.startswith("expert.cond_target.")]
+        return [k for k in self.state_dict() if k.startswith(("expert.cond_target.", "expert.cond_place."))]
 
     def target_anchor(self, xy: torch.Tensor) -> torch.Tensor:
         """(B, 2) aux-head coordinates ([-1, 1], as the aux label) -> (B, 2) the wrist slides' (x, y) of the
@@ -451,7 +465,7 @@ class MuseVLAModel(nn.Module):
         ANCHOR_SCALE units."""
         return (state[:, STATE_DIM - 6:STATE_DIM - 4] - anchor) / ANCHOR_SCALE
 
-    def _action_loss(self, a0, cog, state_n, target=None):
+    def _action_loss(self, a0, cog, state_n, target=None, place=None):
         B = a0.shape[0]
         eps = torch.randn_like(a0)
         if self.cfg.action_head == "dit":
@@ -459,12 +473,12 @@ class MuseVLAModel(nn.Module):
             ab = self.alpha_bar[t][:, None, None]
             xt = ab.sqrt() * a0 + (1 - ab).sqrt() * eps
             goal = eps if self.cfg.dit_prediction == "epsilon" else a0
-            return F.mse_loss(self.expert(xt, t.float(), cog, state_n, target), goal)
+            return F.mse_loss(self.expert(xt, t.float(), cog, state_n, target, place), goal)
         # flow matching (pi0): x_t = t * eps + (1 - t) * a, target velocity eps - a; t ~ Beta(1.5, 1)
         t = torch.distributions.Beta(1.5, 1.0).sample((B,)).to(a0.device) * 0.999 + 0.001
         tt = t[:, None, None]
         xt = tt * eps + (1 - tt) * a0
-        return F.mse_loss(self.expert(xt, t * 1000.0, cog, state_n, target), eps - a0)
+        return F.mse_loss(self.expert(xt, t * 1000.0, cog, state_n, target, place), eps - a0)
 
     # --- inference ----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -558,14 +572,16 @@ class MuseVLAModel(nn.Module):
     @torch.no_grad()
     def act_chunk(self, cache, sensor_imgs, sensor_types, state_n, generator=None,
                   target_offset: torch.Tensor | None = None, drop_cog: bool = False,
-                  anchor_fn=None) -> torch.Tensor:
+                  anchor_fn=None, place_px: torch.Tensor | None = None) -> torch.Tensor:
         """Pass 2: sensor image(s) + cognition token -> the denoised target chunk (K, 18), in the config's wrist
         frame (with wrist_targets="target", x and y come back absolute: the estimate's table point is added
         here, where the estimate is). Probes of how the chunk follows the expert's target estimate (config expert_target;
         benchmarks.studies.target_probe --follow): ``target_offset`` (1, 2) is added to the estimate, in its
         [-1, 1] units; ``drop_cog`` gives the expert no cognition feature, as a training row dropped by
         expert_cog_dropout (the estimate still comes from it). ``anchor_fn``: a function of the estimate (1, 2)
-        that returns the one to anchor the chunk at (the policy's: config anchor_snap, target_start)."""
+        that returns the one to anchor the chunk at (the policy's: config anchor_snap, target_start). ``place_px``
+        (1, 2): the basket's pixel (column, row), with config place_input (NaN or None: not seen, the expert
+        reads a zero offset)."""
         cog = self.cognition(cache, sensor_imgs, sensor_types)
         cfg = self.cfg
         tgt = self.expert_target(cog) if cfg.expert_target else None
@@ -578,6 +594,11 @@ class MuseVLAModel(nn.Module):
         if cfg.anchored:  # the estimate's table point: the chunk's x, y origin
             anchor = self.target_anchor(tgt if anchor_fn is None else anchor_fn(tgt))
             tgt = self.anchor_offset(state_n * self.state_std + self.state_mean, anchor)
+        place = None
+        if cfg.place_input:
+            place = torch.zeros(1, 2)
+            if place_px is not None and bool(torch.isfinite(place_px).all()):
+                place = (self.target_anchor(pixel_to_unit(place_px.float(), cfg.image_size)) - anchor) / ANCHOR_SCALE
         if drop_cog:
             cog = torch.zeros_like(cog)
         x = torch.randn((1, cfg.chunk, ACTION_DIM), generator=generator)
@@ -586,7 +607,7 @@ class MuseVLAModel(nn.Module):
             ts = torch.linspace(cfg.diffusion_steps - 1, 0, n).round().long()
             for i, t in enumerate(ts):
                 ab = self.alpha_bar[t]
-                out = self.expert(x, t.float().view(1), cog, state_n, tgt)
+                out = self.expert(x, t.float().view(1), cog, state_n, tgt, place)
                 if cfg.dit_prediction == "epsilon":
                     x0 = ((x - (1 - ab).sqrt() * out) / ab.sqrt()).clamp(-1, 1)
                 else:
@@ -597,7 +618,7 @@ class MuseVLAModel(nn.Module):
         else:
             for i in range(n):
                 t = 1.0 - i / n
-                v = self.expert(x, torch.tensor([t * 1000.0]), cog, state_n, tgt)
+                v = self.expert(x, torch.tensor([t * 1000.0]), cog, state_n, tgt, place)
                 x = x - v / n
         out = self.denorm_actions(x)[0]
         if anchor is not None:  # x, y back from the target's table point (z and the angles stay relative)

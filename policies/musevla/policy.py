@@ -188,6 +188,7 @@ class MuseVLAPolicy(TrainablePolicy):
         self.queue: list[np.ndarray] = []
         self._mask: np.ndarray | None = None  # this chunk's snap candidates (config anchor_snap): masks (K, H, W) or (H, W)
         self._latched = None  # (stage key, estimate) of target_start's stage (anchor_fn)
+        self._place: np.ndarray | None = None  # the basket's pixel, from the episode's first chunk (place_input)
         self.wrist_cmd = HOME_WRIST.astype(np.float64).copy()
         self.last_plan: dict[str, Any] | None = None
         self._stats = {"chunks": 0, "fallbacks": 0, "tokens": [], "descriptions": [], "sensor_calls": 0,
@@ -219,8 +220,11 @@ class MuseVLAPolicy(TrainablePolicy):
             self._mask = None
             imgs, types = self._sensor_input(rgb, token, desc)
             fn = self.anchor_fn((token, desc))  # passed only when there is one: act_chunk's older signature
+            kw = {} if fn is None else {"anchor_fn": fn}
+            if cfg.place_input:
+                kw["place_px"] = torch.from_numpy(self.place_pixel())[None]
             chunk = m.act_chunk(cache, torch.from_numpy(imgs)[None], torch.from_numpy(types)[None], state_n,
-                                generator=self.generator, **({} if fn is None else {"anchor_fn": fn})).numpy()
+                                generator=self.generator, **kw).numpy()
         chunk = self.world_targets(chunk, obs["proprio"])
         self.queue = list(chunk[:cfg.exec_steps])
         # what pass 2 saw, for rollout videos (benchmarks.harness --videos): never read by the policy itself
@@ -232,6 +236,23 @@ class MuseVLAPolicy(TrainablePolicy):
         if desc is not None:
             s["descriptions"].append(desc)
         s["plan_ms"].append(round(1000 * (time.perf_counter() - t0), 2))
+
+    def place_pixel(self) -> np.ndarray:
+        """(2,) float32: the basket's pixel (column, row) for config place_input, the centroid of the tools'
+        "the basket" mask at the episode's first chunk, kept for the episode (the basket does not move; later
+        frames have the hand or the carried object over it). NaN when the segmenter finds none: the expert
+        then reads a zero offset, as a training episode that never shows it."""
+        if self._place is None:
+            px = np.full(2, np.nan, np.float32)
+            try:
+                m = np.asarray(self.tools.segment("the basket"), dtype=bool)
+            except (ValueError, AttributeError):
+                m = np.zeros((1, 1), bool)
+            if m.any():
+                ys, xs = np.nonzero(m)
+                px = np.array([xs.mean(), ys.mean()], np.float32)
+            self._place = px
+        return self._place
 
     def world_targets(self, chunk: np.ndarray, proprio: np.ndarray) -> np.ndarray:
         """A chunk (K, 18) as :meth:`MuseVLAModel.act_chunk` returns it, its wrist targets in the config's frame,

@@ -38,7 +38,7 @@ import torch
 from tqdm import tqdm
 
 from policies.checkpoint import CheckpointError, config_from_dict, read_checkpoint
-from muse_envs.episodes.demos import EXPERT_PLAN, DemoDataset, chunk_index, data_hash
+from muse_envs.episodes.demos import EXPERT_PLAN, PLACE_PX, DemoDataset, chunk_index, data_hash
 from muse_envs.episodes.labels import SENSOR_TOKENS, TOKEN_SENSOR
 from policies.musevla.anchor import filled_pixels, pixel_anchor, pixel_to_unit, stage_start_pixels
 from policies.musevla.config import SENSORS, VARIANTS, MuseVLAConfig, make_config
@@ -76,6 +76,7 @@ class TrainData:
     choice_only: np.ndarray | None = None  # (N,) bool: rows that train no action term (choice_rows > 0)
     anchor: np.ndarray | None = None  # (N, 2) float32: the target's table point (wrist_targets="target")
     anchor_ok: np.ndarray | None = None  # (N,) bool: rows whose episode shows its target (others: no action term)
+    place: np.ndarray | None = None  # (N, 2) float32: the basket's table point (config place_input)
 
 
 @dataclass(frozen=True)
@@ -213,6 +214,8 @@ def _load_synthetic(path: Path, cfg: MuseVLAConfig) -> tuple[dict[str, np.ndarra
     if cfg.wrist_targets == "target_start":
         raise ValueError(f"{path}: synthetic episodes are not read with wrist_targets='target_start' (their stage "
                          "starts are not kept); use 'target'")
+    if cfg.place_input:
+        raise ValueError(f"{path}: synthetic episodes carry no basket pixel (place_px), which place_input reads")
     if cfg.sensor_input not in ("none", "grounded_selected"):
         raise ValueError(f"{path}: synthetic episodes carry grounded sensor images only, which sensor_input "
                          f"{cfg.sensor_input!r} does not take (its rows read raw heatmaps)")
@@ -279,6 +282,11 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         keys.append(EXPERT_PLAN)
     if cfg.wrist_targets == "target_start":
         keys.append("stage")
+    if cfg.place_input:
+        if not ds.place:
+            raise ValueError(f"{path}: place_input needs the basket's pixel at every step (place_px), which this "
+                             "file does not record: collect it again with this version of muse-bench collect")
+        keys.append(PLACE_PX)
     if cfg.sensor_input != "none":
         keys += list(SENSORS)
     a = ds.load_all(keys, episodes=eps)
@@ -348,6 +356,10 @@ def prepare(path: Path, cfg: MuseVLAConfig, tokenizer: TextTokenizer | None, ids
         else:
             px, data.anchor_ok = filled_pixels(a["target_px"], a["episode"])
         data.anchor = np.where(data.anchor_ok[:, None], pixel_anchor(px, cfg.image_size), 0.0).astype(np.float32)
+    if cfg.place_input:  # the basket where the episode first shows it (acting: the first chunk's mask); an
+        # episode that never shows it reads a zero offset, as acting does
+        ppx, pok = stage_start_pixels(a.pop(PLACE_PX), a["episode"], np.zeros(len(a["episode"]), np.int64))
+        data.place = np.where(pok[:, None], pixel_anchor(ppx, cfg.image_size), data.anchor).astype(np.float32)
     if syn is not None:
         data.sensor_imgs, data.sensor_types = a.pop("sensor_imgs"), a.pop("sensor_types")
     elif cache_images:
@@ -433,6 +445,8 @@ def make_batch(cfg: MuseVLAConfig, data: TrainData, idx: np.ndarray, rng: np.ran
     extra = {} if data.choice_only is None else {"action_valid": torch.from_numpy(~data.choice_only[idx])}
     if cfg.anchored:  # rows with no table point to label them in train no action term
         extra["anchor"] = torch.from_numpy(data.anchor[idx])
+        if cfg.place_input:
+            extra["place"] = torch.from_numpy(data.place[idx])
         ok = data.anchor_ok[idx] if data.choice_only is None else data.anchor_ok[idx] & ~data.choice_only[idx]
         extra["action_valid"] = torch.from_numpy(ok)
     if cfg.expert_target:  # the shift in the aux label's [-1, 1] units: the expert reads the unshifted estimate
