@@ -46,7 +46,7 @@ from tqdm import tqdm
 
 import muse_envs
 from muse_envs.experts.scripted import ScriptedExpert
-from muse_envs.perception import instance_segmenter
+from muse_envs.perception import instance_segmenter, mask_centroid
 from muse_envs.robot.hand import MAX_DPOS
 from muse_envs.episodes.demos import (EXPERT_PLAN, HEATMAP_QUANTUM, PLACE_PX, SENSORS, DemoDataError,
                                       DemoWriter, file_size_report)
@@ -55,29 +55,6 @@ from muse_envs.episodes.labels import stage_labels, token_index
 DEFAULT_SEED_OFFSET = 100_000  # evaluation seeds start at 0: training seeds never meet them
 PLAN_CHUNK = 16  # --plan-chunk default: the small preset's action chunk (policies.musevla.config)
 SET_SEED_STRIDE = 1000  # --variant-sets: set k's seeds start at seed_offset + k * SET_SEED_STRIDE
-
-
-def _records_place(out) -> bool:
-    """Whether a collection into ``out`` records ``place_px``: a new file does; an existing one keeps its format
-    (a file collected before place_px appends as it was written)."""
-    import h5py
-
-    p = Path(out)
-    if not (p.exists() and p.stat().st_size > 0):
-        return True
-    try:
-        with h5py.File(p, "r") as f:
-            return bool(f.attrs.get("place_px", False))
-    except OSError:
-        return True  # DemoWriter refuses the file with its own message
-
-
-def _centroid(mask: np.ndarray) -> np.ndarray:
-    """(x, y) float32 mean pixel (column, row) of a mask; NaN if empty."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
-        return np.array([np.nan, np.nan], dtype=np.float32)
-    return np.array([xs.mean(), ys.mean()], dtype=np.float32)
 
 
 def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int | None = None,
@@ -161,8 +138,8 @@ def record_episode(env: gym.Env, seed: int, noise: float = 0.0, max_steps: int |
         # The segmenter on the observed frame: what tools.segment(desc) returns at this step, without
         # re-rendering the RGB frame.
         rec["mask"].append(np.asarray(segmenter(obs["rgb"], desc), dtype=bool))
-        rec["target_px"].append(_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
-        rec[PLACE_PX].append(_centroid(instance_masks.mask_of(["basket"])))
+        rec["target_px"].append(mask_centroid(instance_masks.mask_of(ep.stages[k].targets[:1])))
+        rec[PLACE_PX].append(mask_centroid(instance_masks.mask_of(["basket"])))
         if policy is not None and replan_every and t and t % replan_every == 0:
             expert = ScriptedExpert(env, noise=label_slack, seed=seed)
             expert.reset()
@@ -304,7 +281,7 @@ def collect(ids: list[str], episodes: int, out: str | Path, noise: float = 0.0,
     pool = None
     try:
         with DemoWriter(out, image_size, SENSORS, heatmap_quantum, compression, compression_level,
-                        plan_chunk=plan_chunk, place=_records_place(out)) as w:
+                        plan_chunk=plan_chunk, place=None) as w:
             if w.repaired and progress:
                 print(f"{out}: deleted {len(w.repaired)} half-written episode(s) {w.repaired}; redoing them")
             for env_id in ids:

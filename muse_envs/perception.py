@@ -184,6 +184,14 @@ def instance_segmenter(env) -> SimSegmenter:
     return seg if isinstance(seg, SimSegmenter) else SimSegmenter(env)
 
 
+def mask_centroid(mask: np.ndarray) -> np.ndarray:
+    """(x, y) float32 mean pixel (column, row) of a mask; NaN if empty."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return np.array([np.nan, np.nan], dtype=np.float32)
+    return np.array([xs.mean(), ys.mean()], dtype=np.float32)
+
+
 FIXTURES = ("basket",)
 """Scene bodies that are no task object but that :class:`SimSegmenter` also segments by name (the body's name is
 the prompt's noun). Their pixels are part of no object's mask."""
@@ -228,7 +236,8 @@ class SimSegmenter:
         if not isinstance(text, str) or not _tokens(text):
             raise ValueError(f"segment: empty description {text!r}; describe the target, e.g. 'the red towel'")
         env = self.env
-        fixtures = [f for f in FIXTURES if f in _tokens(text) or f + "s" in _tokens(text)]
+        words = set(_tokens(text))
+        fixtures = [f for f in FIXTURES if f in words or f + "s" in words]
         if fixtures:  # a fixture is named ("the basket"): it alone, whatever else the text says
             return fixtures
         active = list(env.episode.placements)

@@ -105,13 +105,13 @@ def label_cell(cfg, target_px: np.ndarray) -> int:
 
 
 def probe(policy, env, seed: int, sensor_image: str = "grounded") -> dict:
-    from benchmarks.collect import _centroid
+    from muse_envs.perception import mask_centroid
 
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     policy.reset(obs["instruction"], u.tools)
     stage = u.episode.stages[0]
-    cents = np.array([_centroid(k) for k in candidate_masks(u)], dtype=np.float64)
+    cents = np.array([mask_centroid(k) for k in candidate_masks(u)], dtype=np.float64)
     with torch.inference_mode():  # pass 1 (the description) once, read by both heads
         inputs = _pass2(policy, obs, sensor_image)
         xy = _aux_xy(policy, inputs)

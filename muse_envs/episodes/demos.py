@@ -171,14 +171,16 @@ class DemoWriter:
     deletes episode groups left without ``complete=True`` (a crash mid-write; their seeds run again) and
     keeps its heatmap quantum and compression. ``done`` holds the (env_id, seed) pairs written,
     ``attempted`` every pair tried -> success. Each episode and attempt is flushed to disk when written.
+    ``place``: whether episodes carry ``place_px``; None takes an existing file's own format (a new file:
+    True), which is how ``muse-bench collect`` appends to a file collected before place_px.
     """
 
     def __init__(self, path: str | Path, image_size: int | tuple[int, int] = 64,
                  sensors: Sequence[str] = SENSORS, heatmap_quantum: dict[str, float] | None = HEATMAP_QUANTUM,
                  compression: str = "gzip", compression_level: int = 6, synthetic: bool = False,
-                 plan_chunk: int = 0, place: bool = False):
+                 plan_chunk: int = 0, place: bool | None = False):
         self.path = Path(path)
-        self.place = bool(place)
+        self.place = None if place is None else bool(place)  # None: an existing file's own, True for a new one
         self.synthetic = bool(synthetic)
         if isinstance(plan_chunk, bool) or not isinstance(plan_chunk, (int, np.integer)) or plan_chunk < 0:
             raise ValueError(f"plan_chunk must be an int >= 0 (0: no expert_plan), got {plan_chunk!r}")
@@ -194,6 +196,8 @@ class DemoWriter:
             raise ValueError(f"compression must be 'gzip' or 'lzf', got {compression!r}")
         self.repaired: list[str] = []  # incomplete episode groups deleted at open
         exists = self.path.exists() and self.path.stat().st_size > 0
+        if self.place is None and not exists:
+            self.place = True
         if exists:
             _check_hdf5(self.path)
             try:
@@ -255,6 +259,8 @@ class DemoWriter:
         if int(a.get("plan_chunk", 0)) != self.plan_chunk:
             raise DemoDataError(f"{where}: holds expert plans of {int(a.get('plan_chunk', 0))} steps, asked for "
                                 f"{self.plan_chunk} (0: none); use the file's --plan-chunk or another --out")
+        if self.place is None:  # appended in the format the file was written in
+            self.place = bool(a.get("place_px", False))
         if bool(a.get("place_px", False)) != self.place:
             has = {True: "records", False: "does not record"}[bool(a.get("place_px", False))]
             raise DemoDataError(f"{where}: {has} the basket's pixel (place_px), asked {'' if self.place else 'not '}"

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from muse_envs.perception import grounded_image as compose_grounded
+from muse_envs.perception import grounded_image as compose_grounded, mask_centroid
 from policies.musevla.anchor import pixel_to_unit, snap_pixel, unit_to_pixel
 from muse_envs.robot.hand import HOME_WRIST, MAX_DPOS, MAX_DROT
 from muse_envs.sensors.colormap import colorize
@@ -243,15 +243,11 @@ class MuseVLAPolicy(TrainablePolicy):
         frames have the hand or the carried object over it). NaN when the segmenter finds none: the expert
         then reads a zero offset, as a training episode that never shows it."""
         if self._place is None:
-            px = np.full(2, np.nan, np.float32)
             try:
                 m = np.asarray(self.tools.segment("the basket"), dtype=bool)
             except (ValueError, AttributeError):
                 m = np.zeros((1, 1), bool)
-            if m.any():
-                ys, xs = np.nonzero(m)
-                px = np.array([xs.mean(), ys.mean()], np.float32)
-            self._place = px
+            self._place = mask_centroid(m)
         return self._place
 
     def world_targets(self, chunk: np.ndarray, proprio: np.ndarray) -> np.ndarray:

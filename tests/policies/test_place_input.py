@@ -12,7 +12,7 @@ import torch
 
 import muse_envs  # noqa: F401  (registers the IDs)
 from muse_envs.sensors.calibration import scene_rig
-from policies.musevla.anchor import ANCHOR_SCALE, pixel_anchor
+from policies.musevla.anchor import pixel_anchor
 from policies.musevla.config import VARIANTS, make_config
 from policies.musevla.model import MuseVLAModel
 from policies.musevla.policy import MuseVLAPolicy
@@ -129,24 +129,25 @@ def test_the_policy_asks_for_the_basket_once_per_episode():
     np.testing.assert_allclose(pol.place_pixel(), [6.5, 21.5])
     pol.place_pixel()
     assert asked == ["the basket"]
-    assert ANCHOR_SCALE > 0
 
 
 def test_a_file_keeps_its_format_when_appended_to(tmp_path, thermal_demos):
-    """A file with place_px refuses episodes written without it (and the other way round), by name; collect
-    appends to a file in the format it was written in."""
-    from benchmarks.collect import _records_place
-    from muse_envs.episodes.demos import DemoDataError, DemoWriter
-
+    """A file with place_px refuses episodes written without it (and the other way round), by name; the
+    writer collect uses (place=None) records it in a new file and appends to a file in its own format."""
     import shutil
+
+    from muse_envs.episodes.demos import DemoDataError, DemoWriter
 
     copy = tmp_path / "copy.h5"  # the session's shared file is never opened for writing
     shutil.copy(thermal_demos, copy)
-    assert _records_place(copy) and _records_place(tmp_path / "new.h5")
+    for path, has in ((copy, True), (tmp_path / "new.h5", True)):
+        with DemoWriter(path, image_size=32, plan_chunk=4, place=None) as w:
+            assert w.place is has and "place_px" in w.schema
     with pytest.raises(DemoDataError, match="records the basket's pixel"):
         DemoWriter(copy, image_size=32, plan_chunk=4, place=False)
     plain = tmp_path / "plain.h5"
     DemoWriter(plain, image_size=32, plan_chunk=4).close()
-    assert not _records_place(plain)
+    with DemoWriter(plain, image_size=32, plan_chunk=4, place=None) as w:
+        assert w.place is False and "place_px" not in w.schema
     with pytest.raises(DemoDataError, match="does not record"):
         DemoWriter(plain, image_size=32, plan_chunk=4, place=True)

@@ -175,7 +175,7 @@ def test_a_pointer_naming_its_label_cell_scores_the_label_cell_column(monkeypatc
     import gymnasium as gym
 
     import muse_envs  # noqa: F401
-    from benchmarks.collect import _centroid
+    from muse_envs.perception import mask_centroid
     from benchmarks.studies.sensor_choice import candidate_masks
     from benchmarks.studies.target_probe import label_cell, probe
     from policies.musevla.policy import MuseVLAPolicy
@@ -186,7 +186,7 @@ def test_a_pointer_naming_its_label_cell_scores_the_label_cell_column(monkeypatc
     def oracle(*inputs):  # the first target's centroid, as collect labels target_px, and its cell
         u = env.unwrapped
         st = u.episode.stages[0]
-        return label_cell(pol.cfg, _centroid(candidate_masks(u)[st.candidates.index(st.targets[0])]))
+        return label_cell(pol.cfg, mask_centroid(candidate_masks(u)[st.candidates.index(st.targets[0])]))
 
     monkeypatch.setattr(pol.model, "pointer_cell", oracle)
     try:
