@@ -11,6 +11,8 @@ Policies (``--policies``), each ``[label=]spec``:
                         sensing (a reference row)
   ``random``            uniform random actions
   ``oracle:<folder>``   the checkpoint fed the true sensor token and description (diagnostic, privileged)
+  ``<row folder>``      one checkpoint per env ID, all of one variant (``benchmarks.per_task``: a folder with
+                        ``per_task.json``); each trial runs its env ID's checkpoint; named after the variant
 
 Trials: seeds ``seed_start .. seed_start + n - 1`` for every ID, ``n`` = ``--trials`` or the paper's protocol
 (24 per base task, i.e. per modality, and 12 per multi-stage task). Evaluation seeds must lie below
@@ -41,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.per_task import env_ids_error  # the ID check (also imported from here)
 from benchmarks.records import load_records  # noqa: F401  (the results file's reader; also imported from here)
 
 HARNESS_VERSION = 1
@@ -67,25 +70,11 @@ class PolicySpec:
     path: str | None = None
     sha256: str | None = None  # of the checkpoint's config.json (which holds every file's sha256)
     image_size: int = IMAGE_SIZE
+    tasks: tuple[str, ...] | None = None  # kind "per-task": the env IDs it has a checkpoint for
 
     @property
     def reference(self) -> bool:
         return self.kind in REFERENCE_KINDS
-
-
-def _manifest_sha(folder: Path) -> tuple[dict, str]:
-    from policies.checkpoint import CONFIG_FILE, CheckpointError
-
-    f = folder / CONFIG_FILE
-    if not f.is_file():
-        raise CheckpointError(f"checkpoint {folder}: {CONFIG_FILE} missing; pass a checkpoint folder "
-                              f"(e.g. assets/checkpoints/musevla) or one of {list(BUILTIN_KINDS)}")
-    data = f.read_bytes()
-    try:
-        manifest = json.loads(data)
-    except json.JSONDecodeError as e:
-        raise CheckpointError(f"checkpoint {folder}: {CONFIG_FILE}: not valid JSON ({e})") from None
-    return manifest, hashlib.sha256(data).hexdigest()
 
 
 def parse_policy(text: str) -> PolicySpec:
@@ -106,26 +95,23 @@ def parse_policy(text: str) -> PolicySpec:
     if not folder.is_dir():
         raise ValueError(f"policy spec {text!r}: not one of {list(BUILTIN_KINDS)} and not a checkpoint folder "
                          "(no such directory)")
-    from policies import read_checkpoint
+    from benchmarks.per_task import PER_TASK_FILE, checkpoint_info, read_per_task
 
-    ck = read_checkpoint(folder)  # validated whole: a corrupt checkpoint is refused before any trial runs
-    _, sha = _manifest_sha(folder)
-    name = ck.policy
-    if name == "musevla":
-        from policies.musevla.config import MuseVLAConfig
-        from policies.musevla.policy import variant_name
-
-        cfg = MuseVLAConfig.from_dict(ck.config)
-        name, size = variant_name(cfg), cfg.image_size
-    else:
-        size = int(ck.config.get("image_size", IMAGE_SIZE))
+    if (folder / PER_TASK_FILE).is_file():
+        if kind == "oracle":
+            raise ValueError(f"policy spec oracle:{text}: the oracle takes one checkpoint, not a per-task row")
+        row = read_per_task(folder, IMAGE_SIZE)  # every member validated before any trial runs
+        return PolicySpec(label=label or row.variant, kind="per-task", path=str(folder), sha256=row.sha256,
+                          image_size=row.image_size, tasks=tuple(sorted(row.tasks)))
+    name, size, sha = checkpoint_info(folder, IMAGE_SIZE)  # validated whole: a corrupt checkpoint is refused
     if kind == "oracle":
         name += "-oracle"
     return PolicySpec(label=label or name, kind=kind, path=str(folder), sha256=sha, image_size=size)
 
 
-def build_policy(spec: PolicySpec, env):
-    """The policy of ``spec`` for ``env`` (the privileged rows read it; the others only get its tools)."""
+def build_policy(spec: PolicySpec, env, env_id: str | None = None):
+    """The policy of ``spec`` for ``env`` (the privileged rows read it; the others only get its tools); a
+    per-task row's checkpoint is ``env_id``'s."""
     import policies
 
     if spec.kind == "expert":
@@ -134,7 +120,20 @@ def build_policy(spec: PolicySpec, env):
         return policies.make("scripted", env=env, aim="random")
     if spec.kind == "random":
         return policies.make("random", seed=0)
-    _, sha = _manifest_sha(Path(spec.path))
+    if spec.kind == "per-task":
+        from benchmarks.per_task import read_per_task
+        from policies.checkpoint import CheckpointError
+
+        row = read_per_task(spec.path, IMAGE_SIZE)
+        if row.sha256 != spec.sha256:
+            raise CheckpointError(f"per-task row {spec.path}: its manifest or a checkpoint changed since the run "
+                                  f"started (sha256 {row.sha256[:12]} vs {spec.sha256[:12]}); start a new results file")
+        if env_id not in row.tasks:
+            raise ValueError(f"per-task row {spec.path} has no checkpoint for {env_id}")
+        return policies.load(row.tasks[env_id])
+    from benchmarks.per_task import manifest_sha
+
+    _, sha = manifest_sha(Path(spec.path))
     if sha != spec.sha256:
         from policies.checkpoint import CheckpointError
 
@@ -187,6 +186,10 @@ def plan_trials(specs: list[PolicySpec], ids: Iterable[str], trials: int | None 
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
         raise ValueError(f"two policies share the row label(s) {dup}; name them with label=spec")
+    for spec in specs:
+        if spec.tasks is not None and (missing := [i for i in ids if i not in spec.tasks]):
+            raise ValueError(f"row {spec.label!r} ({spec.path}) is one checkpoint per task and has none for "
+                             f"{missing}; it covers {list(spec.tasks)}: pass --ids among those")
     out = []
     for spec in specs:
         for env_id in ids:
@@ -227,9 +230,9 @@ def _env(env_id: str, size: int):
 
 
 def _policy(spec: PolicySpec, env_id: str, env):
-    key = (spec, env_id) if spec.kind in ("expert", "expert-random", "oracle") else (spec,)
+    key = (spec, env_id) if spec.kind in ("expert", "expert-random", "oracle", "per-task") else (spec,)
     if key not in _CACHE["policies"]:
-        _CACHE["policies"][key] = build_policy(spec, env)
+        _CACHE["policies"][key] = build_policy(spec, env, env_id)
     return _CACHE["policies"][key]
 
 
@@ -457,14 +460,6 @@ def _common_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--videos", type=Path, default=None,
                    help="write the first trial of each (policy, ID) as an mp4 here: RGB, sensor image, token")
     p.add_argument("--tables", type=Path, default=None, help="also write the tables (md, csv, json) and the plot here")
-
-
-def env_ids_error(ids: Iterable[str]) -> str:
-    """"" when every ID is registered, else the error naming the unknown ones and the known ones."""
-    import muse_envs
-
-    unknown = [i for i in ids if i not in muse_envs.ENV_IDS]
-    return f"unknown env IDs {unknown}; known: {list(muse_envs.ENV_IDS)}" if unknown else ""
 
 
 def check_ids(p: argparse.ArgumentParser, ids: Iterable[str]) -> None:

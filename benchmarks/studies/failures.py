@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> None:
         # the harness's env: no sensor rendered into the observation (the policy reads its tools on demand);
         # sensors="all" rendered every sensor at every step for images nobody read
         env = gym.make(env_id, image_size=spec.image_size)
-        policy = build_policy(spec, env)
+        policy = build_policy(spec, env, env_id)
         for seed in todo:
             policy.reseed(seed)
             frames = [] if a.videos is not None else None

@@ -692,8 +692,14 @@ def run_data_hash(data_path, synth_path=None, synth_fraction: float = 0.0, encod
 
 def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "small", ids: list[str] | None = None,
           progress: bool = True, levers: SpeedLevers = SpeedLevers(), synth_path: str | Path | None = None,
-          synth_fraction: float = 0.5, **overrides) -> MuseVLAPolicy:
+          synth_fraction: float = 0.5, stop_at: int | None = None, **overrides) -> MuseVLAPolicy:
     """Train ``variant`` (a name in ``config.VARIANTS``) and return the EMA policy; see the module docstring.
+
+    ``stop_at``: end the run at that step of the ``steps`` schedule (the learning rate still follows the
+    cosine over ``steps``; issue 28's recipe trains 4000 steps of an 8000-step schedule), saving a checkpoint
+    there. How far a run goes, not what it trains: a run stopped early resumes to a later ``stop_at`` or to
+    the schedule's end (with the same weights as a run never stopped when ``stop_at`` is a multiple of
+    ``checkpoint_every``: a checkpoint's validation pass draws from torch's generator).
 
     ``synth_path``: co-train on a synthetic file as well (the paper's pretraining on synthesized data mixed with
     the collected demos, issue 19): ``synth_fraction`` of every batch comes from it, the same steps and recipe
@@ -763,10 +769,13 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
 
         assign_tensors(ema, resume_ckpt.tensors, out / "model.safetensors")
         step = done
-    bar = tqdm(total=cfg.steps, initial=step, desc=f"train {variant}", disable=not progress, dynamic_ncols=True)
+    if stop_at is not None and not 1 <= stop_at <= cfg.steps:
+        raise ValueError(f"stop_at must be in 1..steps ({cfg.steps}), got {stop_at}")
+    end = cfg.steps if stop_at is None else stop_at
+    bar = tqdm(total=end, initial=min(step, end), desc=f"train {variant}", disable=not progress, dynamic_ncols=True)
     run_logs: dict[str, list[float]] = {}
     t0 = time.time() - (log[-1]["wall_s"] if log else 0.0)  # wall_s counts the training time of every session
-    while step < cfg.steps:
+    while step < end:
         idx = batch_rows(data, cfg.batch_size, np_rng, synth_fraction, cfg.choice_rows)
         batch = make_batch(cfg, data, idx, np_rng, augment=True, trim_text=levers.trim_text)
         for g in opt.param_groups:
@@ -778,7 +787,7 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
         bar.update(1)
         if step % 50 == 0:
             bar.set_postfix({k: f"{np.mean(v[-50:]):.3f}" for k, v in run_logs.items() if k in ("loss", "action", "aux", "pointer", "sensor")})
-        if step % cfg.checkpoint_every == 0 or step == cfg.steps or (cfg.snapshot_every and
+        if step % cfg.checkpoint_every == 0 or step == end or (cfg.snapshot_every and
                                                                       step % cfg.snapshot_every == 0):
             rec = {"step": step, "lr": lr_at(step - 1, cfg), "wall_s": round(time.time() - t0, 1)}
             rec |= {k: float(np.mean(v)) for k, v in run_logs.items()}
@@ -833,6 +842,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--synth-fraction", type=float, default=0.5,
                    help="share of every batch drawn from --synth (default 0.5)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    p.add_argument("--stop-at", type=int, default=None,
+                   help="end the run at this step of the --steps schedule (its cosine unchanged); resumable")
     p.add_argument("--snapshot-every", type=int, default=None,
                    help="also keep the checkpoint every N steps in OUT.snapshots/step_N (a learning curve)")
     p.add_argument("--seed", type=int, default=None,
@@ -852,7 +863,7 @@ def main(argv: list[str] | None = None) -> None:
         p.error("--freeze-encoder needs --encoder")
     if not a.data.is_file():
         p.error(f"--data {a.data}: no such demonstration file; collect one with `muse-bench collect`")
-    for name in ("steps", "threads", "snapshot_every"):
+    for name in ("steps", "threads", "snapshot_every", "stop_at"):
         v = getattr(a, name)
         if v is not None and v < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1, got {v}")
@@ -872,7 +883,8 @@ def main(argv: list[str] | None = None) -> None:
     except (ValueError, TypeError) as e:
         p.error(f"config: {e}")
     try:
-        train(a.policy, a.data, a.out, a.config, a.ids, synth_path=a.synth, synth_fraction=a.synth_fraction, **over)
+        train(a.policy, a.data, a.out, a.config, a.ids, synth_path=a.synth, synth_fraction=a.synth_fraction,
+              stop_at=a.stop_at, **over)
     except (ValueError, OSError) as e:  # DemoDataError / CheckpointError are ValueErrors; a missing file
         p.error(str(e))
 

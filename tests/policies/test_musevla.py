@@ -108,6 +108,18 @@ def test_training_lowers_the_loss_and_resumes_exactly(demos, tmp_path, monkeypat
         assert torch.equal(a[k], b[k]), k
     log2 = [json.loads(line) for line in (out2 / "train_log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log2] == [20, 40, 60]
+    # stopped at step 40 of the 60-step schedule (stop_at: issue 28's 4000 of 8000), then run on to its end:
+    # the same learning rates, so the same weights as the uninterrupted run
+    out3 = tmp_path / "run3"
+    train("musevla", demos, out3, "tiny", progress=False, stop_at=40)
+    log3 = [json.loads(line) for line in (out3 / "train_log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in log3] == [20, 40]
+    assert log3[-1]["lr"] == pytest.approx(log[1]["lr"])  # the 60-step cosine's, not a 40-step one's
+    c = train("musevla", demos, out3, "tiny", progress=False).tensors()
+    for k in a:
+        assert torch.equal(a[k], c[k]), k
+    with pytest.raises(ValueError, match="stop_at must be in 1..steps"):
+        train("musevla", demos, tmp_path / "run4", "tiny", progress=False, stop_at=61)
 
 
 def test_tiny_overfits_a_handful_of_samples(demos):
