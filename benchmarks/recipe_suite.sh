@@ -19,9 +19,10 @@
 # config's docstring says why). Measured cost on the 2-core machine (2026-12-25, two lanes): phase 1 about
 # 10 min, phase 2 about 30 min (MuseVLA; the raw rows' three sensor images cost more), per task.
 #
-# Data: OUT/data/<Task>.h5, 150 expert demos (DART noise 0.2, 16-step plans) plus 800 eight-step scene
-# prefixes (choice rows) per task, collected here when missing (about 10 min per task), or linked there by
-# hand from an earlier collection made with the same commands.
+# Data: OUT/data/<Task>.h5, 150 expert demos (DART noise 0.2, 16-step plans) plus eight-step scene prefixes
+# (choice rows: 7200 for ThermalPickPlace, 800 for the others) per task, collected here when missing (about
+# 10 min per task, 25 for the thermal one), or linked there by hand from a collection made with the same
+# commands.
 set -euo pipefail
 OUT=${1:?usage: recipe_suite.sh OUT SEEDS ROW [ROW ...]}
 SEEDS=${2:?usage: recipe_suite.sh OUT SEEDS ROW [ROW ...]}
@@ -31,17 +32,22 @@ ROWS=("$@")
 TASKS=${TASKS:-"ThermalPickPlace-v0 AcousticSearch-v0 RadarBoxOpen-v0"}
 ENCODER=${ENCODER:-assets/encoder/encoder.safetensors}
 # the recipe's sizes; a smaller value only for a smoke run of the script (tests/test_recipe_suite.py)
+# PREFIXES_THERMAL: the thermal rule (which drink is hot, cold or room) takes thousands of scenes to learn:
+# with 800 prefixes phase 1 named the target in 24/48 new scenes (chance 42 %), with 7200 in 41/48;
+# AcousticSearch and RadarBoxOpen reach 47/48 with 800 (RESULTS.md, issue 28 sections).
+PREFIXES_THERMAL=${PREFIXES_THERMAL:-7200}
 EPISODES=${EPISODES:-150} PREFIXES=${PREFIXES:-800} P1_STEPS=${P1_STEPS:-2000} STEPS=${STEPS:-8000}
 STOP_AT=${STOP_AT:-4000} TRIALS=${TRIALS:-24} PROBE_SEEDS=${PROBE_SEEDS:-48} WORKERS=${WORKERS:-2}
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl}
 mkdir -p "$OUT/data" "$OUT/logs"
 
 collect() {  # $1 task
-  local f="$OUT/data/$1.h5" id="MuseEnvs/$1"
+  local f="$OUT/data/$1.h5" id="MuseEnvs/$1" n=$PREFIXES
+  if [ "$1" = ThermalPickPlace-v0 ]; then n=$PREFIXES_THERMAL; fi
   [ -e "$f" ] && return 0
   muse-bench collect --ids "$id" --episodes "$EPISODES" --noise 0.2 --image-size 64 --workers "$WORKERS" --plan-chunk 16 \
     --out "$f.part" >>"$OUT/logs/collect_$1.log" 2>&1
-  muse-bench collect --ids "$id" --episodes "$PREFIXES" --prefix-steps 8 --noise 0.2 --image-size 64 --workers "$WORKERS" \
+  muse-bench collect --ids "$id" --episodes "$n" --prefix-steps 8 --noise 0.2 --image-size 64 --workers "$WORKERS" \
     --plan-chunk 16 --seed-offset 600000 --out "$f.part" >>"$OUT/logs/collect_$1.log" 2>&1
   mv "$f.part" "$f"
 }

@@ -19,8 +19,8 @@ TASKS = ("RadarBoxOpen-v0", "ThermalPickPlace-v0")
 
 
 def _run(out: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, TASKS=" ".join(TASKS), EPISODES="2", PREFIXES="2", P1_STEPS="3", STEPS="6", STOP_AT="3",
-               TRIALS="1", PROBE_SEEDS="1", WORKERS="1",
+    env = dict(os.environ, TASKS=" ".join(TASKS), EPISODES="2", PREFIXES="2", PREFIXES_THERMAL="2", P1_STEPS="3",
+               STEPS="6", STOP_AT="3", TRIALS="1", PROBE_SEEDS="1", WORKERS="1",
                PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     return subprocess.run(["bash", "benchmarks/recipe_suite.sh", str(out), "0 1", "musevla"], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=1500)
