@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import os
 import subprocess
@@ -121,16 +120,16 @@ def build_policy(spec: PolicySpec, env, env_id: str | None = None):
     if spec.kind == "random":
         return policies.make("random", seed=0)
     if spec.kind == "per-task":
-        from benchmarks.per_task import read_per_task
+        from benchmarks.per_task import row_checkpoints
         from policies.checkpoint import CheckpointError
 
-        row = read_per_task(spec.path, IMAGE_SIZE)
-        if row.sha256 != spec.sha256:
+        members, sha = row_checkpoints(spec.path)  # parse_policy validated every member; policies.load this one
+        if sha != spec.sha256:
             raise CheckpointError(f"per-task row {spec.path}: its manifest or a checkpoint changed since the run "
-                                  f"started (sha256 {row.sha256[:12]} vs {spec.sha256[:12]}); start a new results file")
-        if env_id not in row.tasks:
+                                  f"started (sha256 {sha[:12]} vs {spec.sha256[:12]}); start a new results file")
+        if env_id not in members:
             raise ValueError(f"per-task row {spec.path} has no checkpoint for {env_id}")
-        return policies.load(row.tasks[env_id])
+        return policies.load(members[env_id])
     from benchmarks.per_task import manifest_sha
 
     _, sha = manifest_sha(Path(spec.path))

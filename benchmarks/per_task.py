@@ -88,10 +88,9 @@ def _subfolder(env_id: str) -> str:
     return env_id.split("/")[-1]
 
 
-def read_per_task(folder: str | Path, default_size: int = 64) -> PerTaskRow:
-    """The row in ``folder`` (see the module docstring), every member validated; :class:`PerTaskError` names
-    what is wrong."""
-    folder = Path(folder)
+def _manifest(folder: Path) -> tuple[bytes, dict, dict[str, Path]]:
+    """``per_task.json``'s bytes, its parsed form and its members (env ID -> folder inside the row), every
+    path checked; the members' checkpoints are not read."""
     f = folder / PER_TASK_FILE
     try:
         data = f.read_bytes()
@@ -113,8 +112,6 @@ def read_per_task(folder: str | Path, default_size: int = 64) -> PerTaskRow:
         raise PerTaskError(f"per-task row {folder}: {msg}")
     root = folder.resolve()
     members: dict[str, Path] = {}
-    shas = []
-    kinds = set()
     for env_id, sub in sorted(tasks.items()):
         if not isinstance(sub, str) or not sub or Path(sub).is_absolute() or ".." in Path(sub).parts:
             raise PerTaskError(f"per-task row {folder}: {env_id}'s checkpoint {sub!r} must be a subfolder "
@@ -122,13 +119,44 @@ def read_per_task(folder: str | Path, default_size: int = 64) -> PerTaskRow:
         m = (folder / sub)
         if not m.resolve().is_relative_to(root) or not m.is_dir():
             raise PerTaskError(f"per-task row {folder}: {env_id}'s checkpoint {sub!r} is not a folder inside it")
+        members[env_id] = m
+    return data, man, members
+
+
+def _row_sha(data: bytes, shas: dict[str, str]) -> str:
+    """The row's sha256: the manifest's bytes, then each member's config.json sha256 (env ID order)."""
+    h = hashlib.sha256(data)
+    for env_id in sorted(shas):
+        h.update(f"{env_id}:{shas[env_id]}".encode())
+    return h.hexdigest()
+
+
+def row_checkpoints(folder: str | Path) -> tuple[dict[str, Path], str]:
+    """The row's members and its sha256 from the manifest and the members' config.json alone (no checkpoint
+    read whole): what a worker checks before it loads one member, after :func:`read_per_task` validated them
+    all."""
+    folder = Path(folder)
+    data, _, members = _manifest(folder)
+    try:
+        shas = {k: manifest_sha(m)[1] for k, m in members.items()}
+    except ValueError as e:  # CheckpointError: a config.json gone or corrupt
+        raise PerTaskError(f"per-task row {folder}: {e}") from None
+    return members, _row_sha(data, shas)
+
+
+def read_per_task(folder: str | Path, default_size: int = 64) -> PerTaskRow:
+    """The row in ``folder`` (see the module docstring), every member validated; :class:`PerTaskError` names
+    what is wrong."""
+    folder = Path(folder)
+    data, man, members = _manifest(folder)
+    shas = {}
+    kinds = set()
+    for env_id, m in members.items():
         try:
-            variant, size, sha = checkpoint_info(m, default_size)
+            variant, size, shas[env_id] = checkpoint_info(m, default_size)
         except (ValueError, OSError) as e:
             raise PerTaskError(f"per-task row {folder}: {env_id}'s checkpoint: {e}") from None
         kinds.add((variant, size))
-        members[env_id] = m
-        shas.append(f"{env_id}:{sha}")
     if len(kinds) != 1:
         raise PerTaskError(f"per-task row {folder}: its checkpoints are of different variants or image sizes "
                            f"{sorted(kinds)}; a row is one variant")
@@ -136,10 +164,7 @@ def read_per_task(folder: str | Path, default_size: int = 64) -> PerTaskRow:
     if man.get("variant") != variant:
         raise PerTaskError(f"per-task row {folder}: {PER_TASK_FILE} says variant {man.get('variant')!r}, its "
                            f"checkpoints are {variant!r}")
-    h = hashlib.sha256(data)
-    for s in shas:
-        h.update(s.encode())
-    return PerTaskRow(folder, variant, size, members, h.hexdigest())
+    return PerTaskRow(folder, variant, size, members, _row_sha(data, shas))
 
 
 def write_per_task(out: str | Path, members: dict[str, str | Path], default_size: int = 64) -> PerTaskRow:

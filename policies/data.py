@@ -8,12 +8,11 @@ against ``policies.data``.
 from muse_envs.episodes.demos import (  # noqa: F401
     ACTION_DIM, ACTION_KEYS, ATTEMPT_DTYPE, COLLECTOR_VERSION, DESCRIPTION_DTYPE, DESCRIPTION_LEN, EPISODE_ATTRS,
     EXPERT_PLAN, FORMAT, FORMAT_VERSION, HEATMAP_QUANTUM, OBS_KEYS, PLACE_PX, PROPRIO_DIM, SENSOR_HEATMAP,
-    SENSOR_IMAGE,
-    SENSOR_TOKENS, SENSORS, TIME_CHUNK, TOKEN_SENSOR, DemoDataError, DemoDataset, DemoWriter, EpisodeMeta,
-    chunk_index, data_hash, file_size_report, quantize_heatmap, step_schema)
+    SENSOR_IMAGE, SENSOR_TOKENS, SENSORS, TIME_CHUNK, TOKEN_SENSOR, DemoDataError, DemoDataset, DemoWriter,
+    EpisodeMeta, chunk_index, data_hash, file_size_report, quantize_heatmap, step_schema)
 
 __all__ = ["ACTION_DIM", "ACTION_KEYS", "ATTEMPT_DTYPE", "COLLECTOR_VERSION", "DESCRIPTION_DTYPE",
            "DESCRIPTION_LEN", "EPISODE_ATTRS", "EXPERT_PLAN", "FORMAT", "FORMAT_VERSION", "HEATMAP_QUANTUM",
-           "OBS_KEYS", "PLACE_PX", "PROPRIO_DIM", "SENSOR_HEATMAP", "SENSOR_IMAGE", "SENSOR_TOKENS", "SENSORS", "TIME_CHUNK",
-           "TOKEN_SENSOR", "DemoDataError", "DemoDataset", "DemoWriter", "EpisodeMeta", "chunk_index", "data_hash",
+           "OBS_KEYS", "PLACE_PX", "PROPRIO_DIM", "SENSOR_HEATMAP", "SENSOR_IMAGE", "SENSOR_TOKENS", "SENSORS",
+           "TIME_CHUNK", "TOKEN_SENSOR", "DemoDataError", "DemoDataset", "DemoWriter", "EpisodeMeta", "chunk_index", "data_hash",
            "file_size_report", "quantize_heatmap", "step_schema"]

@@ -712,6 +712,8 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
     out = Path(out)
     state_root = out.parent / f"{out.name}.train"
     cfg = make_config(preset, **(VARIANTS[variant] | overrides))
+    if stop_at is not None and not 1 <= stop_at <= cfg.steps:  # before any data loads
+        raise ValueError(f"stop_at must be in 1..steps ({cfg.steps}), got {stop_at}")
     torch.set_num_threads(cfg.threads)
     resume_ckpt = None
     if (out / "config.json").exists():
@@ -769,8 +771,6 @@ def train(variant: str, data_path: str | Path, out: str | Path, preset: str = "s
 
         assign_tensors(ema, resume_ckpt.tensors, out / "model.safetensors")
         step = done
-    if stop_at is not None and not 1 <= stop_at <= cfg.steps:
-        raise ValueError(f"stop_at must be in 1..steps ({cfg.steps}), got {stop_at}")
     end = cfg.steps if stop_at is None else stop_at
     bar = tqdm(total=end, initial=min(step, end), desc=f"train {variant}", disable=not progress, dynamic_ncols=True)
     run_logs: dict[str, list[float]] = {}
